@@ -1,0 +1,20 @@
+# Project-wide build options: warnings per target, sanitizer builds.
+
+set(GSH_SANITIZE "" CACHE STRING "Sanitizer build: '' (none), 'address' (address+undefined) or 'thread'")
+set_property(CACHE GSH_SANITIZE PROPERTY STRINGS "" address thread)
+
+if(GSH_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+elseif(GSH_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(NOT GSH_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "GSH_SANITIZE must be '', 'address' or 'thread', not '${GSH_SANITIZE}'")
+endif()
+
+# Warnings on our own targets only (third-party headers come in as SYSTEM).
+function(gsh_target_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                         -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast)
+endfunction()

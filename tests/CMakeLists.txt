@@ -1,0 +1,32 @@
+# Tests mirror the source tree: tests/core -> gsh_core, tests/io -> gsh_io,
+# tests/data -> the data-driven suites over ../shared/data (label "data").
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(gsh_test_support INTERFACE)
+target_include_directories(gsh_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(gsh_test_support INTERFACE
+  GSH_SHARED_DATA_DIR="${GSH_SHARED_DATA_DIR}"
+  GSH_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
+
+# One executable per *_test.cpp file, so a change rebuilds one test only.
+function(gsh_add_tests folder label)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
+  foreach(src ${sources})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE ${ARGN} gsh_test_support GTest::gtest GTest::gtest_main)
+    gsh_target_warnings(${name})
+    set(labels ${label})
+    if(name MATCHES "concurren")
+      list(APPEND labels concurrency)
+    endif()
+    gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+                         PROPERTIES LABELS "${labels}" TIMEOUT 600)
+  endforeach()
+endfunction()
+
+gsh_add_tests(core core gsh_core)
+gsh_add_tests(io io gsh_io gsh::pcl_io)
+gsh_add_tests(data data gsh_io gsh::pcl_io)
+add_subdirectory(bench)

@@ -1,0 +1,135 @@
+#include "gsh/preprocess.h"
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "gsh/sampling.h"
+
+namespace gsh {
+namespace {
+
+Cloud RandomCloud(std::size_t n, std::uint64_t seed, bool normals = false) {
+  std::mt19937_64 rng(seed);
+  auto u = [&] { return static_cast<float>(static_cast<double>(rng() >> 11) * 0x1.0p-53); };
+  Cloud cloud;
+  for (std::size_t i = 0; i < n; ++i) {
+    cloud.points.emplace_back(u(), u(), u());
+    if (normals) cloud.normals.emplace_back(0.0f, 0.0f, 1.0f);
+  }
+  return cloud;
+}
+
+TEST(RemoveNonFinite, DropsBadPointsWithTheirNormals) {
+  Cloud cloud = RandomCloud(5, 1, true);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  cloud.points[1].x() = nan;
+  cloud.points[3].z() = std::numeric_limits<float>::infinity();
+  const Cloud out = RemoveNonFinite(cloud);
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_TRUE(out.HasNormals());
+  EXPECT_EQ(out.points[1], cloud.points[2]);
+}
+
+TEST(RemoveNonFinite, ANonFiniteNormalDropsAllNormals) {
+  Cloud cloud = RandomCloud(4, 2, true);
+  cloud.normals[2].y() = std::numeric_limits<float>::quiet_NaN();
+  const Cloud out = RemoveNonFinite(cloud);
+  EXPECT_EQ(out.size(), 4u);
+  EXPECT_FALSE(out.HasNormals());
+  EXPECT_TRUE(out.normals.empty());
+}
+
+TEST(Centre, MovesCentroidToOrigin) {
+  Cloud cloud = RandomCloud(100, 3);
+  for (auto& p : cloud.points) p += Eigen::Vector3f(1000, -50, 3);
+  const Cloud out = Centre(cloud);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const auto& p : out.points) sum += p.cast<double>();
+  EXPECT_LT((sum / 100.0).norm(), 1e-3);
+  EXPECT_TRUE(Centre(Cloud{}).empty());
+}
+
+TEST(ReduceToBudget, SmallCloudsUnchangedAndBudgetZeroMeansOff) {
+  const Cloud cloud = RandomCloud(50, 4);
+  EXPECT_EQ(ReduceToBudget(cloud, {.max_points = 100})->points, cloud.points);
+  EXPECT_EQ(ReduceToBudget(RandomCloud(500, 4), {.max_points = 0})->size(), 500u);
+}
+
+TEST(ReduceToBudget, FarthestPointHitsTheBudgetDeterministically) {
+  const Cloud cloud = RandomCloud(30000, 5, true);
+  BudgetParams params{.max_points = 1000};
+  auto a = ReduceToBudget(cloud, params);
+  auto b = ReduceToBudget(cloud, params);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->size(), 1000u);
+  EXPECT_TRUE(a->HasNormals());
+  EXPECT_EQ(a->points, b->points);
+  params.seed = 9;
+  EXPECT_NE(ReduceToBudget(cloud, params)->points, a->points);
+}
+
+TEST(ReduceToBudget, FarthestPointCoversThinParts) {
+  // A dense blob plus a sparse far-away line: random sampling would nearly miss the line.
+  Cloud cloud = RandomCloud(20000, 6);
+  for (int i = 0; i < 40; ++i) cloud.points.emplace_back(10.0f + static_cast<float>(i) * 0.5f, 0.0f, 0.0f);
+  auto out = ReduceToBudget(cloud, {.max_points = 200});
+  ASSERT_TRUE(out);
+  const auto far = std::count_if(out->points.begin(), out->points.end(), [](const auto& p) { return p.x() > 5; });
+  EXPECT_GE(far, 30);
+}
+
+TEST(ReduceToBudget, VoxelGridFitsTheBudgetClosely) {
+  const Cloud cloud = RandomCloud(50000, 7, true);
+  auto out = ReduceToBudget(cloud, {.max_points = 2000, .method = BudgetMethod::kVoxelGrid});
+  ASSERT_TRUE(out);
+  EXPECT_LE(out->size(), 2000u);
+  EXPECT_GE(out->size(), 1000u);  // the leaf search lands near the budget, not far below it
+  EXPECT_TRUE(out->HasNormals());
+}
+
+TEST(ReduceToBudget, RejectsNonFinite) {
+  Cloud cloud = RandomCloud(10, 8);
+  cloud.points[0].x() = std::numeric_limits<float>::quiet_NaN();
+  auto out = ReduceToBudget(cloud, {.max_points = 5});
+  ASSERT_FALSE(out);
+  EXPECT_EQ(out.error().code, ErrorCode::kInvalidArgument);
+}
+
+Mesh UnitSquare() {
+  return Mesh{{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, {{0, 1, 2}, {0, 2, 3}}};
+}
+
+TEST(SampleSurface, AreaWeightedAndUniform) {
+  // Two triangles: one of area 0.5 (unit square half) and one of area 4.5 elsewhere.
+  Mesh mesh{{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {10, 0, 0}, {13, 0, 0}, {10, 3, 0}}, {{0, 1, 2}, {3, 4, 5}}};
+  auto cloud = SampleSurface(mesh, {.num_points = 20000, .seed = 3});
+  ASSERT_TRUE(cloud);
+  const auto big = std::count_if(cloud->points.begin(), cloud->points.end(), [](const auto& p) { return p.x() >= 10; });
+  EXPECT_NEAR(static_cast<double>(big) / 20000.0, 0.9, 0.01);
+  // Uniform within the unit square: each quadrant about a quarter.
+  auto square = SampleSurface(UnitSquare(), {.num_points = 20000, .seed = 4});
+  ASSERT_TRUE(square);
+  int quadrant[4] = {0, 0, 0, 0};
+  for (const auto& p : square->points) ++quadrant[(p.x() > 0.5f ? 1 : 0) + (p.y() > 0.5f ? 2 : 0)];
+  for (int q : quadrant) EXPECT_NEAR(q / 20000.0, 0.25, 0.015);
+  for (const auto& n : square->normals) EXPECT_NEAR(n.z(), 1.0f, 1e-6f);
+}
+
+TEST(SampleSurface, RejectsBadMeshes) {
+  EXPECT_EQ(SampleSurface(Mesh{}).error().code, ErrorCode::kInvalidArgument);
+  Mesh out_of_range = UnitSquare();
+  out_of_range.triangles.push_back({0, 1, 7});
+  EXPECT_NE(SampleSurface(out_of_range).error().message.find("vertex 7"), std::string::npos);
+  Mesh degenerate{{{0, 0, 0}, {1, 1, 1}, {2, 2, 2}}, {{0, 1, 2}}};
+  EXPECT_NE(SampleSurface(degenerate).error().message.find("zero"), std::string::npos);
+  Mesh nan = UnitSquare();
+  nan.vertices[2].x() = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_FALSE(SampleSurface(nan));
+  EXPECT_FALSE(SampleSurface(UnitSquare(), {.num_points = 0}));
+}
+
+}  // namespace
+}  // namespace gsh

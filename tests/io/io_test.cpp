@@ -1,0 +1,146 @@
+// Reading every supported format from small committed fixtures.
+#include "gsh/io.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "io/test_files.h"
+
+namespace gsh {
+namespace {
+
+using testing::FixturePath;
+
+bool AllFinite(const Cloud& cloud) {
+  for (const auto& p : cloud.points) {
+    if (!p.allFinite()) return false;
+  }
+  return true;
+}
+
+TEST(FileKind, ByExtensionCaseInsensitive) {
+  EXPECT_EQ(FileKindFromPath("a/b.PCD"), FileKind::kPcd);
+  EXPECT_EQ(FileKindFromPath("x.Obj"), FileKind::kObj);
+  EXPECT_EQ(FileKindFromPath("x.xyzn"), FileKind::kXyzn);
+  EXPECT_EQ(FileKindFromPath("x.txt"), FileKind::kXyz);
+  EXPECT_EQ(FileKindFromPath("x.gltf"), FileKind::kUnknown);
+  EXPECT_EQ(FileKindFromPath("noext"), FileKind::kUnknown);
+  EXPECT_TRUE(IsSupportedFile("m.stl"));
+  EXPECT_FALSE(IsSupportedFile("m.stl.gz"));
+}
+
+TEST(LoadMesh, ObjQuadsWithDoubleSlashFaces) {
+  auto mesh = LoadMesh(FixturePath("cube_quads.obj"));
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  EXPECT_EQ(mesh->triangles.size(), 12u);  // 6 quads, triangulated
+}
+
+TEST(LoadMesh, ObjNegativeIndicesAndFullFaceSyntax) {
+  auto mesh = LoadMesh(FixturePath("tetra_negative.obj"));
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  ASSERT_EQ(mesh->triangles.size(), 4u);
+  // The first face is "f -4 -2 -3", i.e. vertices (0,0,0), (0,1,0), (1,0,0).
+  const auto& t = mesh->triangles[0];
+  EXPECT_EQ(mesh->vertices[static_cast<std::size_t>(t[0])], Eigen::Vector3f(0, 0, 0));
+  EXPECT_EQ(mesh->vertices[static_cast<std::size_t>(t[1])], Eigen::Vector3f(0, 1, 0));
+  EXPECT_EQ(mesh->vertices[static_cast<std::size_t>(t[2])], Eigen::Vector3f(1, 0, 0));
+}
+
+TEST(LoadMesh, OffAsciiStlBinaryStlPlyMesh) {
+  for (const char* name : {"cube.off", "cube_mesh_ascii.ply"}) {
+    auto mesh = LoadMesh(FixturePath(name));
+    ASSERT_TRUE(mesh) << name << ": " << mesh.error().message;
+    EXPECT_EQ(mesh->triangles.size(), 12u) << name;
+  }
+  for (const char* name : {"tetra_ascii.stl", "tetra_binary.stl"}) {
+    auto mesh = LoadMesh(FixturePath(name));
+    ASSERT_TRUE(mesh) << name << ": " << mesh.error().message;
+    EXPECT_EQ(mesh->triangles.size(), 4u) << name;
+  }
+}
+
+TEST(LoadMesh, RejectsPointFormatsAndFacelessPly) {
+  EXPECT_FALSE(LoadMesh(FixturePath("points.xyz")));
+  auto faceless = LoadMesh(FixturePath("points_normals_binary.ply"));
+  ASSERT_FALSE(faceless);
+  EXPECT_NE(faceless.error().message.find("no faces"), std::string::npos);
+}
+
+TEST(LoadCloud, MeshesAreSampledToTheRequestedCountOnTheSurface) {
+  LoadParams params;
+  params.sampling.num_points = 500;
+  for (const char* name : {"cube_quads.obj", "cube.off", "cube_mesh_ascii.ply"}) {
+    auto cloud = LoadCloud(FixturePath(name), params);
+    ASSERT_TRUE(cloud) << name << ": " << cloud.error().message;
+    ASSERT_EQ(cloud->size(), 500u) << name;
+    ASSERT_TRUE(cloud->HasNormals());
+    for (const auto& p : cloud->points) {
+      // On the unit cube's surface: inside [0,1]^3 with one coordinate at 0 or 1.
+      ASSERT_TRUE((p.array() >= -1e-6f).all() && (p.array() <= 1 + 1e-6f).all());
+      const float to_face = std::min((p.array()).abs().minCoeff(), (p.array() - 1).abs().minCoeff());
+      ASSERT_LT(to_face, 1e-5f);
+    }
+  }
+}
+
+TEST(LoadCloud, SameFileSameSeedSameCloud) {
+  LoadParams params;
+  params.sampling.num_points = 300;
+  params.sampling.seed = 42;
+  auto a = LoadCloud(FixturePath("tetra_binary.stl"), params);
+  auto b = LoadCloud(FixturePath("tetra_binary.stl"), params);
+  params.sampling.seed = 43;
+  auto c = LoadCloud(FixturePath("tetra_binary.stl"), params);
+  ASSERT_TRUE(a && b && c);
+  EXPECT_EQ(a->points, b->points);
+  EXPECT_NE(a->points, c->points);
+}
+
+TEST(LoadCloud, PcdOrganisedDropsNanAndToleratesRgb) {
+  auto cloud = LoadCloud(FixturePath("organised_nan.pcd"));
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  EXPECT_EQ(cloud->size(), 8u);  // 12 cells, 4 of them NaN
+  EXPECT_TRUE(AllFinite(*cloud));
+  EXPECT_FALSE(cloud->HasNormals());
+}
+
+TEST(LoadCloud, PcdBinaryKeepsNormals) {
+  auto cloud = LoadCloud(FixturePath("normals_binary.pcd"));
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  ASSERT_EQ(cloud->size(), 20u);
+  ASSERT_TRUE(cloud->HasNormals());
+  EXPECT_NEAR(cloud->points[3].z(), 0.3f, 1e-6f);
+  EXPECT_NEAR(cloud->normals[3].x(), std::cos(0.9f), 1e-6f);
+}
+
+TEST(LoadCloud, PlyPointsKeepNormals) {
+  auto cloud = LoadCloud(FixturePath("points_normals_binary.ply"));
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  ASSERT_EQ(cloud->size(), 20u);
+  ASSERT_TRUE(cloud->HasNormals());
+  EXPECT_NEAR(cloud->normals[5].y(), std::sin(1.5f), 1e-6f);
+}
+
+TEST(LoadCloud, PlainTextXyzAndXyzn) {
+  auto xyz = LoadCloud(FixturePath("points.xyz"));
+  ASSERT_TRUE(xyz) << xyz.error().message;
+  EXPECT_EQ(xyz->size(), 20u);
+  EXPECT_FALSE(xyz->HasNormals());
+  auto xyzn = LoadCloud(FixturePath("points.xyzn"));
+  ASSERT_TRUE(xyzn) << xyzn.error().message;
+  EXPECT_EQ(xyzn->size(), 20u);
+  EXPECT_TRUE(xyzn->HasNormals());
+  EXPECT_EQ(xyz->points, xyzn->points);
+}
+
+TEST(IsMeshFile, TellsMeshesFromPointFiles) {
+  EXPECT_TRUE(*IsMeshFile(FixturePath("cube.off")));
+  EXPECT_TRUE(*IsMeshFile(FixturePath("cube_mesh_ascii.ply")));
+  EXPECT_FALSE(*IsMeshFile(FixturePath("points_normals_binary.ply")));
+  EXPECT_FALSE(*IsMeshFile(FixturePath("organised_nan.pcd")));
+  EXPECT_FALSE(IsMeshFile("x.unknown"));
+}
+
+}  // namespace
+}  // namespace gsh

@@ -1,0 +1,208 @@
+// Every broken file gives a clear error that names the file, and never crashes.
+#include <pcl/io/pcd_io.h>
+#include <pcl/point_types.h>
+
+#include <gtest/gtest.h>
+
+#include "gsh/io.h"
+#include "io/test_files.h"
+
+namespace gsh {
+namespace {
+
+using testing::FixturePath;
+using testing::ReadBytes;
+using testing::TempDir;
+
+void ExpectError(const Result<Cloud>& result, const std::filesystem::path& path, ErrorCode code,
+                 const std::string& fragment = "") {
+  ASSERT_FALSE(result) << path << " was accepted with " << result->size() << " points";
+  EXPECT_EQ(result.error().code, code) << result.error().message;
+  EXPECT_NE(result.error().message.find(path.string()), std::string::npos)
+      << "message does not name the file: " << result.error().message;
+  if (!fragment.empty()) {
+    EXPECT_NE(result.error().message.find(fragment), std::string::npos) << result.error().message;
+  }
+}
+
+const char* const kAllFixtures[] = {"cube_quads.obj",      "tetra_negative.obj", "cube.off",
+                                    "tetra_ascii.stl",     "tetra_binary.stl",   "cube_mesh_ascii.ply",
+                                    "points_normals_binary.ply", "points.xyz",   "points.xyzn",
+                                    "organised_nan.pcd",   "normals_binary.pcd"};
+
+std::string WithExtension(const char* fixture, const std::string& stem) {
+  return stem + std::filesystem::path(fixture).extension().string();
+}
+
+TEST(Malformed, MissingFile) {
+  const std::filesystem::path path = "/nonexistent/gsh/cloud.pcd";
+  ExpectError(LoadCloud(path), path, ErrorCode::kNotFound, "does not exist");
+}
+
+TEST(Malformed, Directory) {
+  TempDir dir;
+  const auto path = dir.path() / "folder.pcd";
+  std::filesystem::create_directory(path);
+  ExpectError(LoadCloud(path), path, ErrorCode::kInvalidArgument, "not a regular file");
+}
+
+TEST(Malformed, UnknownExtension) {
+  TempDir dir;
+  const auto path = dir.Write("cloud.las", "whatever");
+  ExpectError(LoadCloud(path), path, ErrorCode::kInvalidArgument, "unsupported extension '.las'");
+}
+
+TEST(Malformed, EmptyFileOfEveryFormat) {
+  TempDir dir;
+  for (const char* fixture : kAllFixtures) {
+    const auto path = dir.Write(WithExtension(fixture, "empty"), "");
+    ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss, "empty");
+  }
+}
+
+TEST(Malformed, RandomBytesInEveryFormat) {
+  TempDir dir;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    for (const char* fixture : kAllFixtures) {
+      const auto path = dir.Write(WithExtension(fixture, "random" + std::to_string(seed)),
+                                  testing::RandomBytes(64 + 200 * seed, seed));
+      auto result = LoadCloud(path);
+      ASSERT_FALSE(result) << path << " (random bytes) accepted with " << result->size() << " points";
+      EXPECT_NE(result.error().message.find(path.string()), std::string::npos) << result.error().message;
+    }
+  }
+}
+
+TEST(Malformed, TruncatedCopiesOfEveryFixture) {
+  TempDir dir;
+  for (const char* fixture : kAllFixtures) {
+    const std::string bytes = ReadBytes(FixturePath(fixture));
+    // Cut inside the header and inside the data; either must fail cleanly or, for text formats cut
+    // at a line end, return a cloud whose points are all finite.
+    for (std::size_t keep : {std::size_t{5}, bytes.size() / 3, bytes.size() - 7}) {
+      const auto path = dir.Write(WithExtension(fixture, "cut" + std::to_string(keep)), bytes.substr(0, keep));
+      auto result = LoadCloud(path);
+      if (result) {
+        for (const auto& p : result->points) ASSERT_TRUE(p.allFinite()) << path;
+      } else {
+        EXPECT_NE(result.error().message.find(path.string()), std::string::npos) << result.error().message;
+      }
+    }
+  }
+}
+
+TEST(Malformed, TruncatedBinaryFilesFail) {
+  TempDir dir;
+  for (const char* fixture : {"normals_binary.pcd", "points_normals_binary.ply", "tetra_binary.stl"}) {
+    const std::string bytes = ReadBytes(FixturePath(fixture));
+    const auto path = dir.Write(WithExtension(fixture, "short"), bytes.substr(0, bytes.size() - 30));
+    auto result = LoadCloud(path);
+    ASSERT_FALSE(result) << fixture << " truncated by 30 bytes was accepted";
+    EXPECT_NE(result.error().message.find(path.string()), std::string::npos);
+  }
+}
+
+TEST(Malformed, PcdHeaderClaimsMorePointsThanItHolds) {
+  TempDir dir;
+  const std::string header =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 100\nHEIGHT 1\n"
+      "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 100\n";
+  const auto ascii = dir.Write("lies_ascii.pcd", header + "DATA ascii\n0 0 0\n1 0 0\n0 1 0\n");
+  ExpectError(LoadCloud(ascii), ascii, ErrorCode::kDataLoss);
+  const auto binary = dir.Write("lies_binary.pcd", header + "DATA binary\n" + std::string(36, '\0'));
+  ExpectError(LoadCloud(binary), binary, ErrorCode::kDataLoss);
+}
+
+TEST(Malformed, PlyHeaderClaimsMoreVerticesThanItHolds) {
+  TempDir dir;
+  const auto path = dir.Write("lies.ply",
+                              "ply\nformat ascii 1.0\nelement vertex 50\nproperty float x\nproperty float y\n"
+                              "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
+  ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss);
+}
+
+TEST(Malformed, OffHeaderClaimsMoreFacesThanItHolds) {
+  TempDir dir;
+  const auto path = dir.Write("lies.off", "OFF\n4 9 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n");
+  ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss);
+}
+
+TEST(Malformed, ObjFaceIndexOutOfRange) {
+  TempDir dir;
+  const auto path = dir.Write("bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+  ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss);
+}
+
+TEST(Malformed, StlBinaryTriangleCountLies) {
+  TempDir dir;
+  std::string bytes = ReadBytes(FixturePath("tetra_binary.stl"));
+  bytes[80] = 100;  // claims 100 triangles, holds 4
+  const auto path = dir.Write("lies.stl", bytes);
+  ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss);
+}
+
+TEST(Malformed, XyzBadTokenAndRaggedColumnsNameTheLine) {
+  TempDir dir;
+  const auto bad = dir.Write("bad.xyz", "0 0 0\n1 0 zero\n");
+  ExpectError(LoadCloud(bad), bad, ErrorCode::kDataLoss, "line 2");
+  const auto ragged = dir.Write("ragged.xyz", "0 0 0\n1 0 0\n1 1\n");
+  ExpectError(LoadCloud(ragged), ragged, ErrorCode::kDataLoss, "line 3");
+  const auto short_n = dir.Write("short.xyzn", "0 0 0 1 0\n");
+  ExpectError(LoadCloud(short_n), short_n, ErrorCode::kDataLoss, "need at least 6");
+  const auto comments = dir.Write("comments.xyz", "# nothing here\n\n");
+  ExpectError(LoadCloud(comments), comments, ErrorCode::kDataLoss, "no points");
+}
+
+TEST(Malformed, NanOnlyCloudsInEveryPointFormat) {
+  TempDir dir;
+  const auto xyz = dir.Write("nan.xyz", "nan nan nan\ninf 0 0\n");
+  ExpectError(LoadCloud(xyz), xyz, ErrorCode::kInvalidArgument, "finite");
+  const auto pcd = dir.Write("nan.pcd",
+                             "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n"
+                             "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\nDATA ascii\nnan nan nan\nnan nan nan\n");
+  ExpectError(LoadCloud(pcd), pcd, ErrorCode::kInvalidArgument, "finite");
+  const auto ply = dir.Write("nan.ply",
+                             "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                             "property float z\nend_header\nnan nan nan\nnan 1 1\n");
+  ExpectError(LoadCloud(ply), ply, ErrorCode::kInvalidArgument, "finite");
+}
+
+TEST(Malformed, MeshWithNanVerticesOrZeroArea) {
+  TempDir dir;
+  const auto nan = dir.Write("nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  EXPECT_FALSE(LoadCloud(nan));
+  const auto flat = dir.Write("flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n");
+  ExpectError(LoadCloud(flat), flat, ErrorCode::kInvalidArgument, "zero");
+}
+
+TEST(PcdBinaryCompressed, ReadsAndRejectsTruncation) {
+  TempDir dir;
+  pcl::PointCloud<pcl::PointNormal> source;
+  for (int i = 0; i < 50; ++i) {
+    pcl::PointNormal p;
+    p.x = static_cast<float>(i);
+    p.y = 0.5f * static_cast<float>(i);
+    p.z = 1.0f;
+    p.normal_x = 0.0f;
+    p.normal_y = 0.0f;
+    p.normal_z = 1.0f;
+    p.curvature = 0.0f;
+    source.push_back(p);
+  }
+  const auto path = dir.path() / "compressed.pcd";
+  ASSERT_EQ(pcl::io::savePCDFileBinaryCompressed(path.string(), source), 0);
+  auto cloud = LoadCloud(path);
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  ASSERT_EQ(cloud->size(), 50u);
+  ASSERT_TRUE(cloud->HasNormals());
+  EXPECT_EQ(cloud->points[7], Eigen::Vector3f(7.0f, 3.5f, 1.0f));
+
+  const std::string bytes = ReadBytes(path);
+  const auto cut = dir.Write("compressed_cut.pcd", bytes.substr(0, bytes.size() - 40));
+  auto truncated = LoadCloud(cut);
+  ASSERT_FALSE(truncated);
+  EXPECT_NE(truncated.error().message.find(cut.string()), std::string::npos);
+}
+
+}  // namespace
+}  // namespace gsh
