@@ -31,13 +31,13 @@ test: build
 
 # Whole suite under AddressSanitizer + UndefinedBehaviorSanitizer.
 test-asan: setup
-	@$(CMAKE) -S . -B $(BUILD_DIR)/asan -DCMAKE_BUILD_TYPE=Debug -DGSH_SANITIZE=address >/dev/null
+	@$(CMAKE) -S . -B $(BUILD_DIR)/asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGSH_SANITIZE=address >/dev/null
 	@cmake --build $(BUILD_DIR)/asan -j $(JOBS)
 	@cd $(BUILD_DIR)/asan && $(CTEST)
 
 # Concurrency tests (label "concurrency") under ThreadSanitizer.
 test-tsan: setup
-	@$(CMAKE) -S . -B $(BUILD_DIR)/tsan -DCMAKE_BUILD_TYPE=Debug -DGSH_SANITIZE=thread >/dev/null
+	@$(CMAKE) -S . -B $(BUILD_DIR)/tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGSH_SANITIZE=thread >/dev/null
 	@cmake --build $(BUILD_DIR)/tsan -j $(JOBS)
 	@cd $(BUILD_DIR)/tsan && $(CTEST) -L concurrency
 

@@ -9,6 +9,13 @@ target_compile_definitions(gsh_test_support INTERFACE
   GSH_SHARED_DATA_DIR="${GSH_SHARED_DATA_DIR}"
   GSH_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
 
+set(GSH_TEST_ENV "")
+if(GSH_SANITIZE STREQUAL "address")
+  set(GSH_TEST_ENV "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer.supp")
+elseif(GSH_SANITIZE STREQUAL "thread")
+  set(GSH_TEST_ENV "TSAN_OPTIONS=second_deadlock_stack=1")
+endif()
+
 # One executable per *_test.cpp file, so a change rebuilds one test only.
 function(gsh_add_tests folder label)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
@@ -22,7 +29,7 @@ function(gsh_add_tests folder label)
       list(APPEND labels concurrency)
     endif()
     gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                         PROPERTIES LABELS "${labels}" TIMEOUT 600)
+                         PROPERTIES LABELS "${labels}" TIMEOUT 600 ENVIRONMENT "${GSH_TEST_ENV}")
   endforeach()
 endfunction()
 

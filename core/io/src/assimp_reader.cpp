@@ -15,8 +15,10 @@ Result<Geometry> ReadMeshAssimp(const std::filesystem::path& path) {
                                                           aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
                                                           aiComponent_TEXTURES | aiComponent_LIGHTS |
                                                           aiComponent_CAMERAS | aiComponent_MATERIALS);
-  const unsigned flags = aiProcess_Triangulate | aiProcess_PreTransformVertices | aiProcess_RemoveComponent |
-                         aiProcess_ValidateDataStructure;
+  // Validation runs before the other steps and must stay: without it, faces with bad index lists
+  // reach aiProcess_Triangulate, whose ai_assert aborts the process in Debian's build.
+  const unsigned flags = aiProcess_ValidateDataStructure | aiProcess_Triangulate | aiProcess_PreTransformVertices |
+                         aiProcess_RemoveComponent;
   const aiScene* scene = nullptr;
   try {
     scene = importer.ReadFile(path.string(), flags);
@@ -37,7 +39,7 @@ Result<Geometry> ReadMeshAssimp(const std::filesystem::path& path) {
     }
     for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
       const aiFace& face = mesh->mFaces[f];
-      if (face.mNumIndices != 3) continue;  // points and lines carry no surface
+      if (face.mNumIndices != 3 || face.mIndices == nullptr) continue;  // points and lines carry no surface
       std::array<int, 3> tri{};
       for (int k = 0; k < 3; ++k) {
         const unsigned index = face.mIndices[k];
