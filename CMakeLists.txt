@@ -23,4 +23,5 @@ include(GshPcl)
 enable_testing()
 
 add_subdirectory(core)
+add_subdirectory(proto)
 add_subdirectory(tests)

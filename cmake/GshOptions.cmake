@@ -6,6 +6,10 @@ set_property(CACHE GSH_SANITIZE PROPERTY STRINGS "" address thread)
 if(GSH_SANITIZE STREQUAL "address")
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen switches to its own aligned allocator under ASan, while Debian's PCL libraries (built
+  # without ASan) use plain malloc: memory allocated inside PCL and freed by inline destructors
+  # in our code then corrupts the heap. Keep Eigen on plain malloc everywhere, as PCL has it.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 elseif(GSH_SANITIZE STREQUAL "thread")
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)

@@ -24,16 +24,18 @@ function(gsh_add_tests folder label)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE ${ARGN} gsh_test_support GTest::gtest GTest::gtest_main)
     gsh_target_warnings(${name})
+    # One label only: gtest_discover_tests flattens a list into its PROPERTIES. ctest -L takes a
+    # regular expression, so "core_concurrency" answers both -L core and -L concurrency.
     set(labels ${label})
     if(name MATCHES "concurren")
-      list(APPEND labels concurrency)
+      set(labels ${label}_concurrency)
     endif()
     gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                          PROPERTIES LABELS "${labels}" TIMEOUT 600 ENVIRONMENT "${GSH_TEST_ENV}")
   endforeach()
 endfunction()
 
-gsh_add_tests(core core gsh_core)
+gsh_add_tests(core core gsh_core gsh::pcl_core)  # PCL: tests compare with it directly
 gsh_add_tests(io io gsh_io gsh::pcl_io)
 gsh_add_tests(data data gsh_io gsh::pcl_io)
 add_subdirectory(bench)

@@ -1,0 +1,103 @@
+#pragma once
+// Partial views of complete objects (paper Sec. V.A): "incomplete/partial point clouds were
+// acquired as a subset of points of the complete model that are visible from a given
+// viewpoint", from 8 cameras at elevations 30 and 60 degrees and four azimuths 90 degrees apart,
+// visibility by the Hidden Point Removal operator (Katz, Tal and Basri, SIGGRAPH 2007).
+//
+// Expected use (the trainer): sample the mesh densely, then take the views of that one cloud,
+// so every view is a subset of the same points.
+//
+//   Result<Cloud> dense = SampleSurface(mesh, {.num_points = kDenseViewSamples});
+//   if (!dense) return std::unexpected(dense.error());
+//   Result<std::vector<Cloud>> views = RenderPaperViews(*dense);  // 8 partial clouds
+//
+// or, in one call, RenderPaperViews(mesh). A view keeps about (1 - 1/distance_factor) / 2 of a
+// convex object's points (40% at the default distance), fewer on self-occluding shapes.
+//
+// Everything here is deterministic (no randomness: qhull runs without joggling) and
+// single-threaded.
+
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "gsh/cloud.h"
+#include "gsh/error.h"
+#include "gsh/sampling.h"
+
+namespace gsh {
+
+// Dense enough that a view (~40% of the points) still exceeds the pipeline's 2048-point budget.
+inline constexpr std::size_t kDenseViewSamples = 8000;
+
+struct Viewpoint {
+  float elevation_deg = 0.0f;  // above the plane orthogonal to ViewParams::up, in [-90, 90]
+  float azimuth_deg = 0.0f;    // around up, counter-clockwise from the azimuth reference axis
+};
+
+// The paper's 8 cameras (Sec. V.A): elevations {30, 60} x azimuths {0, 90, 180, 270}, in that
+// order (elevation-major).
+std::vector<Viewpoint> PaperViewpoints();
+
+struct HprParams {
+  // gamma: the flipping sphere's radius is R = 10^gamma * max|p - C| (Katz et al. 2007; `param`
+  // in their HPR.m). A hidden point a depth g behind a visible one at angle a from it (seen from
+  // C) still reaches the hull when g < ~R a^2: a larger R passes more hidden points at
+  // silhouettes and behind thin parts, a smaller one drops more visible points in concavities.
+  // Against ray casting on 7 psb-dev meshes (8000 samples, 4 views each), gamma 2 / 2.25 / 2.5 /
+  // 3 gave 5+17 / 9+13 / 14+9 / 34+4 % falsely visible + missed points (of the visible ones):
+  // 2.25 errs least at kDenseViewSamples (the best gamma grows with density: 2 at 4000 points,
+  // 2.5 at 16000). Valid in (0, 6]; past 6 float rounding of qhull's input swamps the depths.
+  float radius_exponent = 2.25f;
+};
+
+struct ViewParams {
+  // Camera distance from the object's centre, in bounding-sphere radii; > 1 keeps the camera
+  // outside the object. The paper gives none; 5 is a tabletop object of 10-20 cm radius seen
+  // from 0.5-1 m, as in its stereo database (Sec. V.A.2); the object spans 23 degrees of view.
+  float distance_factor = 5.0f;
+  // Elevation is measured from the plane orthogonal to `up`, azimuth around it. The meshes in
+  // ../shared/data/psb-dev come in arbitrary orientations (the D* ones look PCA-aligned: longest
+  // extent along x, shortest along z, which for cars and tables is the vertical); none is
+  // consistently y-up, so we take the PCL/ROS convention. Any finite non-zero vector.
+  Eigen::Vector3f up = Eigen::Vector3f::UnitZ();
+  HprParams hpr;
+};
+
+// The azimuth reference axis: the coordinate axis least aligned with `up` (the lowest index on
+// ties) made orthogonal to it; azimuth 90 is up x reference. Up +z: reference +x, 90 at +y.
+// Up +y: reference +x, 90 at -z. `up` must be finite and non-zero (unchecked here).
+Eigen::Vector3f AzimuthReference(const Eigen::Vector3f& up);
+
+// The camera on the sphere of radius distance_factor * r around the object's bounding-box
+// centre c, where r = max |p - c| (distance_factor > 1: outside the bounding sphere).
+// The box centre rather than the centroid: it does not move with the sampling density, and it
+// moves with the object under translation and scaling. Fails (kInvalidArgument) on an empty or
+// non-finite cloud, bad parameters or a bad viewpoint, and (kFailedPrecondition) when all points
+// coincide.
+Result<Eigen::Vector3f> CameraPosition(const Cloud& object, const Viewpoint& viewpoint, const ViewParams& params = {});
+
+// Katz et al. 2007: with the camera C at the origin, spherical flipping
+// p -> p + 2 (R - |p|) p / |p| (their Eq. 1), then the convex hull of the flipped points and C;
+// p is visible iff its image is a hull vertex (their Sec. 3). Returns the visible points'
+// indices in increasing order; exact duplicates share their visibility.
+// Errors: empty cloud, non-finite or over-large coordinates (cloud or camera), bad params
+// (kInvalidArgument); fewer than 4 points, the camera at a point, the camera on or inside the
+// cloud's convex hull (HPR needs a viewpoint outside the object), points and camera coplanar (a
+// flat cloud seen edge-on, collinear or identical points) (kFailedPrecondition); qhull failing
+// on valid input (kInternal).
+Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vector3f& camera,
+                                            const HprParams& params = {});
+
+// The subset of `complete` visible from the viewpoint's camera (normals kept if present).
+Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params = {});
+
+// RenderPartialView for each of PaperViewpoints(), in that order.
+Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewParams& params = {});
+
+// SampleSurface(mesh, sample) once, then RenderPaperViews of that cloud.
+Result<std::vector<Cloud>> RenderPaperViews(const Mesh& mesh, const ViewParams& params = {},
+                                            const SampleParams& sample = {.num_points = kDenseViewSamples});
+
+}  // namespace gsh

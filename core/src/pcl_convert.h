@@ -1,0 +1,161 @@
+#pragma once
+// Private to core/src (never installed, never included by a public header): gsh::Cloud to PCL
+// and the input checks every PCL-backed stage shares. PCL misbehaves on the inputs these reject
+// (NaN propagates, exact duplicates break GP3's "my nearest neighbour is me", squared
+// distances overflow or underflow float), so each stage runs them before converting.
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <numeric>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/search/kdtree.h>
+#include <Eigen/Eigenvalues>
+
+#include "gsh/cloud.h"
+#include "gsh/error.h"
+#include "gsh/features.h"
+
+namespace gsh::internal {
+
+using PclCloud = pcl::PointCloud<pcl::PointNormal>;
+using PclTree = pcl::search::KdTree<pcl::PointNormal>;
+
+// %g formatting for messages (GCC 12 has no <format>).
+inline std::string G(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g", value);
+  return buffer;
+}
+
+inline std::string Prefix(std::string_view stage) { return std::string(stage) + ": "; }
+
+// One PointNormal per point (normals zero when the cloud has none), so a single PCL cloud
+// serves as points, normals and search surface, and one tree type serves every stage.
+inline PclCloud::Ptr ToPcl(const Cloud& cloud) {
+  auto out = std::make_shared<PclCloud>();
+  out->resize(cloud.size());
+  const bool normals = cloud.HasNormals();
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    pcl::PointNormal& p = (*out)[i];
+    p.getVector3fMap() = cloud.points[i];
+    p.getNormalVector3fMap() = normals ? cloud.normals[i] : Eigen::Vector3f::Zero();
+    p.curvature = 0.0f;
+  }
+  out->is_dense = true;  // CheckCloud has rejected non-finite points
+  return out;
+}
+
+// sorted = neighbours come back nearest first (RSD, GP3 and the spacing rely on it).
+inline PclTree::Ptr MakeTree(const PclCloud::ConstPtr& cloud, bool sorted) {
+  auto tree = std::make_shared<PclTree>(sorted);
+  tree->setInputCloud(cloud);
+  return tree;
+}
+
+// Checks size, finiteness and magnitude (and normals when asked); returns the largest
+// |coordinate| for CheckSpacing.
+inline Result<float> CheckCloud(const Cloud& cloud, std::size_t min_points, bool need_normals, std::string_view stage) {
+  if (cloud.empty()) return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "the cloud is empty");
+  if (cloud.size() < min_points) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + std::to_string(cloud.size()) +
+                                                         " points, at least " + std::to_string(min_points) + " needed");
+  }
+  if (cloud.size() > static_cast<std::size_t>(std::numeric_limits<int>::max() / 2)) {
+    return MakeError(ErrorCode::kResourceExhausted,
+                     Prefix(stage) + std::to_string(cloud.size()) + " points do not fit PCL's int indices");
+  }
+  float max_abs = 0.0f;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f& p = cloud.points[i];
+    if (!p.allFinite()) {
+      return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "point " + std::to_string(i) + " is not finite");
+    }
+    max_abs = std::max(max_abs, p.cwiseAbs().maxCoeff());
+  }
+  if (max_abs > kMaxCoordinate) {
+    return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "a coordinate of magnitude " + G(max_abs) +
+                                                      " exceeds " + G(kMaxCoordinate) +
+                                                      ": squared distances would overflow float");
+  }
+  if (!need_normals) return max_abs;
+  if (!cloud.HasNormals()) {
+    return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "the cloud has no normals (one per point needed)");
+  }
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f& n = cloud.normals[i];
+    if (!n.allFinite() || std::abs(n.norm() - 1.0f) > 1e-3f) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       Prefix(stage) + "normal " + std::to_string(i) + " is not a finite unit vector");
+    }
+  }
+  return max_abs;
+}
+
+inline Status CheckSpacing(float spacing, float max_abs_coordinate, std::string_view stage) {
+  if (!std::isfinite(spacing) || spacing < kMinSpacing) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     Prefix(stage) + "spacing " + G(spacing) + " is not a finite value of at least " + G(kMinSpacing));
+  }
+  if (spacing < kMinSpacingToCoordinate * max_abs_coordinate) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "spacing " + G(spacing) +
+                                                         " is below float resolution at coordinates of " +
+                                                         G(max_abs_coordinate) + "; centre the cloud first");
+  }
+  return {};
+}
+
+// Principal variances of the whole cloud, in double (its float covariance would lose the small
+// ones to cancellation).
+inline Status CheckNotCollinear(const Cloud& cloud, std::string_view stage) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : cloud.points) mean += p.cast<double>();
+  mean /= static_cast<double>(cloud.size());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const auto& p : cloud.points) {
+    const Eigen::Vector3d d = p.cast<double>() - mean;
+    covariance.noalias() += d * d.transpose();
+  }
+  const Eigen::Vector3d variances =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance, Eigen::EigenvaluesOnly).eigenvalues();  // ascending
+  if (!(variances[2] > 0.0))
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "all points are identical");
+  // A 1e-5 ratio of spreads is a line at float precision (float noise alone gives ~1e-7).
+  if (variances[1] <= 1e-10 * variances[2]) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "the points are collinear");
+  }
+  return {};
+}
+
+// For each point, the lowest index of a point with exactly the same coordinates (itself when
+// it is the first). O(n log n).
+inline std::vector<int> FirstOccurrence(const Cloud& cloud) {
+  const auto& pts = cloud.points;
+  std::vector<int> order(pts.size());
+  std::iota(order.begin(), order.end(), 0);
+  const auto less = [&](int a, int b) {
+    const Eigen::Vector3f& p = pts[a];
+    const Eigen::Vector3f& q = pts[b];
+    if (p.x() != q.x()) return p.x() < q.x();
+    if (p.y() != q.y()) return p.y() < q.y();
+    if (p.z() != q.z()) return p.z() < q.z();
+    return a < b;
+  };
+  std::sort(order.begin(), order.end(), less);
+  std::vector<int> first(pts.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    const bool same = i > 0 && pts[order[i]] == pts[order[i - 1]];
+    first[order[i]] = same ? first[order[i - 1]] : order[i];
+  }
+  return first;
+}
+
+}  // namespace gsh::internal

@@ -1,0 +1,262 @@
+#include "gsh/views.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <memory>
+#include <numbers>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <pcl/PointIndices.h>
+#include <pcl/surface/convex_hull.h>
+#include <Eigen/Eigenvalues>
+
+#include "pcl_convert.h"
+
+namespace gsh {
+namespace {
+
+using internal::G;
+using internal::Prefix;
+
+constexpr double kDegToRad = std::numbers::pi / 180.0;
+constexpr float kMaxRadiusExponent = 6.0f;
+constexpr float kMaxDistanceFactor = 1e4f;
+// A point nearer the camera than this fraction of the farthest one is "at" the camera: float
+// coordinates cannot tell the two apart.
+constexpr double kMinPointDistance = 1e-6;
+// Principal variances of flipped points + camera below this ratio are flat for qhull, whose
+// input is float (pcl::PointXYZ): a 1e-6 ratio of spreads is float rounding.
+constexpr double kFlatVarianceRatio = 1e-12;
+
+Status CheckHprParams(const HprParams& params, std::string_view stage) {
+  if (!std::isfinite(params.radius_exponent) || params.radius_exponent <= 0.0f ||
+      params.radius_exponent > kMaxRadiusExponent) {
+    return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "radius_exponent " + G(params.radius_exponent) +
+                                                      " is not in (0, " + G(kMaxRadiusExponent) + "]");
+  }
+  return {};
+}
+
+Status CheckViewParams(const ViewParams& params, const Viewpoint& viewpoint, std::string_view stage) {
+  if (!std::isfinite(params.distance_factor) || params.distance_factor <= 1.0f ||
+      params.distance_factor > kMaxDistanceFactor) {
+    return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "distance_factor " + G(params.distance_factor) +
+                                                      " is not in (1, " + G(kMaxDistanceFactor) + "]");
+  }
+  if (!params.up.allFinite() || !(params.up.squaredNorm() > 0.0f)) {
+    return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "the up vector is not finite and non-zero");
+  }
+  if (!std::isfinite(viewpoint.elevation_deg) || std::abs(viewpoint.elevation_deg) > 90.0f) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     Prefix(stage) + "elevation " + G(viewpoint.elevation_deg) + " is not in [-90, 90] degrees");
+  }
+  if (!std::isfinite(viewpoint.azimuth_deg)) {
+    return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "the azimuth is not finite");
+  }
+  return CheckHprParams(params.hpr, stage);
+}
+
+// Unit vector from the object's centre to the camera.
+Eigen::Vector3d ViewDirection(const Viewpoint& viewpoint, const Eigen::Vector3f& up) {
+  const Eigen::Vector3d u = up.cast<double>().normalized();
+  const Eigen::Vector3d x = AzimuthReference(up).cast<double>();
+  const Eigen::Vector3d y = u.cross(x);
+  const double elevation = kDegToRad * viewpoint.elevation_deg;
+  const double azimuth = kDegToRad * viewpoint.azimuth_deg;
+  return std::cos(elevation) * (std::cos(azimuth) * x + std::sin(azimuth) * y) + std::sin(elevation) * u;
+}
+
+Cloud Subset(const Cloud& cloud, const std::vector<int>& indices) {
+  Cloud out;
+  out.points.reserve(indices.size());
+  for (int i : indices) out.points.push_back(cloud.points[static_cast<std::size_t>(i)]);
+  if (cloud.HasNormals()) {
+    out.normals.reserve(indices.size());
+    for (int i : indices) out.normals.push_back(cloud.normals[static_cast<std::size_t>(i)]);
+  }
+  return out;
+}
+
+// Katz et al. Eq. 1 on the distinct points, camera at the origin, in double. Returns the
+// flipped points; fails when a point sits at the camera.
+Result<std::vector<Eigen::Vector3d>> FlipPoints(const Cloud& cloud, const std::vector<int>& distinct,
+                                                const Eigen::Vector3f& camera, float radius_exponent,
+                                                std::string_view stage) {
+  std::vector<Eigen::Vector3d> p(distinct.size());
+  std::vector<double> norms(distinct.size());
+  double max_norm = 0.0;
+  for (std::size_t i = 0; i < distinct.size(); ++i) {
+    p[i] = cloud.points[static_cast<std::size_t>(distinct[i])].cast<double>() - camera.cast<double>();
+    norms[i] = p[i].norm();
+    max_norm = std::max(max_norm, norms[i]);
+  }
+  const auto nearest = std::min_element(norms.begin(), norms.end());
+  if (!(*nearest > kMinPointDistance * max_norm)) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     Prefix(stage) + "the camera is at point " +
+                         std::to_string(distinct[static_cast<std::size_t>(nearest - norms.begin())]));
+  }
+  const double radius = max_norm * std::pow(10.0, static_cast<double>(radius_exponent));
+  for (std::size_t i = 0; i < p.size(); ++i) p[i] *= 2.0 * radius / norms[i] - 1.0;
+  return p;
+}
+
+// qhull fails on a flat input (QH6154) and pcl::ConvexHull would print that to stderr: we
+// reject it before.
+Status CheckNotFlat(const std::vector<Eigen::Vector3d>& points, std::string_view stage) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  mean /= static_cast<double>(points.size());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) covariance.noalias() += (p - mean) * (p - mean).transpose();
+  const Eigen::Vector3d variances =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance, Eigen::EigenvaluesOnly).eigenvalues();
+  if (!(variances[0] > kFlatVarianceRatio * variances[2])) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     Prefix(stage) + "the points and the camera are coplanar (a flat cloud seen edge-on, or "
+                                     "collinear or identical points): they span no 3D hull");
+  }
+  return {};
+}
+
+// Indices (into `points`) of the convex hull's vertices, via qhull inside pcl::ConvexHull.
+Result<std::vector<int>> HullVertices(const std::vector<Eigen::Vector3d>& points, std::string_view stage) {
+  auto input = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+  input->resize(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) (*input)[i].getVector3fMap() = points[i].cast<float>();
+  pcl::ConvexHull<pcl::PointXYZ> hull;
+  hull.setDimension(3);
+  hull.setInputCloud(input);
+  pcl::PointCloud<pcl::PointXYZ> vertices;
+  hull.reconstruct(vertices);
+  pcl::PointIndices indices;
+  hull.getHullPointIndices(indices);
+  // pcl::ConvexHull reports a qhull failure only as an empty output.
+  if (vertices.size() < 4 || indices.indices.size() != vertices.size()) {
+    return MakeError(ErrorCode::kInternal, Prefix(stage) + "qhull computed no 3D hull of " +
+                                               std::to_string(points.size()) + " flipped points");
+  }
+  std::vector<int> out(indices.indices.begin(), indices.indices.end());
+  std::sort(out.begin(), out.end());
+  if (out.front() < 0 || static_cast<std::size_t>(out.back()) >= points.size() ||
+      std::adjacent_find(out.begin(), out.end()) != out.end()) {
+    return MakeError(ErrorCode::kInternal, Prefix(stage) + "qhull returned invalid vertex indices");
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<Viewpoint> PaperViewpoints() {
+  std::vector<Viewpoint> out;
+  for (float elevation : {30.0f, 60.0f}) {
+    for (float azimuth : {0.0f, 90.0f, 180.0f, 270.0f}) out.push_back({elevation, azimuth});
+  }
+  return out;
+}
+
+Eigen::Vector3f AzimuthReference(const Eigen::Vector3f& up) {
+  const Eigen::Vector3f u = up.normalized();
+  Eigen::Index axis = 0;
+  u.cwiseAbs().minCoeff(&axis);  // the first minimum on ties
+  const Eigen::Vector3f e = Eigen::Vector3f::Unit(axis);
+  return (e - e.dot(u) * u).normalized();
+}
+
+Result<Eigen::Vector3f> CameraPosition(const Cloud& object, const Viewpoint& viewpoint, const ViewParams& params) {
+  constexpr std::string_view kStage = "CameraPosition";
+  if (auto ok = CheckViewParams(params, viewpoint, kStage); !ok) return std::unexpected(ok.error());
+  if (auto ok = internal::CheckCloud(object, 1, false, kStage); !ok) return std::unexpected(ok.error());
+  Eigen::Vector3f lo = object.points.front();
+  Eigen::Vector3f hi = lo;
+  for (const auto& p : object.points) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const Eigen::Vector3d centre = 0.5 * (lo.cast<double>() + hi.cast<double>());
+  double radius = 0.0;
+  for (const auto& p : object.points) radius = std::max(radius, (p.cast<double>() - centre).norm());
+  if (!(radius > 0.0)) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(kStage) + "all points coincide: the object has no size");
+  }
+  const Eigen::Vector3d camera =
+      centre + static_cast<double>(params.distance_factor) * radius * ViewDirection(viewpoint, params.up);
+  return camera.cast<float>();
+}
+
+Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vector3f& camera,
+                                            const HprParams& params) {
+  constexpr std::string_view kStage = "HiddenPointRemoval";
+  if (auto ok = CheckHprParams(params, kStage); !ok) return std::unexpected(ok.error());
+  if (!camera.allFinite() || camera.cwiseAbs().maxCoeff() > kMaxCoordinate) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     Prefix(kStage) + "the camera is not finite or has a coordinate beyond " + G(kMaxCoordinate));
+  }
+  if (auto ok = internal::CheckCloud(cloud, kMinStagePoints, false, kStage); !ok) return std::unexpected(ok.error());
+
+  // qhull keeps one of two coincident points as a vertex; duplicates take their first's verdict.
+  const std::vector<int> first = internal::FirstOccurrence(cloud);
+  std::vector<int> distinct;
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    if (first[i] == static_cast<int>(i)) distinct.push_back(static_cast<int>(i));
+  }
+  auto flipped = FlipPoints(cloud, distinct, camera, params.radius_exponent, kStage);
+  if (!flipped) return std::unexpected(flipped.error());
+  std::vector<Eigen::Vector3d>& points = *flipped;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  mean /= static_cast<double>(points.size());
+  // The hull's vertices do not change under translation; centred, the flipped points reach
+  // qhull (in float) with coordinates the size of the flipped cap rather than of 2R, and float
+  // rounding moves them by a fraction of that.
+  for (auto& p : points) p -= mean;
+  points.push_back(-mean);  // the camera, last
+  if (auto ok = CheckNotFlat(points, kStage); !ok) return std::unexpected(ok.error());
+
+  auto hull = HullVertices(points, kStage);
+  if (!hull) return std::unexpected(hull.error());
+  // A camera outside the cloud's convex hull has a plane through it with every point on one
+  // side; flipping keeps directions from the camera, so it is then a vertex, and only then.
+  const int camera_index = static_cast<int>(distinct.size());
+  if (hull->back() != camera_index) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     Prefix(kStage) + "the camera is on or inside the cloud's convex hull: HPR needs a viewpoint "
+                                      "outside the object");
+  }
+  std::vector<char> visible(cloud.size(), 0);
+  for (std::size_t k = 0; k + 1 < hull->size(); ++k) visible[static_cast<std::size_t>(distinct[(*hull)[k]])] = 1;
+  std::vector<int> out;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (visible[static_cast<std::size_t>(first[i])]) out.push_back(static_cast<int>(i));
+  }
+  return out;
+}
+
+Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params) {
+  auto camera = CameraPosition(complete, viewpoint, params);
+  if (!camera) return std::unexpected(camera.error());
+  auto visible = HiddenPointRemoval(complete, *camera, params.hpr);
+  if (!visible) return std::unexpected(visible.error());
+  return Subset(complete, *visible);
+}
+
+Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewParams& params) {
+  std::vector<Cloud> views;
+  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+    auto view = RenderPartialView(complete, viewpoint, params);
+    if (!view) return std::unexpected(view.error());
+    views.push_back(std::move(*view));
+  }
+  return views;
+}
+
+Result<std::vector<Cloud>> RenderPaperViews(const Mesh& mesh, const ViewParams& params, const SampleParams& sample) {
+  auto dense = SampleSurface(mesh, sample);
+  if (!dense) return std::unexpected(dense.error());
+  return RenderPaperViews(*dense, params);
+}
+
+}  // namespace gsh

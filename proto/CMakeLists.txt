@@ -1,0 +1,20 @@
+# gsh_proto: the service definition, compiled once and linked by server and client.
+find_package(Protobuf REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(GRPCPP REQUIRED IMPORTED_TARGET grpc++)
+find_program(GSH_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+
+set(GSH_PROTO ${CMAKE_CURRENT_SOURCE_DIR}/gsh/v1/gsh.proto)
+set(out ${CMAKE_CURRENT_BINARY_DIR})
+set(generated ${out}/gsh/v1/gsh.pb.cc ${out}/gsh/v1/gsh.pb.h ${out}/gsh/v1/gsh.grpc.pb.cc ${out}/gsh/v1/gsh.grpc.pb.h)
+add_custom_command(
+  OUTPUT ${generated}
+  COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR} --cpp_out=${out} --grpc_out=${out}
+          --plugin=protoc-gen-grpc=${GSH_GRPC_CPP_PLUGIN} ${GSH_PROTO}
+  DEPENDS ${GSH_PROTO}
+  COMMENT "protoc gsh/v1/gsh.proto")
+
+add_library(gsh_proto STATIC ${generated})
+target_include_directories(gsh_proto SYSTEM PUBLIC ${out})
+target_link_libraries(gsh_proto PUBLIC protobuf::libprotobuf PkgConfig::GRPCPP)
+set_target_properties(gsh_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)

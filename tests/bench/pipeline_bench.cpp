@@ -1,0 +1,114 @@
+// The whole pipeline against its floor: PCL's own normals + FPFH + GP3, called directly with the
+// pipeline's default parameters. The input is a synthetic partial view of a closed surface (an
+// ellipsoid seen from one side), the same in every run; the argument is the point count, and
+// the point budget is off.
+
+#include <benchmark/benchmark.h>
+
+#include <pcl/common/io.h>
+#include <pcl/features/fpfh.h>
+#include <pcl/features/normal_3d.h>
+#include <pcl/search/kdtree.h>
+#include <pcl/surface/gp3.h>
+
+#include <cmath>
+
+#include "gsh/pipeline.h"
+#include "support/synthetic_shapes.h"
+
+namespace gsh {
+namespace {
+
+Cloud BenchView(int n) {
+  return test::MakeEllipsoidView(n, Eigen::Vector3f(1.0f, 0.7f, 0.5f), Eigen::Vector3f(0.3f, 0.2f, 1.0f).normalized());
+}
+
+PipelineParams BenchParams() {
+  PipelineParams params;
+  params.budget.max_points = 0;
+  return params;
+}
+
+// A codebook trained once on other synthetic shapes (fixed seeds: the same every run).
+const Codebook& BenchCodebook() {
+  static const Codebook codebook = [] {
+    const PipelineParams params = BenchParams();
+    std::vector<DescriptorMatrix> parts;
+    Eigen::Index rows = 0;
+    for (const Cloud& c : {test::MakeSphere(2000), test::MakeBoxSurface(2000), test::MakeTorus(2000)}) {
+      auto local = ComputeLocalFeatures(c, params);
+      rows += local->descriptors.rows();
+      parts.push_back(std::move(local->descriptors));
+    }
+    DescriptorMatrix all(rows, kFpfhColumns);
+    Eigen::Index at = 0;
+    for (const auto& p : parts) {
+      all.middleRows(at, p.rows()) = p;
+      at += p.rows();
+    }
+    return *TrainCodebook(all, {});
+  }();
+  return codebook;
+}
+
+void BM_GshPipeline(benchmark::State& state) {
+  const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
+  const PipelineParams params = BenchParams();
+  const Codebook& codebook = BenchCodebook();
+  for (auto _ : state) {
+    auto d = ComputeDescriptor(cloud, DescriptorKind::kGsh, &codebook, params);
+    if (!d) return state.SkipWithError(d.error().message.c_str());
+    benchmark::DoNotOptimize(d->values.data());
+    for (const auto& stage : d->diagnostics.stages) state.counters[stage.stage] = stage.milliseconds;
+  }
+}
+BENCHMARK(BM_GshPipeline)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
+
+void BM_PclReferenceStages(benchmark::State& state) {
+  const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
+  const PipelineParams params = BenchParams();
+  const float spacing = *EstimatePointSpacing(cloud, params.spacing);
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
+  for (const auto& p : cloud.points) xyz->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+  for (auto _ : state) {
+    auto tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>();
+    tree->setInputCloud(xyz);
+    pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
+    ne.setInputCloud(xyz);
+    ne.setSearchMethod(tree);
+    ne.setRadiusSearch(params.normals.SearchRadius(spacing));
+    pcl::PointCloud<pcl::Normal>::Ptr normals(new pcl::PointCloud<pcl::Normal>);
+    ne.compute(*normals);
+
+    pcl::FPFHEstimation<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> fpfh;
+    fpfh.setInputCloud(xyz);
+    fpfh.setInputNormals(normals);
+    fpfh.setSearchMethod(tree);
+    fpfh.setRadiusSearch(params.fpfh.SearchRadius(spacing));
+    pcl::PointCloud<pcl::FPFHSignature33> features;
+    fpfh.compute(features);
+
+    pcl::PointCloud<pcl::PointNormal>::Ptr with_normals(new pcl::PointCloud<pcl::PointNormal>);
+    pcl::concatenateFields(*xyz, *normals, *with_normals);
+    auto tree2 = std::make_shared<pcl::search::KdTree<pcl::PointNormal>>();
+    tree2->setInputCloud(with_normals);
+    pcl::GreedyProjectionTriangulation<pcl::PointNormal> gp3;
+    gp3.setSearchRadius(params.surface.SearchRadius(spacing));
+    gp3.setMu(params.surface.mu);
+    gp3.setMaximumNearestNeighbors(params.surface.max_nearest_neighbors);
+    gp3.setMaximumSurfaceAngle(params.surface.max_surface_angle_deg * static_cast<float>(M_PI) / 180.0f);
+    gp3.setMinimumAngle(params.surface.min_angle_deg * static_cast<float>(M_PI) / 180.0f);
+    gp3.setMaximumAngle(params.surface.max_angle_deg * static_cast<float>(M_PI) / 180.0f);
+    gp3.setNormalConsistency(params.surface.normal_consistency);
+    gp3.setInputCloud(with_normals);
+    gp3.setSearchMethod(tree2);
+    std::vector<pcl::Vertices> polygons;
+    gp3.reconstruct(polygons);
+    benchmark::DoNotOptimize(polygons.data());
+    benchmark::DoNotOptimize(features.data());
+  }
+}
+BENCHMARK(BM_PclReferenceStages)->Arg(2000)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace gsh

@@ -1,0 +1,211 @@
+#include "gsh/pipeline.h"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include <gtest/gtest.h>
+
+#include "support/synthetic_shapes.h"
+
+namespace gsh {
+namespace {
+
+using namespace gsh::test;
+
+float L1(const std::vector<float>& a, const std::vector<float>& b) {
+  float sum = 0.0f;
+  for (std::size_t i = 0; i < a.size(); ++i) sum += std::abs(a[i] - b[i]);
+  return sum;
+}
+
+class PipelineTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    PipelineParams params;
+    DescriptorMatrix all;
+    std::vector<Cloud> training = {MakeSphere(1500), MakeBoxSurface(1500), MakeCylinder(1500), MakeTorus(1500)};
+    std::vector<DescriptorMatrix> parts;
+    Eigen::Index rows = 0;
+    for (const auto& cloud : training) {
+      auto local = ComputeLocalFeatures(cloud, params);
+      ASSERT_TRUE(local) << local.error().message;
+      rows += local->descriptors.rows();
+      parts.push_back(std::move(local->descriptors));
+    }
+    all.resize(rows, kFpfhColumns);
+    Eigen::Index at = 0;
+    for (const auto& part : parts) {
+      all.middleRows(at, part.rows()) = part;
+      at += part.rows();
+    }
+    auto codebook = TrainCodebook(all, CodebookParams{});
+    ASSERT_TRUE(codebook) << codebook.error().message;
+    codebook_ = new Codebook(std::move(*codebook));
+  }
+  static void TearDownTestSuite() { delete codebook_; }
+
+  static Descriptor Compute(const Cloud& cloud, DescriptorKind kind = DescriptorKind::kGsh,
+                            const PipelineParams& params = {}) {
+    auto d = ComputeDescriptor(cloud, kind, codebook_, params);
+    EXPECT_TRUE(d) << DescriptorKindName(kind) << ": " << d.error().message;
+    return d ? std::move(*d) : Descriptor{};
+  }
+
+  static Codebook* codebook_;
+};
+
+Codebook* PipelineTest::codebook_ = nullptr;
+
+TEST_F(PipelineTest, GshShapeAndRowSums) {
+  const Descriptor d = Compute(MakeTorus(2000));
+  ASSERT_EQ(d.rows, NumTypePairs(7));  // 28 type pairs
+  ASSERT_EQ(d.cols, 10);
+  ASSERT_EQ(d.values.size(), 280u);
+  int populated = 0;
+  for (int r = 0; r < d.rows; ++r) {
+    const float sum = std::accumulate(d.values.begin() + r * d.cols, d.values.begin() + (r + 1) * d.cols, 0.0f);
+    ASSERT_TRUE(std::abs(sum - 1.0f) < 1e-5f || sum == 0.0f) << "row " << r << " sums to " << sum;
+    populated += sum > 0.0f;
+  }
+  EXPECT_GT(populated, 1);
+  EXPECT_EQ(d.labels.size(), 2000u);
+  EXPECT_EQ(d.diagnostics.points_used, 2000u);
+  EXPECT_GT(d.diagnostics.max_geodesic_hops, 5);
+  EXPECT_GT(d.diagnostics.surface.triangles, 1000);
+  std::vector<std::string> stages;
+  for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
+  EXPECT_EQ(stages, (std::vector<std::string>{"budget", "spacing", "normals", "local_features", "assign",
+                                              "triangulate", "surface_graph", "geodesics", "gsh"}));
+}
+
+TEST_F(PipelineTest, EveryKindGivesAFiniteDescriptorOfItsSize) {
+  const Cloud cloud = MakeEllipsoidView(1500, Eigen::Vector3f(1.0f, 0.7f, 0.5f), Eigen::Vector3f(0, 0, 1));
+  const std::pair<DescriptorKind, int> kinds[] = {{DescriptorKind::kGsh, 280},   {DescriptorKind::kBow, 7},
+                                                  {DescriptorKind::kVfh, kVfhSize}, {DescriptorKind::kEsf, kEsfSize},
+                                                  {DescriptorKind::kGfpfh, kGfpfhSize}};
+  for (const auto& [kind, size] : kinds) {
+    const Descriptor d = Compute(cloud, kind);
+    ASSERT_EQ(static_cast<int>(d.values.size()), size) << DescriptorKindName(kind);
+    for (float v : d.values) ASSERT_TRUE(std::isfinite(v) && v >= 0.0f) << DescriptorKindName(kind);
+  }
+}
+
+TEST_F(PipelineTest, WeightedGeodesicsGiveTheSameShape) {
+  PipelineParams params;
+  params.weighted_geodesics = true;
+  const Descriptor d = Compute(MakeTorus(1500), DescriptorKind::kGsh, params);
+  EXPECT_EQ(d.rows, 28);
+  EXPECT_EQ(d.cols, 10);
+  EXPECT_GT(d.diagnostics.max_geodesic_length, 0.0);
+}
+
+// GP3 and the budget depend on point order and on float rounding, so invariance is approximate;
+// the tolerance is relative to how far apart two different shapes are.
+TEST_F(PipelineTest, GshInvariantToRigidMotionScaleAndOrder) {
+  const Cloud torus = MakeTorus(2000);
+  const Descriptor base = Compute(torus);
+  const Descriptor other = Compute(MakeBoxSurface(2000));
+  const float between_shapes = L1(base.values, other.values);
+  ASSERT_GT(between_shapes, 1.0f);
+  const Cloud variants[] = {
+      Transformed(torus, RandomRotation(3), Eigen::Vector3f(5, -2, 7)),
+      Scaled(torus, 0.01f),
+      Scaled(torus, 100.0f),
+      Permuted(torus, RandomPermutation(static_cast<int>(torus.size()), 11)),
+  };
+  for (const auto& variant : variants) {
+    const Descriptor d = Compute(variant);
+    EXPECT_LT(L1(base.values, d.values), 0.25f * between_shapes);
+  }
+}
+
+TEST_F(PipelineTest, DegenerateInputsFailFastWithClearErrors) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  Cloud with_nan = MakeSphere(200);
+  with_nan.points[17].y() = nan;
+  Cloud with_inf = MakeSphere(200);
+  with_inf.points[3].x() = inf;
+  Cloud identical;
+  identical.points.assign(100, Eigen::Vector3f(1, 2, 3));
+  Cloud huge = MakeSphere(200, 1e30f);
+  Cloud two;
+  two.points = {{0, 0, 0}, {1, 0, 0}};
+  Cloud three = two;
+  three.points.emplace_back(0, 1, 0);
+  const std::pair<const char*, Cloud> cases[] = {
+      {"empty", Cloud{}},      {"one point", Cloud{{{0, 0, 0}}, {}}}, {"two points", two},
+      {"three points", three}, {"collinear", MakeLine(100)},          {"identical", identical},
+      {"NaN", with_nan},       {"Inf", with_inf},                     {"1e30", huge},
+  };
+  for (const auto& [name, cloud] : cases) {
+    for (auto kind : {DescriptorKind::kGsh, DescriptorKind::kBow, DescriptorKind::kVfh, DescriptorKind::kEsf,
+                      DescriptorKind::kGfpfh}) {
+      const auto start = std::chrono::steady_clock::now();
+      auto d = ComputeDescriptor(cloud, kind, codebook_);
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      ASSERT_FALSE(d) << name << " accepted by " << DescriptorKindName(kind);
+      EXPECT_TRUE(d.error().code == ErrorCode::kInvalidArgument || d.error().code == ErrorCode::kFailedPrecondition)
+          << name << ": " << d.error().message;
+      EXPECT_FALSE(d.error().message.empty());
+      EXPECT_LT(seconds, 5.0) << name << " (generous bound: a hang, not a speed check)";
+    }
+  }
+  auto nan_error = ComputeDescriptor(with_nan, DescriptorKind::kGsh, codebook_);
+  EXPECT_NE(nan_error.error().message.find("point 17"), std::string::npos) << nan_error.error().message;
+}
+
+TEST_F(PipelineTest, CoplanarPatchIsAValidObject) {
+  for (auto kind : {DescriptorKind::kGsh, DescriptorKind::kVfh, DescriptorKind::kEsf}) {
+    auto d = ComputeDescriptor(MakePlanePatch(800), kind, codebook_);
+    EXPECT_TRUE(d) << DescriptorKindName(kind) << ": " << d.error().message;
+  }
+}
+
+TEST_F(PipelineTest, CodebookRequiredAndMustMatchTheLocalFeature) {
+  auto missing = ComputeDescriptor(MakeSphere(500), DescriptorKind::kGsh, nullptr);
+  ASSERT_FALSE(missing);
+  EXPECT_EQ(missing.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_TRUE(ComputeDescriptor(MakeSphere(500), DescriptorKind::kEsf, nullptr));
+  PipelineParams rsd;
+  rsd.local_feature = LocalFeature::kRsd;  // 2 columns against a 33-column codebook
+  auto mismatch = ComputeDescriptor(MakeSphere(500), DescriptorKind::kGsh, codebook_, rsd);
+  ASSERT_FALSE(mismatch);
+  EXPECT_NE(mismatch.error().message.find("assign"), std::string::npos) << mismatch.error().message;
+}
+
+TEST_F(PipelineTest, StopCheckAbandonsTheWorkBetweenStages) {
+  int calls = 0;
+  const StopCheck stop = [&]() -> Status {
+    if (++calls > 3) return MakeError(ErrorCode::kDeadlineExceeded, "deadline passed");
+    return {};
+  };
+  auto d = ComputeDescriptor(MakeTorus(1500), DescriptorKind::kGsh, codebook_, {}, stop);
+  ASSERT_FALSE(d);
+  EXPECT_EQ(d.error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_EQ(calls, 4);
+}
+
+TEST_F(PipelineTest, BudgetBoundsThePointsUsed) {
+  PipelineParams params;
+  params.budget.max_points = 1000;
+  const Descriptor d = Compute(MakeSphere(5000), DescriptorKind::kGsh, params);
+  EXPECT_EQ(d.diagnostics.points_in, 5000u);
+  EXPECT_EQ(d.diagnostics.points_used, 1000u);
+  EXPECT_EQ(d.labels.size(), 1000u);
+}
+
+TEST(PipelineParamsTest, DefaultsValidateAndBadValuesDoNot) {
+  EXPECT_TRUE(ValidatePipelineParams({}));
+  PipelineParams bad;
+  bad.gsh.num_bins = 0;
+  EXPECT_FALSE(ValidatePipelineParams(bad));
+  PipelineParams tiny_budget;
+  tiny_budget.budget.max_points = 2;
+  EXPECT_FALSE(ValidatePipelineParams(tiny_budget));
+}
+
+}  // namespace
+}  // namespace gsh

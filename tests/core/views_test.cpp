@@ -1,0 +1,491 @@
+#include "gsh/views.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <numbers>
+#include <set>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "support/synthetic_shapes.h"
+
+namespace gsh {
+namespace {
+
+constexpr int kPoints = 8000;
+
+std::vector<char> Mask(const std::vector<int>& indices, std::size_t n) {
+  std::vector<char> mask(n, 0);
+  for (int i : indices) mask[static_cast<std::size_t>(i)] = 1;
+  return mask;
+}
+
+std::vector<int> Visible(const Cloud& cloud, const Eigen::Vector3f& camera, const HprParams& params = {}) {
+  auto visible = HiddenPointRemoval(cloud, camera, params);
+  EXPECT_TRUE(visible) << visible.error().message;
+  return visible ? *visible : std::vector<int>{};
+}
+
+Eigen::Vector3f Camera(const Cloud& cloud, const Viewpoint& viewpoint, const ViewParams& params = {}) {
+  auto camera = CameraPosition(cloud, viewpoint, params);
+  EXPECT_TRUE(camera) << camera.error().message;
+  return camera ? *camera : Eigen::Vector3f::Zero();
+}
+
+// Exact visibility on MakeTorus's torus (major 1, minor 0.3): p faces the camera and the segment
+// camera -> p stays outside the solid torus until p.
+bool TorusVisible(const Eigen::Vector3f& camera, const Eigen::Vector3f& point, const Eigen::Vector3f& normal) {
+  if (normal.dot(camera - point) <= 0.0f) return false;
+  const Eigen::Vector3d c = camera.cast<double>();
+  const Eigen::Vector3d q = point.cast<double>();
+  constexpr int kSteps = 2000;
+  for (int k = 0; k < kSteps; ++k) {
+    const Eigen::Vector3d x = c + (static_cast<double>(k) / kSteps) * (q - c);
+    if ((q - x).norm() < 0.02) break;
+    const double radial = std::hypot(x.x(), x.y()) - 1.0;
+    if (radial * radial + x.z() * x.z() < 0.09) return false;
+  }
+  return true;
+}
+
+TEST(PaperViewpoints, AreTheEightOfSectionVA) {
+  const std::vector<Viewpoint> views = PaperViewpoints();
+  ASSERT_EQ(views.size(), 8u);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    EXPECT_EQ(views[i].elevation_deg, i < 4 ? 30.0f : 60.0f);
+    EXPECT_EQ(views[i].azimuth_deg, 90.0f * static_cast<float>(i % 4));
+  }
+}
+
+TEST(AzimuthReference, IsTheLeastAlignedAxisMadeOrthogonal) {
+  EXPECT_TRUE(AzimuthReference(Eigen::Vector3f::UnitZ()).isApprox(Eigen::Vector3f::UnitX()));
+  EXPECT_TRUE(AzimuthReference(Eigen::Vector3f::UnitY()).isApprox(Eigen::Vector3f::UnitX()));
+  EXPECT_TRUE(AzimuthReference(Eigen::Vector3f::UnitX()).isApprox(Eigen::Vector3f::UnitY()));
+  const Eigen::Vector3f up = Eigen::Vector3f(1.0f, 2.0f, 3.0f);
+  const Eigen::Vector3f ref = AzimuthReference(up);
+  EXPECT_NEAR(ref.norm(), 1.0f, 1e-6f);
+  EXPECT_NEAR(ref.dot(up), 0.0f, 1e-6f);
+}
+
+TEST(CameraPosition, SitsOnTheSphereAroundTheBoxCentre) {
+  // Box centre (1, 2, 3) with points off-centre, so the centroid differs from it.
+  Cloud cloud = test::MakeBoxSurface(500, Eigen::Vector3f(2.0f, 1.0f, 1.0f));
+  for (auto& p : cloud.points) p += Eigen::Vector3f(1.0f, 2.0f, 3.0f);
+  cloud.points.push_back(Eigen::Vector3f(0.5f, 2.0f, 3.0f));  // inside: moves the centroid only
+  Eigen::Vector3f lo = cloud.points[0], hi = cloud.points[0];
+  for (const auto& p : cloud.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const Eigen::Vector3f centre = 0.5f * (lo + hi);
+  float radius = 0.0f;
+  for (const auto& p : cloud.points) radius = std::max(radius, (p - centre).norm());
+
+  ViewParams params;
+  params.distance_factor = 4.0f;
+  const Eigen::Vector3f camera = Camera(cloud, {30.0f, 90.0f}, params);
+  const Eigen::Vector3f offset = camera - centre;
+  EXPECT_NEAR(offset.norm(), 4.0f * radius, 1e-4f);
+  EXPECT_NEAR(offset.z() / offset.norm(), 0.5f, 1e-5f);  // sin 30: elevation above the xy plane
+  EXPECT_NEAR(offset.x(), 0.0f, 1e-4f);                   // azimuth 90 from +x is +y
+  EXPECT_GT(offset.y(), 0.0f);
+
+  params.up = Eigen::Vector3f::UnitY();
+  const Eigen::Vector3f top = Camera(cloud, {90.0f, 0.0f}, params) - centre;
+  EXPECT_TRUE(top.normalized().isApprox(Eigen::Vector3f::UnitY(), 1e-5f));
+  const Eigen::Vector3f side = Camera(cloud, {0.0f, 90.0f}, params) - centre;
+  EXPECT_TRUE(side.normalized().isApprox(-Eigen::Vector3f::UnitZ(), 1e-5f));  // up y: 90 is y x x = -z
+}
+
+TEST(CameraPosition, MovesWithTheObject) {
+  const Cloud cloud = test::MakeTorus(1000);
+  const Cloud moved = test::Transformed(cloud, Eigen::Matrix3f::Identity(), Eigen::Vector3f(10, -5, 2), 3.0f);
+  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+    const Eigen::Vector3f expected = 3.0f * Camera(cloud, viewpoint) + Eigen::Vector3f(10, -5, 2);
+    EXPECT_TRUE(Camera(moved, viewpoint).isApprox(expected, 1e-5f));
+  }
+}
+
+TEST(HiddenPointRemoval, SeesTheNearHalfOfASphereFromFarAway) {
+  const Cloud sphere = test::MakeSphere(kPoints, 1.0f);
+  ViewParams params;
+  params.distance_factor = 1000.0f;
+  const Eigen::Vector3f camera = Camera(sphere, {30.0f, 20.0f}, params);
+  const Eigen::Vector3f towards = camera.normalized();
+  const std::vector<int> visible = Visible(sphere, camera, params.hpr);
+  const double fraction = static_cast<double>(visible.size()) / kPoints;
+  EXPECT_GT(fraction, 0.47);
+  EXPECT_LT(fraction, 0.53);
+  EXPECT_TRUE(std::is_sorted(visible.begin(), visible.end()));
+  const std::vector<char> mask = Mask(visible, sphere.size());
+  for (std::size_t i = 0; i < sphere.size(); ++i) {
+    const float facing = sphere.points[i].dot(towards);  // cosine to the camera direction
+    if (mask[i]) {
+      EXPECT_GT(facing, -0.1f) << "visible point " << i << " faces away";
+    }
+    if (facing < -0.1f) {
+      EXPECT_FALSE(mask[i]) << "far-side point " << i;
+    }
+    if (facing > 0.1f) {
+      EXPECT_TRUE(mask[i]) << "near-side point " << i << " hidden";
+    }
+  }
+}
+
+TEST(HiddenPointRemoval, MatchesTheExactCapOfANearbySphere) {
+  // From distance d the visible cap is cos(angle) > r / d: (1 - r/d) / 2 of the sphere (40% at 5).
+  const Cloud sphere = test::MakeSphere(kPoints, 2.0f, Eigen::Vector3f(1, 2, 3));
+  const Eigen::Vector3f centre(1, 2, 3);
+  const Eigen::Vector3f camera = Camera(sphere, {60.0f, 200.0f});
+  const Eigen::Vector3f towards = (camera - centre).normalized();
+  const float cutoff = 2.0f / (camera - centre).norm();
+  const std::vector<char> mask = Mask(Visible(sphere, camera), sphere.size());
+  int wrong = 0;
+  for (std::size_t i = 0; i < sphere.size(); ++i) {
+    const float facing = (sphere.points[i] - centre).normalized().dot(towards);
+    if (facing > cutoff + 0.05f) {
+      EXPECT_TRUE(mask[i]) << i;
+    }
+    if (facing < cutoff - 0.1f) {
+      EXPECT_FALSE(mask[i]) << i;
+    }
+    wrong += (facing > cutoff) != (mask[i] != 0);
+  }
+  EXPECT_LT(wrong, kPoints / 50);  // only a thin rim at the silhouette
+}
+
+TEST(HiddenPointRemoval, HidesTheFacesOfABoxThatPointAway) {
+  const Cloud box = test::MakeBoxSurface(kPoints);
+  const Eigen::Vector3f camera = Camera(box, {30.0f, 20.0f});  // sees +x, +y, +z
+  const std::vector<char> mask = Mask(Visible(box, camera), box.size());
+  const Eigen::Vector3f half = Eigen::Vector3f(1.0f, 0.6f, 0.4f) / 2.0f;
+  int far_face = 0, near_face = 0, near_visible = 0;
+  for (std::size_t i = 0; i < box.size(); ++i) {
+    const Eigen::Vector3f& p = box.points[i];
+    const Eigen::Vector3f& n = box.normals[i];
+    // Away from the edges, where the silhouette rim is.
+    const Eigen::Vector3f margin = half - p.cwiseAbs();
+    const bool interior = (margin.array() > 0.03f || n.cwiseAbs().array() > 0.5f).all();
+    if (!interior) continue;
+    if (n.dot(camera - p) < 0.0f) {
+      ++far_face;
+      EXPECT_FALSE(mask[i]) << "point " << i << " on a face pointing away";
+    } else {
+      ++near_face;
+      near_visible += mask[i];
+    }
+  }
+  EXPECT_GT(far_face, kPoints / 3);
+  EXPECT_GE(near_visible, near_face * 99 / 100);  // a plane seen from one side is all visible
+}
+
+TEST(HiddenPointRemoval, HidesTheInnerFarPartOfATorusSeenFromTheSide) {
+  const Cloud torus = test::MakeTorus(kPoints);
+  const Eigen::Vector3f camera = Camera(torus, {0.0f, 0.0f});  // on the +x axis
+  const std::vector<char> mask = Mask(Visible(torus, camera), torus.size());
+  int inner_far = 0, inner_far_visible = 0, truth = 0, agree = 0;
+  for (std::size_t i = 0; i < torus.size(); ++i) {
+    const Eigen::Vector3f& p = torus.points[i];
+    const Eigen::Vector3f& n = torus.normals[i];
+    // The far tube's inner wall faces the camera through the hole but lies behind the near tube.
+    if (p.x() < -0.2f && std::hypot(p.x(), p.y()) < 1.0f && n.dot(camera - p) > 0.0f) {
+      ++inner_far;
+      inner_far_visible += mask[i];
+    }
+    const bool visible = TorusVisible(camera, p, n);
+    truth += visible;
+    agree += visible == (mask[i] != 0);
+  }
+  EXPECT_GT(inner_far, 200);
+  EXPECT_LE(inner_far_visible, inner_far / 50);
+  EXPECT_GT(truth, kPoints / 5);
+  EXPECT_GT(agree, kPoints * 97 / 100);  // against ray casting: only silhouette rims differ
+}
+
+TEST(HiddenPointRemoval, SeesIntoTheTorusHoleFromAbove) {
+  // At the paper's 60 degrees the inner wall of the far side shows through the hole: a
+  // concavity HPR must not drop wholesale (what a too-small gamma does).
+  const Cloud torus = test::MakeTorus(kPoints);
+  const Eigen::Vector3f camera = Camera(torus, {60.0f, 0.0f});
+  const std::vector<char> mask = Mask(Visible(torus, camera), torus.size());
+  int truth = 0, found = 0, wrong = 0;
+  for (std::size_t i = 0; i < torus.size(); ++i) {
+    const bool visible = TorusVisible(camera, torus.points[i], torus.normals[i]);
+    const bool inner_far = torus.points[i].x() < -0.2f && std::hypot(torus.points[i].x(), torus.points[i].y()) < 1.0f;
+    if (visible && inner_far) {
+      ++truth;
+      found += mask[i];
+    }
+    wrong += visible != (mask[i] != 0);
+  }
+  EXPECT_GT(truth, 200);
+  EXPECT_GT(found, truth * 9 / 10);
+  EXPECT_LT(wrong, kPoints / 25);
+}
+
+TEST(RenderPaperViews, GiveEightDifferentViewsCoveringMostOfASphere) {
+  const Cloud sphere = test::MakeSphere(kPoints);
+  std::set<std::vector<int>> distinct;
+  std::vector<char> covered(sphere.size(), 0);
+  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+    const std::vector<int> visible = Visible(sphere, Camera(sphere, viewpoint));
+    EXPECT_GT(visible.size(), kPoints / 3);
+    for (int i : visible) covered[static_cast<std::size_t>(i)] = 1;
+    distinct.insert(visible);
+  }
+  EXPECT_EQ(distinct.size(), 8u);
+  // Each camera sees a cap of half-angle acos(1/5) = 78 degrees around elevations 30 and 60:
+  // all but the bottom, about 13% of the sphere.
+  const auto union_size = std::count(covered.begin(), covered.end(), 1);
+  EXPECT_GT(union_size, kPoints * 8 / 10);
+  EXPECT_LT(union_size, kPoints * 95 / 100);
+
+  auto views = RenderPaperViews(sphere);
+  ASSERT_TRUE(views) << views.error().message;
+  ASSERT_EQ(views->size(), 8u);
+  for (std::size_t k = 0; k < views->size(); ++k) {
+    auto one = RenderPartialView(sphere, PaperViewpoints()[k]);
+    ASSERT_TRUE(one);
+    EXPECT_EQ((*views)[k].points, one->points);
+  }
+}
+
+TEST(RenderPartialView, KeepsTheVisiblePointsWithTheirNormals) {
+  const Cloud torus = test::MakeTorus(2000);
+  const Viewpoint viewpoint{30.0f, 90.0f};
+  const std::vector<int> visible = Visible(torus, Camera(torus, viewpoint));
+  auto view = RenderPartialView(torus, viewpoint);
+  ASSERT_TRUE(view) << view.error().message;
+  ASSERT_EQ(view->size(), visible.size());
+  ASSERT_TRUE(view->HasNormals());
+  for (std::size_t k = 0; k < visible.size(); ++k) {
+    EXPECT_EQ(view->points[k], torus.points[static_cast<std::size_t>(visible[k])]);
+    EXPECT_EQ(view->normals[k], torus.normals[static_cast<std::size_t>(visible[k])]);
+  }
+  Cloud bare = torus;
+  bare.normals.clear();
+  auto bare_view = RenderPartialView(bare, viewpoint);
+  ASSERT_TRUE(bare_view);
+  EXPECT_EQ(bare_view->points, view->points);
+  EXPECT_TRUE(bare_view->normals.empty());
+}
+
+TEST(RenderPaperViews, SamplesAMeshOnceAndViewsIt) {
+  Mesh cube;
+  for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1 ? 1.0f : 0.0f, i & 2 ? 1.0f : 0.0f, i & 4 ? 1.0f : 0.0f);
+  cube.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                    {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  auto views = RenderPaperViews(cube);
+  ASSERT_TRUE(views) << views.error().message;
+  ASSERT_EQ(views->size(), 8u);
+  auto dense = SampleSurface(cube, {.num_points = kDenseViewSamples});
+  ASSERT_TRUE(dense);
+  for (std::size_t k = 0; k < views->size(); ++k) {
+    auto expected = RenderPartialView(*dense, PaperViewpoints()[k]);
+    ASSERT_TRUE(expected);
+    EXPECT_EQ((*views)[k].points, expected->points);
+    EXPECT_TRUE((*views)[k].HasNormals());
+    // Every paper camera lies in a plane of the cube's symmetry through two faces' normals (the
+    // azimuths are multiples of 90), so it sees the top and one side face: a third of the area.
+    EXPECT_GT((*views)[k].size(), kDenseViewSamples * 30 / 100);
+    EXPECT_LT((*views)[k].size(), kDenseViewSamples * 37 / 100);
+  }
+}
+
+// Which points are visible depends on the camera relative to the object, not on units or place.
+class ViewInvariance : public ::testing::TestWithParam<int> {};
+
+Cloud Shape(int which) {
+  switch (which) {
+    case 0: return test::MakeSphere(4000);
+    case 1: return test::MakeBoxSurface(4000);
+    default: return test::MakeTorus(4000);
+  }
+}
+
+TEST_P(ViewInvariance, ScaleAndTranslation) {
+  const Cloud object = Shape(GetParam());
+  for (const float scale : {0.001f, 3.7f, 250.0f, 0.125f, 64.0f}) {
+    // A power-of-two scale without a shift moves every float exactly: the same indices. Otherwise
+    // rounding of the moved points may tip a point lying on a hull facet (1 in 30000 here).
+    const bool exact = scale == 0.125f || scale == 64.0f;
+    const Eigen::Vector3f shift = exact ? Eigen::Vector3f(Eigen::Vector3f::Zero()) : Eigen::Vector3f(Eigen::Vector3f(40, -7, 13) * scale);
+    const Cloud moved = test::Transformed(object, Eigen::Matrix3f::Identity(), shift, scale);
+    for (const Viewpoint& viewpoint : PaperViewpoints()) {
+      const std::vector<int> a = Visible(object, Camera(object, viewpoint));
+      const std::vector<int> b = Visible(moved, Camera(moved, viewpoint));
+      std::vector<int> differ;
+      std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(differ));
+      EXPECT_LE(differ.size(), exact ? 0u : a.size() / 1000) << "scale " << scale << " azimuth " << viewpoint.azimuth_deg;
+    }
+  }
+}
+
+TEST_P(ViewInvariance, RotationWithTheCamera) {
+  const Cloud object = Shape(GetParam());
+  const Eigen::Matrix3f rotation = test::RandomRotation(7);
+  const Cloud rotated = test::Transformed(object, rotation);
+  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+    const Eigen::Vector3f camera = Camera(object, viewpoint);
+    const std::vector<int> a = Visible(object, camera);
+    const std::vector<int> b = Visible(rotated, rotation * camera);
+    std::vector<int> differ;
+    std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(differ));
+    EXPECT_EQ(differ.size(), 0u);
+  }
+}
+
+TEST_P(ViewInvariance, PointOrder) {
+  const Cloud object = Shape(GetParam());
+  const std::vector<int> order = test::RandomPermutation(static_cast<int>(object.size()), 3);
+  const Cloud shuffled = test::Permuted(object, order);
+  const Eigen::Vector3f camera = Camera(object, {30.0f, 45.0f});
+  const std::vector<char> a = Mask(Visible(object, camera), object.size());
+  const std::vector<char> b = Mask(Visible(shuffled, camera), object.size());
+  std::size_t differ = 0;
+  for (std::size_t k = 0; k < order.size(); ++k) differ += a[static_cast<std::size_t>(order[k])] != b[k];
+  EXPECT_EQ(differ, 0u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, ViewInvariance, ::testing::Values(0, 1, 2));
+
+TEST(HiddenPointRemoval, IsDeterministic) {
+  const Cloud torus = test::MakeTorus(kPoints);
+  const Eigen::Vector3f camera = Camera(torus, {60.0f, 270.0f});
+  const std::vector<int> first = Visible(torus, camera);
+  for (int run = 0; run < 3; ++run) EXPECT_EQ(Visible(torus, camera), first);
+}
+
+TEST(HiddenPointRemoval, DuplicatesShareTheirVerdict) {
+  const Cloud sphere = test::MakeSphere(2000);
+  Cloud doubled = test::Concatenated(sphere, sphere);
+  const Eigen::Vector3f camera = Camera(sphere, {30.0f, 0.0f});
+  const std::vector<int> once = Visible(sphere, camera);
+  std::vector<int> expected = once;
+  for (int i : once) expected.push_back(i + 2000);
+  EXPECT_EQ(Visible(doubled, camera), expected);
+}
+
+TEST(HiddenPointRemoval, SeesAllOfAFlatPatchFromAbove) {
+  const Cloud patch = test::MakePlanePatch(1000);
+  EXPECT_EQ(Visible(patch, Eigen::Vector3f(0.3f, -0.2f, 2.0f)).size(), 1000u);
+}
+
+TEST(HiddenPointRemoval, TakesTensOfMillisecondsFor8000Points) {
+  const Cloud torus = test::MakeTorus(kPoints);
+  const Eigen::Vector3f camera = Camera(torus, {30.0f, 0.0f});
+  double best_ms = std::numeric_limits<double>::infinity();
+  for (int run = 0; run < 5; ++run) {
+    const auto start = std::chrono::steady_clock::now();
+    const std::vector<int> visible = Visible(torus, camera);
+    best_ms = std::min(best_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    ASSERT_FALSE(visible.empty());
+  }
+  RecordProperty("hpr_8000_points_ms", std::to_string(best_ms));
+  EXPECT_LT(best_ms, 250.0);  // loose: other builds share the machine
+}
+
+// Every error comes back as a value, at once (no qhull call on a rejected input).
+void ExpectError(const Result<std::vector<int>>& result, ErrorCode code, std::chrono::steady_clock::time_point start) {
+  ASSERT_FALSE(result);
+  EXPECT_EQ(result.error().code, code) << result.error().message;
+  EXPECT_FALSE(result.error().message.empty());
+  const std::chrono::duration<double, std::milli> elapsed = std::chrono::steady_clock::now() - start;
+  EXPECT_LT(elapsed.count(), 100.0);
+}
+
+TEST(HiddenPointRemovalErrors, BadInputs) {
+  const Cloud sphere = test::MakeSphere(1000);
+  const Eigen::Vector3f camera(0.0f, 0.0f, 5.0f);
+  auto start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(Cloud{}, camera), ErrorCode::kInvalidArgument, start);
+
+  Cloud three;
+  three.points = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(three, camera), ErrorCode::kFailedPrecondition, start);
+
+  Cloud nan = sphere;
+  nan.points[10].y() = std::numeric_limits<float>::quiet_NaN();
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(nan, camera), ErrorCode::kInvalidArgument, start);
+
+  Cloud huge = sphere;
+  huge.points[3].x() = 1e30f;
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(huge, camera), ErrorCode::kInvalidArgument, start);
+
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(sphere, Eigen::Vector3f(0.0f, std::numeric_limits<float>::infinity(), 0.0f)),
+              ErrorCode::kInvalidArgument, start);
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(sphere, Eigen::Vector3f(0.0f, 0.0f, 1e20f)), ErrorCode::kInvalidArgument, start);
+
+  for (const float gamma : {0.0f, -1.0f, 6.5f, std::numeric_limits<float>::quiet_NaN()}) {
+    start = std::chrono::steady_clock::now();
+    ExpectError(HiddenPointRemoval(sphere, camera, {.radius_exponent = gamma}), ErrorCode::kInvalidArgument, start);
+  }
+}
+
+TEST(HiddenPointRemovalErrors, BadCameras) {
+  const Cloud sphere = test::MakeSphere(1000);
+  auto start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(sphere, sphere.points[17]), ErrorCode::kFailedPrecondition, start);
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(sphere, Eigen::Vector3f(0.1f, 0.2f, -0.3f)), ErrorCode::kFailedPrecondition, start);
+  // Inside the torus's hole is outside the object but inside its convex hull.
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(test::MakeTorus(1000), Eigen::Vector3f::Zero()), ErrorCode::kFailedPrecondition,
+              start);
+}
+
+TEST(HiddenPointRemovalErrors, DegenerateGeometry) {
+  const Cloud patch = test::MakePlanePatch(500);
+  auto start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(patch, Eigen::Vector3f(3.0f, 1.0f, 0.0f)), ErrorCode::kFailedPrecondition, start);
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(test::MakeLine(100), Eigen::Vector3f(0.5f, 2.0f, 1.0f)),
+              ErrorCode::kFailedPrecondition, start);
+  Cloud same;
+  same.points.assign(50, Eigen::Vector3f(1.0f, 2.0f, 3.0f));
+  start = std::chrono::steady_clock::now();
+  ExpectError(HiddenPointRemoval(same, Eigen::Vector3f::Zero()), ErrorCode::kFailedPrecondition, start);
+}
+
+TEST(CameraPositionErrors, BadParametersAndObjects) {
+  const Cloud sphere = test::MakeSphere(100);
+  const auto expect = [](const Result<Eigen::Vector3f>& result, ErrorCode code) {
+    ASSERT_FALSE(result);
+    EXPECT_EQ(result.error().code, code) << result.error().message;
+  };
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  expect(CameraPosition(Cloud{}, {30.0f, 0.0f}), ErrorCode::kInvalidArgument);
+  for (const float factor : {1.0f, 0.5f, 2e4f, nan}) {
+    ViewParams params;
+    params.distance_factor = factor;
+    expect(CameraPosition(sphere, {30.0f, 0.0f}, params), ErrorCode::kInvalidArgument);
+  }
+  ViewParams zero_up;
+  zero_up.up = Eigen::Vector3f::Zero();
+  expect(CameraPosition(sphere, {30.0f, 0.0f}, zero_up), ErrorCode::kInvalidArgument);
+  ViewParams bad_gamma;
+  bad_gamma.hpr.radius_exponent = 0.0f;
+  expect(CameraPosition(sphere, {30.0f, 0.0f}, bad_gamma), ErrorCode::kInvalidArgument);
+  expect(CameraPosition(sphere, {91.0f, 0.0f}), ErrorCode::kInvalidArgument);
+  expect(CameraPosition(sphere, {nan, 0.0f}), ErrorCode::kInvalidArgument);
+  expect(CameraPosition(sphere, {30.0f, std::numeric_limits<float>::infinity()}), ErrorCode::kInvalidArgument);
+  Cloud same;
+  same.points.assign(10, Eigen::Vector3f(1.0f, 2.0f, 3.0f));
+  expect(CameraPosition(same, {30.0f, 0.0f}), ErrorCode::kFailedPrecondition);
+
+  auto view = RenderPartialView(same, {30.0f, 0.0f});
+  ASSERT_FALSE(view);
+  EXPECT_EQ(view.error().code, ErrorCode::kFailedPrecondition);
+  auto mesh_views = RenderPaperViews(Mesh{});
+  ASSERT_FALSE(mesh_views);
+  EXPECT_EQ(mesh_views.error().code, ErrorCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace gsh
