@@ -24,4 +24,5 @@ enable_testing()
 
 add_subdirectory(core)
 add_subdirectory(proto)
+add_subdirectory(models)
 add_subdirectory(tests)

@@ -4,15 +4,17 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(GRPCPP REQUIRED IMPORTED_TARGET grpc++)
 find_program(GSH_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
-set(GSH_PROTO ${CMAKE_CURRENT_SOURCE_DIR}/gsh/v1/gsh.proto)
+set(src ${CMAKE_CURRENT_SOURCE_DIR})
 set(out ${CMAKE_CURRENT_BINARY_DIR})
-set(generated ${out}/gsh/v1/gsh.pb.cc ${out}/gsh/v1/gsh.pb.h ${out}/gsh/v1/gsh.grpc.pb.cc ${out}/gsh/v1/gsh.grpc.pb.h)
+set(generated ${out}/gsh/v1/gsh.pb.cc ${out}/gsh/v1/gsh.pb.h ${out}/gsh/v1/gsh.grpc.pb.cc ${out}/gsh/v1/gsh.grpc.pb.h
+              ${out}/gsh/v1/bundle.pb.cc ${out}/gsh/v1/bundle.pb.h)
 add_custom_command(
   OUTPUT ${generated}
-  COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR} --cpp_out=${out} --grpc_out=${out}
-          --plugin=protoc-gen-grpc=${GSH_GRPC_CPP_PLUGIN} ${GSH_PROTO}
-  DEPENDS ${GSH_PROTO}
-  COMMENT "protoc gsh/v1/gsh.proto")
+  COMMAND protobuf::protoc --proto_path=${src} --cpp_out=${out} --grpc_out=${out}
+          --plugin=protoc-gen-grpc=${GSH_GRPC_CPP_PLUGIN} ${src}/gsh/v1/gsh.proto
+  COMMAND protobuf::protoc --proto_path=${src} --cpp_out=${out} ${src}/gsh/v1/bundle.proto
+  DEPENDS ${src}/gsh/v1/gsh.proto ${src}/gsh/v1/bundle.proto
+  COMMENT "protoc gsh/v1/gsh.proto gsh/v1/bundle.proto")
 
 add_library(gsh_proto STATIC ${generated})
 target_include_directories(gsh_proto SYSTEM PUBLIC ${out})

@@ -1,0 +1,70 @@
+#pragma once
+// The model bundle: one file holding everything the server needs to classify (pipeline
+// parameters, codebook, SVM, class names) and how it was made. This module alone reads and
+// writes it, so the trainer and the server cannot disagree.
+//
+// On disk: "GSHMODEL" (8 bytes) | format version (u32 LE) | CRC-32 of the payload (u32 LE) |
+// payload length (u64 LE) | payload (the gsh.v1.ModelBundle protobuf, proto/gsh/v1/bundle.proto).
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "gsh/baselines.h"
+#include "gsh/classifier.h"
+#include "gsh/codebook.h"
+#include "gsh/error.h"
+#include "gsh/pipeline.h"
+
+namespace gsh {
+
+inline constexpr std::uint32_t kBundleFormatVersion = 1;
+
+struct TrainingSummary {
+  std::string command_line;
+  std::string created_utc;
+  std::string data_dir;
+  std::string views;  // "complete", "partial" or "both"
+  std::map<std::string, int> objects_per_class;
+  std::map<std::string, int> samples_per_class;
+  double cv_accuracy = 0.0;  // cross-validation grouped by object instance
+  double cv_accuracy_std = 0.0;
+  int cv_folds = 0;
+  double chosen_c = 0.0;
+  double chosen_gamma_factor = 0.0;
+  std::string gsh_version;
+  std::map<std::string, std::string> notes;
+};
+
+struct ModelBundle {
+  std::string model_id;
+  std::vector<DescriptorKind> descriptors;  // the feature vector concatenates these, in order
+  PipelineParams pipeline;
+  std::optional<Codebook> codebook;  // present when a descriptor needs surface types
+  SvmModel svm;
+  std::vector<std::string> classes;  // name of SVM label i
+  TrainingSummary summary;
+};
+
+// Length of one descriptor's values under the bundle's parameters (GSH: pairs x bins).
+Result<int> DescriptorLength(DescriptorKind kind, const PipelineParams& params, const Codebook* codebook);
+
+// Checks that the parts agree: parameters valid, codebook present and valid where needed, the
+// SVM's dimension equal to the descriptors' total length and its classes to the names.
+Status ValidateBundle(const ModelBundle& bundle);
+
+std::string EncodeBundle(const ModelBundle& bundle);
+// `source` names the bytes' origin in error messages (a path).
+Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source = "bundle");
+
+// Writes atomically (a temporary file renamed into place) after validating.
+Status WriteBundle(const ModelBundle& bundle, const std::filesystem::path& path);
+// Fails with a clear message on a missing, truncated, corrupted, wrong-version or inconsistent
+// file.
+Result<ModelBundle> ReadBundle(const std::filesystem::path& path);
+
+}  // namespace gsh

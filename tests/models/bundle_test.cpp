@@ -1,0 +1,132 @@
+#include "gsh/bundle.h"
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+namespace gsh {
+namespace {
+
+// A small but complete bundle: BOW + ESF features, a 3-type codebook, a 2-class SVM trained on
+// separable synthetic histograms.
+ModelBundle SmallBundle() {
+  SilenceLibsvmOutput();
+  ModelBundle b;
+  b.model_id = "test-model";
+  b.descriptors = {DescriptorKind::kBow, DescriptorKind::kEsf};
+  Codebook codebook;
+  codebook.centres = DescriptorMatrix::Constant(3, kFpfhColumns, 1.0f);
+  codebook.centres.row(1).setConstant(2.0f);
+  codebook.centres.row(2).setConstant(3.0f);
+  b.codebook = codebook;
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+  for (int i = 0; i < 12; ++i) {
+    std::vector<float> f(3 + kEsfSize, 0.001f);
+    f[static_cast<std::size_t>(i % 2)] = 1.0f;
+    f[3 + static_cast<std::size_t>((i % 2) * 100 + i)] = 1.0f;
+    features.push_back(f);
+    labels.push_back(i % 2);
+    groups.push_back(i);
+  }
+  SvmTrainParams params;
+  params.kernel.block_sizes = {3, kEsfSize};
+  params.folds = 3;
+  auto svm = TrainSvm(features, labels, groups, params);
+  EXPECT_TRUE(svm) << svm.error().message;
+  b.svm = *svm;
+  b.classes = {"Bottle", "Mug"};
+  b.summary.command_line = "gsh-train --data x --out y";
+  b.summary.objects_per_class = {{"Bottle", 6}, {"Mug", 6}};
+  b.summary.cv_accuracy = 0.75;
+  b.summary.notes = {{"k", "v"}};
+  return b;
+}
+
+TEST(Bundle, RoundTripKeepsEverything) {
+  const ModelBundle original = SmallBundle();
+  ASSERT_TRUE(ValidateBundle(original)) << ValidateBundle(original).error().message;
+  const std::string bytes = EncodeBundle(original);
+  auto decoded = DecodeBundle(bytes);
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->model_id, original.model_id);
+  EXPECT_EQ(decoded->descriptors, original.descriptors);
+  EXPECT_EQ(decoded->classes, original.classes);
+  ASSERT_TRUE(decoded->codebook);
+  EXPECT_EQ(decoded->codebook->centres, original.codebook->centres);
+  EXPECT_EQ(decoded->svm.support_vectors, original.svm.support_vectors);
+  EXPECT_EQ(decoded->svm.coefficients, original.svm.coefficients);
+  EXPECT_EQ(decoded->svm.kernel.gammas, original.svm.kernel.gammas);
+  EXPECT_EQ(decoded->summary.command_line, original.summary.command_line);
+  EXPECT_EQ(decoded->summary.objects_per_class, original.summary.objects_per_class);
+  EXPECT_EQ(decoded->pipeline.gsh.num_bins, original.pipeline.gsh.num_bins);
+  EXPECT_EQ(decoded->pipeline.fpfh.radius_factor, original.pipeline.fpfh.radius_factor);
+  EXPECT_TRUE(EncodeBundle(*decoded) == bytes);  // every field survives, byte for byte
+  // And the model predicts the same.
+  const auto& sv = original.svm.support_vectors.front();
+  EXPECT_EQ(*PredictProbabilities(decoded->svm, sv), *PredictProbabilities(original.svm, sv));
+}
+
+TEST(Bundle, FileRoundTripAndMissingFile) {
+  const auto path = std::filesystem::temp_directory_path() / "gsh-bundle-test.gshm";
+  ASSERT_TRUE(WriteBundle(SmallBundle(), path));
+  auto read = ReadBundle(path);
+  ASSERT_TRUE(read) << read.error().message;
+  EXPECT_EQ(read->model_id, "test-model");
+  std::filesystem::remove(path);
+  auto missing = ReadBundle(path);
+  ASSERT_FALSE(missing);
+  EXPECT_EQ(missing.error().code, ErrorCode::kNotFound);
+}
+
+TEST(Bundle, EveryTruncationFails) {
+  const std::string bytes = EncodeBundle(SmallBundle());
+  for (std::size_t keep : {std::size_t{0}, std::size_t{7}, std::size_t{23}, std::size_t{24}, bytes.size() / 2,
+                           bytes.size() - 1}) {
+    auto r = DecodeBundle(bytes.substr(0, keep), "cut.gshm");
+    ASSERT_FALSE(r) << keep;
+    EXPECT_EQ(r.error().code, ErrorCode::kDataLoss) << r.error().message;
+    EXPECT_NE(r.error().message.find("cut.gshm"), std::string::npos);
+    EXPECT_NE(r.error().message.find("truncated"), std::string::npos) << r.error().message;
+  }
+}
+
+TEST(Bundle, EveryFlippedPayloadByteIsCaught) {
+  const std::string bytes = EncodeBundle(SmallBundle());
+  for (std::size_t at = 24; at < bytes.size(); at += 97) {
+    std::string corrupt = bytes;
+    corrupt[at] = static_cast<char>(corrupt[at] ^ 0x5A);
+    auto r = DecodeBundle(corrupt);
+    ASSERT_FALSE(r) << at;
+    EXPECT_NE(r.error().message.find("checksum"), std::string::npos) << r.error().message;
+  }
+}
+
+TEST(Bundle, WrongMagicAndWrongVersion) {
+  std::string bytes = EncodeBundle(SmallBundle());
+  std::string magic = bytes;
+  magic[0] = 'X';
+  EXPECT_NE(DecodeBundle(magic).error().message.find("not a gsh model bundle"), std::string::npos);
+  std::string version = bytes;
+  version[8] = 2;
+  auto r = DecodeBundle(version);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_NE(r.error().message.find("format version 2"), std::string::npos) << r.error().message;
+}
+
+TEST(Bundle, InconsistentPartsAreRejected) {
+  ModelBundle wrong_classes = SmallBundle();
+  wrong_classes.classes.push_back("Extra");
+  EXPECT_FALSE(ValidateBundle(wrong_classes));
+  EXPECT_FALSE(WriteBundle(wrong_classes, std::filesystem::temp_directory_path() / "never.gshm"));
+  ModelBundle no_codebook = SmallBundle();
+  no_codebook.codebook.reset();
+  EXPECT_NE(ValidateBundle(no_codebook).error().message.find("codebook"), std::string::npos);
+  ModelBundle wrong_dimension = SmallBundle();
+  wrong_dimension.descriptors = {DescriptorKind::kBow, DescriptorKind::kVfh};
+  EXPECT_NE(ValidateBundle(wrong_dimension).error().message.find("features"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace gsh
