@@ -37,6 +37,6 @@ endfunction()
 
 gsh_add_tests(core core gsh_core gsh::pcl_core)  # PCL: tests compare with it directly
 gsh_add_tests(io io gsh_io gsh::pcl_io)
-gsh_add_tests(models models gsh_models)
+gsh_add_tests(models models gsh_models gsh_io)
 gsh_add_tests(data data gsh_io gsh::pcl_io)
 add_subdirectory(bench)

@@ -1,0 +1,58 @@
+#pragma once
+// Training a model bundle from a labelled data set (issue 4): samples per object (a complete
+// cloud and/or the paper's 8 partial views of each mesh, point files as they are), local
+// features -> codebook, descriptors, then the chi^2 SVM with folds grouped by object instance.
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "gsh/bundle.h"
+#include "gsh/dataset.h"
+#include "gsh/error.h"
+#include "gsh/views.h"
+
+namespace gsh {
+
+enum class ViewMode { kComplete, kPartial, kBoth };
+
+// "complete", "partial", "both".
+std::string_view ViewModeName(ViewMode mode);
+// The inverse of ViewModeName; kInvalidArgument on any other name.
+Result<ViewMode> ParseViewMode(std::string_view name);
+// "gsh,esf" -> {kGsh, kEsf}; kInvalidArgument on an unknown, repeated or missing name.
+Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list);
+
+struct TrainOptions {
+  std::vector<DescriptorKind> descriptors = {DescriptorKind::kGsh};  // concatenated, in order
+  ViewMode views = ViewMode::kBoth;  // samples drawn from each mesh
+  std::size_t num_points = 2048;     // surface samples of a complete cloud
+  ViewParams view_params;            // partial views (of a kDenseViewSamples-point sampling)
+  PipelineParams pipeline;           // B is pipeline.gsh.num_bins
+  CodebookParams codebook;           // n_C is codebook.num_types; seed and threads set from below
+  SvmTrainParams svm;                // grids and folds; seed, threads and block sizes set from below
+  std::uint64_t seed = 1;            // sampling, codebook and folds
+  int threads = 0;                   // worker threads; 0 = std::thread::hardware_concurrency()
+  std::string command_line;          // recorded in the summary
+};
+
+struct TrainingProgress {
+  std::string_view step;  // "local features", "descriptors"
+  std::size_t done = 0;   // objects finished
+  std::size_t total = 0;  // objects in the step
+};
+
+// Called after each object of a long step, from the worker threads but never concurrently.
+using ProgressFn = std::function<void(const TrainingProgress&)>;
+
+// Trains on dataset.train. A sample whose pipeline fails (a degenerate view, an unreadable file)
+// is skipped and counted in summary.notes["skipped_samples"]; the run fails only on bad options,
+// no usable sample, or when the codebook or the SVM cannot be trained (e.g. a class left with
+// fewer than two objects). The result is the same whatever the thread count.
+Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options,
+                               const ProgressFn& progress = {});
+
+}  // namespace gsh

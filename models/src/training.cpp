@@ -1,0 +1,318 @@
+#include "gsh/training.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <ctime>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include "gsh/io.h"
+
+namespace gsh {
+namespace {
+
+// One sample slot of an object: the complete cloud, or partial view v of the paper's 8.
+struct Slot {
+  Result<Cloud> cloud = MakeError(ErrorCode::kInternal, "unset");
+};
+
+struct ObjectResult {
+  std::vector<std::optional<std::vector<float>>> features;  // one per slot; empty = skipped
+  std::string first_error;                                  // why the first skipped slot failed
+};
+
+bool NeedsCodebook(DescriptorKind kind) {
+  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
+}
+
+std::size_t SlotsPerObject(const DatasetItem& item, ViewMode views) {
+  if (!item.is_mesh) return 1;
+  switch (views) {
+    case ViewMode::kComplete: return 1;
+    case ViewMode::kPartial: return 8;
+    case ViewMode::kBoth: return 9;
+  }
+  return 1;
+}
+
+// The object's samples, regenerated identically on every call (seeds derive from its index).
+std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
+  const std::size_t count = SlotsPerObject(item, options.views);
+  std::vector<Slot> slots(count);
+  if (!item.is_mesh) {
+    slots[0].cloud = LoadCloud(item.path);
+    return slots;
+  }
+  Result<Mesh> mesh = LoadMesh(item.path);
+  if (!mesh) {
+    for (Slot& slot : slots) slot.cloud = std::unexpected(mesh.error());
+    return slots;
+  }
+  const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
+  std::size_t next = 0;
+  if (options.views != ViewMode::kPartial) {
+    slots[next++].cloud = SampleSurface(*mesh, {.num_points = options.num_points, .seed = seed});
+  }
+  if (options.views == ViewMode::kComplete) return slots;
+  Result<Cloud> dense = SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1});
+  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+    Slot& slot = slots[next++];
+    slot.cloud = dense ? RenderPartialView(*dense, viewpoint, options.view_params) : std::unexpected(dense.error());
+  }
+  return slots;
+}
+
+// Runs fn(i) for i in [0, n) on `threads` jthreads; progress is serialised by a mutex.
+template <typename Fn>
+void ParallelFor(std::size_t n, int threads, std::string_view step, const ProgressFn& progress, Fn fn) {
+  std::atomic<std::size_t> next{0};
+  std::size_t done = 0;
+  std::mutex mutex;
+  auto work = [&] {
+    for (std::size_t i = next++; i < n; i = next++) {
+      fn(i);
+      if (!progress) continue;
+      std::lock_guard lock(mutex);
+      progress({step, ++done, n});
+    }
+  };
+  const std::size_t workers = std::min<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), n);
+  if (workers <= 1) {
+    work();
+    return;
+  }
+  std::vector<std::jthread> pool;
+  for (std::size_t t = 0; t < workers; ++t) pool.emplace_back(work);
+}
+
+// Evenly strided rows, at most cap (0 = all).
+DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap) {
+  const auto rows = static_cast<std::size_t>(m.rows());
+  if (cap == 0 || rows <= cap) return m;
+  DescriptorMatrix out(static_cast<Eigen::Index>(cap), m.cols());
+  for (std::size_t i = 0; i < cap; ++i) {
+    out.row(static_cast<Eigen::Index>(i)) = m.row(static_cast<Eigen::Index>(i * rows / cap));
+  }
+  return out;
+}
+
+std::string UtcNow(const char* format) {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof buffer, format, &tm);
+  return buffer;
+}
+
+std::string JoinNames(const std::vector<DescriptorKind>& kinds, char separator) {
+  std::string out;
+  for (DescriptorKind kind : kinds) {
+    if (!out.empty()) out += separator;
+    out += DescriptorKindName(kind);
+  }
+  return out;
+}
+
+Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& options, int threads,
+                                     const ProgressFn& progress) {
+  const std::vector<DatasetItem>& items = dataset.train;
+  std::size_t total_slots = 0;
+  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options.views);
+  const std::size_t max = options.codebook.max_samples;
+  // Twice the even share per sample, so that TrainCodebook's own draw still has a choice.
+  const std::size_t cap = max == 0 ? 0 : 2 * ((max + total_slots - 1) / total_slots);
+  std::vector<std::vector<DescriptorMatrix>> pooled(items.size());
+  ParallelFor(items.size(), threads, "local features", progress, [&](std::size_t i) {
+    for (Slot& slot : MakeSamples(items[i], i, options)) {
+      if (!slot.cloud) continue;
+      Result<LocalFeatures> local = ComputeLocalFeatures(*slot.cloud, options.pipeline);
+      if (local) pooled[i].push_back(StrideRows(local->descriptors, cap));
+    }
+  });
+  Eigen::Index rows = 0, cols = 0;
+  for (const auto& object : pooled) {
+    for (const DescriptorMatrix& m : object) {
+      rows += m.rows();
+      cols = m.cols();
+    }
+  }
+  if (rows == 0) return MakeError(ErrorCode::kFailedPrecondition, "no sample yielded local features for the codebook");
+  DescriptorMatrix all(rows, cols);
+  Eigen::Index at = 0;
+  for (const auto& object : pooled) {
+    for (const DescriptorMatrix& m : object) {
+      all.middleRows(at, m.rows()) = m;
+      at += m.rows();
+    }
+  }
+  CodebookParams params = options.codebook;
+  params.seed = options.seed;
+  params.threads = threads;
+  Result<Codebook> codebook = TrainCodebook(all, params);
+  if (!codebook) return MakeError(codebook.error().code, "codebook: " + codebook.error().message);
+  return codebook;
+}
+
+ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
+                            const Codebook* codebook) {
+  ObjectResult result;
+  for (Slot& slot : MakeSamples(item, index, options)) {
+    std::optional<std::vector<float>> features;
+    Error error;
+    if (slot.cloud) {
+      features.emplace();
+      for (DescriptorKind kind : options.descriptors) {
+        Result<Descriptor> d = ComputeDescriptor(*slot.cloud, kind, codebook, options.pipeline);
+        if (!d) {
+          error = d.error();
+          features.reset();
+          break;
+        }
+        features->insert(features->end(), d->values.begin(), d->values.end());
+      }
+    } else {
+      error = slot.cloud.error();
+    }
+    if (!features && result.first_error.empty()) result.first_error = item.path.string() + ": " + error.message;
+    result.features.push_back(std::move(features));
+  }
+  return result;
+}
+
+Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
+  if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
+  if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
+  if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
+  if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
+  if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
+  return ValidatePipelineParams(options.pipeline);
+}
+
+}  // namespace
+
+std::string_view ViewModeName(ViewMode mode) {
+  switch (mode) {
+    case ViewMode::kComplete: return "complete";
+    case ViewMode::kPartial: return "partial";
+    case ViewMode::kBoth: return "both";
+  }
+  return "unknown";
+}
+
+Result<ViewMode> ParseViewMode(std::string_view name) {
+  for (ViewMode mode : {ViewMode::kComplete, ViewMode::kPartial, ViewMode::kBoth}) {
+    if (name == ViewModeName(mode)) return mode;
+  }
+  return MakeError(ErrorCode::kInvalidArgument,
+                   "unknown views '" + std::string(name) + "' (complete, partial or both)");
+}
+
+Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list) {
+  std::vector<DescriptorKind> kinds;
+  std::size_t start = 0;
+  while (start <= list.size()) {
+    const std::size_t comma = std::min(list.find(',', start), list.size());
+    Result<DescriptorKind> kind = ParseDescriptorKind(list.substr(start, comma - start));
+    if (!kind) {
+      return MakeError(ErrorCode::kInvalidArgument, "unknown descriptor '" +
+                       std::string(list.substr(start, comma - start)) + "' (gsh, bow, vfh, esf, gfpfh)");
+    }
+    if (std::find(kinds.begin(), kinds.end(), *kind) != kinds.end()) {
+      return MakeError(ErrorCode::kInvalidArgument, "descriptor '" + std::string(DescriptorKindName(*kind)) + "' repeated");
+    }
+    kinds.push_back(*kind);
+    start = comma + 1;
+  }
+  return kinds;
+}
+
+Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options, const ProgressFn& progress) {
+  if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
+  const int threads = options.threads > 0 ? options.threads
+                                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const std::vector<DatasetItem>& items = dataset.train;
+
+  std::optional<Codebook> codebook;
+  if (std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook)) {
+    Result<Codebook> trained = TrainPooledCodebook(dataset, options, threads, progress);
+    if (!trained) return std::unexpected(trained.error());
+    codebook = std::move(*trained);
+  }
+  const Codebook* codebook_ptr = codebook ? &*codebook : nullptr;
+
+  std::vector<ObjectResult> objects(items.size());
+  ParallelFor(items.size(), threads, "descriptors", progress,
+              [&](std::size_t i) { objects[i] = DescribeObject(items[i], i, options, codebook_ptr); });
+
+  ModelBundle bundle;
+  TrainingSummary& summary = bundle.summary;
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+  std::size_t skipped = 0;
+  std::string first_error;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const std::string& name = dataset.classes[static_cast<std::size_t>(items[i].label)];
+    ++summary.objects_per_class[name];
+    summary.samples_per_class.try_emplace(name, 0);
+    for (std::optional<std::vector<float>>& f : objects[i].features) {
+      if (!f) {
+        ++skipped;
+        continue;
+      }
+      features.push_back(std::move(*f));
+      labels.push_back(items[i].label);
+      groups.push_back(items[i].group);
+      ++summary.samples_per_class[name];
+    }
+    if (first_error.empty()) first_error = objects[i].first_error;
+  }
+  if (features.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + first_error);
+
+  SvmTrainParams svm_params = options.svm;
+  svm_params.seed = options.seed;
+  svm_params.threads = threads;
+  if (svm_params.kernel.block_sizes.empty()) {
+    for (DescriptorKind kind : options.descriptors) {
+      Result<int> length = DescriptorLength(kind, options.pipeline, codebook_ptr);
+      if (!length) return std::unexpected(length.error());
+      svm_params.kernel.block_sizes.push_back(*length);
+    }
+  }
+  Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, svm_params);
+  if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
+
+  const GridPointScore& best = svm->report.grid[svm->report.chosen];
+  double variance = 0.0;
+  for (double a : best.fold_accuracy) variance += (a - best.mean_accuracy) * (a - best.mean_accuracy);
+  if (!best.fold_accuracy.empty()) variance /= static_cast<double>(best.fold_accuracy.size());
+
+  bundle.model_id = "gsh-" + JoinNames(options.descriptors, '+') + "-" + UtcNow("%Y%m%dT%H%M%SZ");
+  bundle.descriptors = options.descriptors;
+  bundle.pipeline = options.pipeline;
+  bundle.codebook = std::move(codebook);
+  bundle.svm = std::move(svm->model);
+  bundle.classes = dataset.classes;
+  summary.command_line = options.command_line;
+  summary.created_utc = UtcNow("%Y-%m-%dT%H:%M:%SZ");
+  summary.data_dir = dataset.root.string();
+  summary.views = std::string(ViewModeName(options.views));
+  summary.cv_accuracy = best.mean_accuracy;
+  summary.cv_accuracy_std = std::sqrt(variance);
+  summary.cv_folds = svm->report.folds;
+  summary.chosen_c = best.c;
+  summary.chosen_gamma_factor = best.gamma_factor;
+#ifdef GSH_VERSION
+  summary.gsh_version = GSH_VERSION;
+#endif
+  summary.notes["skipped_samples"] = std::to_string(skipped);
+  if (!first_error.empty()) summary.notes["first_skip_reason"] = first_error;
+  summary.notes["num_points"] = std::to_string(options.num_points);
+  summary.notes["seed"] = std::to_string(options.seed);
+  if (Status s = ValidateBundle(bundle); !s) return std::unexpected(s.error());
+  return bundle;
+}
+
+}  // namespace gsh

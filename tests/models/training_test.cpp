@@ -1,0 +1,311 @@
+#include "gsh/training.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+#include <unistd.h>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "gsh/dataset.h"
+#include "gsh/sampling.h"
+
+namespace gsh {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::vector<std::string> kClasses = {"box", "cylinder", "sphere"};
+
+Mesh Box(const Eigen::Vector3f& size) {
+  Mesh m;
+  for (int i = 0; i < 8; ++i) {
+    m.vertices.emplace_back((i & 1 ? 0.5f : -0.5f) * size.x(), (i & 2 ? 0.5f : -0.5f) * size.y(),
+                            (i & 4 ? 0.5f : -0.5f) * size.z());
+  }
+  m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                 {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return m;
+}
+
+Mesh Cylinder(float radius, float height, int sides = 24) {
+  Mesh m;
+  for (int i = 0; i < sides; ++i) {
+    const float a = 2.0f * std::numbers::pi_v<float> * static_cast<float>(i) / static_cast<float>(sides);
+    m.vertices.emplace_back(radius * std::cos(a), radius * std::sin(a), -0.5f * height);
+    m.vertices.emplace_back(radius * std::cos(a), radius * std::sin(a), 0.5f * height);
+  }
+  const int bottom = 2 * sides, top = bottom + 1;
+  m.vertices.emplace_back(0.0f, 0.0f, -0.5f * height);
+  m.vertices.emplace_back(0.0f, 0.0f, 0.5f * height);
+  for (int i = 0; i < sides; ++i) {
+    const int j = (i + 1) % sides;
+    m.triangles.push_back({2 * i, 2 * j, 2 * i + 1});
+    m.triangles.push_back({2 * i + 1, 2 * j, 2 * j + 1});
+    m.triangles.push_back({bottom, 2 * j, 2 * i});
+    m.triangles.push_back({top, 2 * i + 1, 2 * j + 1});
+  }
+  return m;
+}
+
+// An icosahedron subdivided twice onto an ellipsoid with the given radii.
+Mesh Ellipsoid(const Eigen::Vector3f& radii) {
+  const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
+  Mesh m;
+  m.vertices = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  m.triangles = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                 {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                 {3, 8, 9},  {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (int level = 0; level < 2; ++level) {
+    std::vector<std::array<int, 3>> next;
+    for (const auto& tri : m.triangles) {
+      int mid[3];
+      for (int e = 0; e < 3; ++e) {
+        m.vertices.push_back(0.5f * (m.vertices[static_cast<std::size_t>(tri[static_cast<std::size_t>(e)])] +
+                                     m.vertices[static_cast<std::size_t>(tri[static_cast<std::size_t>((e + 1) % 3)])]));
+        mid[e] = static_cast<int>(m.vertices.size()) - 1;
+      }
+      next.push_back({tri[0], mid[0], mid[2]});
+      next.push_back({tri[1], mid[1], mid[0]});
+      next.push_back({tri[2], mid[2], mid[1]});
+      next.push_back({mid[0], mid[1], mid[2]});
+    }
+    m.triangles = std::move(next);
+  }
+  for (Eigen::Vector3f& v : m.vertices) v = v.normalized().cwiseProduct(radii);
+  return m;
+}
+
+// Shape of class c with random proportions, size and rotation.
+Mesh RandomShape(int c, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  Mesh m;
+  if (c == 0) m = Box({0.6f + u(rng), 0.6f + u(rng), 0.6f + u(rng)});
+  if (c == 1) m = Cylinder(0.3f + 0.3f * u(rng), 1.2f + u(rng));
+  if (c == 2) m = Ellipsoid({0.9f + 0.2f * u(rng), 0.9f + 0.2f * u(rng), 0.9f + 0.2f * u(rng)});
+  std::normal_distribution<float> n;
+  const Eigen::Quaternionf q = Eigen::Quaternionf(n(rng), n(rng), n(rng), n(rng)).normalized();
+  const float scale = 0.5f + 2.0f * u(rng);
+  for (Eigen::Vector3f& v : m.vertices) v = scale * (q * v);
+  return m;
+}
+
+void WriteObj(const Mesh& m, const fs::path& path) {
+  std::ofstream out(path);
+  for (const Eigen::Vector3f& v : m.vertices) out << "v " << v.x() << ' ' << v.y() << ' ' << v.z() << '\n';
+  for (const auto& t : m.triangles) out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
+}
+
+class TempDir {
+ public:
+  TempDir() {
+    path_ = fs::temp_directory_path() / ("gsh_training_test_" + std::to_string(::getpid()) + "_" +
+                                         std::to_string(counter_++));
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() { fs::remove_all(path_); }
+  const fs::path& path() const { return path_; }
+
+ private:
+  static inline int counter_ = 0;
+  fs::path path_;
+};
+
+void WriteDataset(const fs::path& root, int per_class, unsigned seed) {
+  std::mt19937 rng(seed);
+  for (int c = 0; c < 3; ++c) {
+    fs::create_directories(root / kClasses[static_cast<std::size_t>(c)]);
+    for (int i = 0; i < per_class; ++i) {
+      WriteObj(RandomShape(c, rng), root / kClasses[static_cast<std::size_t>(c)] / ("obj" + std::to_string(i) + ".obj"));
+    }
+  }
+}
+
+TrainOptions SmallOptions() {
+  TrainOptions options;
+  options.views = ViewMode::kComplete;
+  options.num_points = 600;
+  options.codebook.num_types = 5;
+  options.pipeline.gsh.num_bins = 6;
+  options.svm.c_grid = {1.0, 10.0, 100.0};
+  options.svm.gamma_factor_grid = {0.5, 1.0, 2.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  return options;
+}
+
+std::vector<float> Features(const ModelBundle& bundle, const Cloud& cloud) {
+  std::vector<float> features;
+  for (DescriptorKind kind : bundle.descriptors) {
+    Result<Descriptor> d = ComputeDescriptor(cloud, kind, bundle.codebook ? &*bundle.codebook : nullptr, bundle.pipeline);
+    EXPECT_TRUE(d) << d.error().message;
+    if (d) features.insert(features.end(), d->values.begin(), d->values.end());
+  }
+  return features;
+}
+
+TEST(ScanDatasetTest, MissingDirectoryIsNotFound) {
+  Result<Dataset> d = ScanDataset("/nonexistent/gsh/data");
+  ASSERT_FALSE(d);
+  EXPECT_EQ(d.error().code, ErrorCode::kNotFound);
+}
+
+TEST(ScanDatasetTest, NoClassFoldersIsAnError) {
+  TempDir dir;
+  std::ofstream(dir.path() / "stray.obj") << "v 0 0 0\n";
+  Result<Dataset> d = ScanDataset(dir.path());
+  ASSERT_FALSE(d);
+  EXPECT_EQ(d.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(d.error().message.find("no class folders"), std::string::npos);
+}
+
+TEST(ScanDatasetTest, EmptyClassIsNamed) {
+  TempDir dir;
+  WriteDataset(dir.path(), 1, 1);
+  fs::create_directories(dir.path() / "empty");
+  std::ofstream(dir.path() / "empty" / "readme.md") << "not a cloud\n";
+  Result<Dataset> d = ScanDataset(dir.path());
+  ASSERT_FALSE(d);
+  EXPECT_EQ(d.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(d.error().message.find("empty"), std::string::npos) << d.error().message;
+}
+
+TEST(ScanDatasetTest, SortedClassesSymlinksAndGroups) {
+  TempDir dir, elsewhere;
+  WriteDataset(dir.path(), 2, 2);
+  WriteDataset(elsewhere.path(), 1, 3);
+  fs::create_directory_symlink(elsewhere.path() / "box", dir.path() / "abox");
+  Result<Dataset> d = ScanDataset(dir.path());
+  ASSERT_TRUE(d) << d.error().message;
+  EXPECT_EQ(d->classes, (std::vector<std::string>{"abox", "box", "cylinder", "sphere"}));
+  ASSERT_EQ(d->train.size(), 7u);
+  EXPECT_FALSE(d->modelnet_layout);
+  EXPECT_TRUE(d->test.empty());
+  for (std::size_t i = 0; i < d->train.size(); ++i) {
+    EXPECT_EQ(d->train[i].group, static_cast<int>(i));
+    EXPECT_TRUE(d->train[i].is_mesh);
+  }
+  EXPECT_EQ(d->train[0].label, 0);
+  EXPECT_EQ(d->train[1].label, 1);
+  EXPECT_EQ(d->train[6].label, 3);
+}
+
+TEST(ScanDatasetTest, ModelNetLayoutUsesTrainAndKeepsTest) {
+  TempDir dir;
+  std::mt19937 rng(4);
+  for (int c = 0; c < 2; ++c) {
+    const fs::path base = dir.path() / kClasses[static_cast<std::size_t>(c)];
+    fs::create_directories(base / "train");
+    fs::create_directories(base / "test");
+    for (int i = 0; i < 3; ++i) WriteObj(RandomShape(c, rng), base / "train" / (std::to_string(i) + "t.obj"));
+    WriteObj(RandomShape(c, rng), base / "test" / "x.obj");
+  }
+  Result<Dataset> d = ScanDataset(dir.path());
+  ASSERT_TRUE(d) << d.error().message;
+  EXPECT_TRUE(d->modelnet_layout);
+  EXPECT_EQ(d->train.size(), 6u);
+  ASSERT_EQ(d->test.size(), 2u);
+  for (const DatasetItem& item : d->train) EXPECT_EQ(item.path.parent_path().filename(), "train");
+  EXPECT_EQ(d->test[1].label, 1);
+}
+
+TEST(ParseTest, DescriptorListsAndViews) {
+  auto kinds = ParseDescriptorList("gsh,esf");
+  ASSERT_TRUE(kinds);
+  EXPECT_EQ(*kinds, (std::vector<DescriptorKind>{DescriptorKind::kGsh, DescriptorKind::kEsf}));
+  EXPECT_FALSE(ParseDescriptorList("gsh,,esf"));
+  EXPECT_FALSE(ParseDescriptorList("gsh,gsh"));
+  EXPECT_FALSE(ParseDescriptorList("sift"));
+  EXPECT_EQ(ParseViewMode("partial").value(), ViewMode::kPartial);
+  EXPECT_FALSE(ParseViewMode("some"));
+}
+
+TEST(TrainModelTest, SyntheticShapesClassifyHeldOutObjects) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 11);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+
+  std::size_t calls = 0;
+  const auto start = std::chrono::steady_clock::now();
+  Result<ModelBundle> bundle = TrainModel(*dataset, SmallOptions(), [&](const TrainingProgress&) { ++calls; });
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  std::cout << "training took " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
+            << " s, CV accuracy " << bundle->summary.cv_accuracy << "\n";
+  EXPECT_EQ(calls, 2 * dataset->train.size());  // local features, then descriptors
+  EXPECT_TRUE(ValidateBundle(*bundle));
+  EXPECT_EQ(bundle->classes, kClasses);
+  ASSERT_TRUE(bundle->codebook);
+  EXPECT_EQ(bundle->codebook->NumTypes(), 5);
+  const TrainingSummary& s = bundle->summary;
+  EXPECT_EQ(s.cv_folds, 2);
+  EXPECT_GT(s.cv_accuracy, 0.0);
+  EXPECT_GT(s.chosen_c, 0.0);
+  EXPECT_EQ(s.views, "complete");
+  EXPECT_EQ(s.objects_per_class.at("box"), 4);
+  int samples = std::stoi(s.notes.at("skipped_samples"));
+  for (const auto& [name, n] : s.samples_per_class) samples += n;
+  EXPECT_EQ(samples, 12);  // one complete cloud per object, used or skipped
+  EXPECT_EQ(bundle->model_id.rfind("gsh-gsh-", 0), 0u) << bundle->model_id;
+
+  std::mt19937 rng(12345);
+  int correct = 0, total = 0;
+  for (int round = 0; round < 4; ++round) {
+    for (int c = 0; c < 3; ++c) {
+      Result<Cloud> cloud = SampleSurface(RandomShape(c, rng), {.num_points = 600, .seed = 77u + static_cast<unsigned>(total)});
+      ASSERT_TRUE(cloud);
+      Result<std::vector<double>> p = PredictProbabilities(bundle->svm, Features(*bundle, *cloud));
+      ASSERT_TRUE(p) << p.error().message;
+      const auto best = static_cast<int>(std::max_element(p->begin(), p->end()) - p->begin());
+      correct += best == c ? 1 : 0;
+      ++total;
+    }
+  }
+  const double accuracy = static_cast<double>(correct) / total;
+  std::cout << "held-out accuracy " << accuracy << " (" << correct << "/" << total << ")\n";
+  EXPECT_GE(accuracy, 0.6);
+}
+
+TEST(TrainModelTest, PartialViewsWithoutCodebookAreDeterministicAcrossThreads) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 3, 21);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  options.views = ViewMode::kBoth;
+  Result<ModelBundle> two = TrainModel(*dataset, options);
+  ASSERT_TRUE(two) << two.error().message;
+  EXPECT_FALSE(two->codebook);
+  int samples = std::stoi(two->summary.notes.at("skipped_samples"));
+  for (const auto& [name, n] : two->summary.samples_per_class) samples += n;
+  EXPECT_EQ(samples, 9 * 9);  // 9 objects x (complete + 8 views), used or skipped
+  options.threads = 1;
+  Result<ModelBundle> one = TrainModel(*dataset, options);
+  ASSERT_TRUE(one) << one.error().message;
+  EXPECT_EQ(one->svm.support_vectors, two->svm.support_vectors);
+  EXPECT_EQ(one->svm.coefficients, two->svm.coefficients);
+}
+
+TEST(TrainModelTest, RejectsASingleClass) {
+  TempDir dir;
+  WriteDataset(dir.path(), 2, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  dataset->classes.resize(1);
+  Result<ModelBundle> bundle = TrainModel(*dataset, SmallOptions());
+  ASSERT_FALSE(bundle);
+  EXPECT_EQ(bundle.error().code, ErrorCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace gsh
