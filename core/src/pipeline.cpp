@@ -57,6 +57,28 @@ Descriptor Vector(DescriptorKind kind, std::vector<float> values) {
   return d;
 }
 
+// The shared prefix of every descriptor: point budget, then (when `normals`) spacing and normals.
+struct Prepared {
+  Cloud cloud;  // with normals when asked for
+  float spacing = 0.0f;
+};
+
+Result<Prepared> Prepare(const Cloud& cloud, const PipelineParams& params, bool normals, StageRunner& run,
+                         PipelineDiagnostics& diag) {
+  if (auto ok = CheckInputCloud(cloud); !ok) return std::unexpected(ok.error());
+  diag.points_in = cloud.size();
+  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget); });
+  if (!budgeted) return std::unexpected(budgeted.error());
+  diag.points_used = budgeted->size();
+  if (!normals) return Prepared{std::move(*budgeted), 0.0f};
+  auto spacing = run.Run("spacing", [&] { return EstimatePointSpacing(*budgeted, params.spacing); });
+  if (!spacing) return std::unexpected(spacing.error());
+  diag.spacing = *spacing;
+  auto with_normals = run.Run("normals", [&] { return EstimateNormals(*budgeted, *spacing, params.normals); });
+  if (!with_normals) return std::unexpected(with_normals.error());
+  return Prepared{std::move(*with_normals), *spacing};
+}
+
 }  // namespace
 
 double PipelineDiagnostics::TotalMilliseconds() const {
@@ -85,23 +107,14 @@ Result<LocalFeatures> ComputeLocalFeatures(const Cloud& cloud, const PipelinePar
   PipelineDiagnostics local_diagnostics;
   PipelineDiagnostics& diag = diagnostics ? *diagnostics : local_diagnostics;
   StageRunner run(diag, stop);
-  if (auto ok = CheckInputCloud(cloud); !ok) return std::unexpected(ok.error());
-  diag.points_in = cloud.size();
-
-  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget); });
-  if (!budgeted) return std::unexpected(budgeted.error());
-  diag.points_used = budgeted->size();
-  auto spacing = run.Run("spacing", [&] { return EstimatePointSpacing(*budgeted, params.spacing); });
-  if (!spacing) return std::unexpected(spacing.error());
-  diag.spacing = *spacing;
-  auto with_normals = run.Run("normals", [&] { return EstimateNormals(*budgeted, *spacing, params.normals); });
-  if (!with_normals) return std::unexpected(with_normals.error());
+  auto prepared = Prepare(cloud, params, true, run, diag);
+  if (!prepared) return std::unexpected(prepared.error());
   auto descriptors = run.Run("local_features", [&] {
-    return params.local_feature == LocalFeature::kFpfh ? ComputeFpfh(*with_normals, *spacing, params.fpfh)
-                                                       : ComputeRsd(*with_normals, *spacing, params.rsd);
+    return params.local_feature == LocalFeature::kFpfh ? ComputeFpfh(prepared->cloud, prepared->spacing, params.fpfh)
+                                                       : ComputeRsd(prepared->cloud, prepared->spacing, params.rsd);
   });
   if (!descriptors) return std::unexpected(descriptors.error());
-  return LocalFeatures{std::move(*with_normals), *spacing, std::move(*descriptors)};
+  return LocalFeatures{std::move(prepared->cloud), prepared->spacing, std::move(*descriptors)};
 }
 
 Result<Descriptor> ComputeDescriptor(const Cloud& cloud, DescriptorKind kind, const Codebook* codebook,
@@ -112,32 +125,15 @@ Result<Descriptor> ComputeDescriptor(const Cloud& cloud, DescriptorKind kind, co
   }
   PipelineDiagnostics diag;
   StageRunner run(diag, stop);
-  if (auto ok = CheckInputCloud(cloud); !ok) return std::unexpected(ok.error());
-  diag.points_in = cloud.size();
 
-  if (kind == DescriptorKind::kEsf) {  // ESF works on the points alone
-    auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget); });
-    if (!budgeted) return std::unexpected(budgeted.error());
-    diag.points_used = budgeted->size();
-    auto esf = run.Run("esf", [&] { return ComputeEsf(*budgeted, params.esf); });
-    if (!esf) return std::unexpected(esf.error());
-    Descriptor d = Vector(kind, std::move(*esf));
-    d.diagnostics = std::move(diag);
-    return d;
-  }
-
-  if (kind == DescriptorKind::kVfh) {  // VFH needs normals, not local descriptors
-    auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget); });
-    if (!budgeted) return std::unexpected(budgeted.error());
-    diag.points_used = budgeted->size();
-    auto spacing = run.Run("spacing", [&] { return EstimatePointSpacing(*budgeted, params.spacing); });
-    if (!spacing) return std::unexpected(spacing.error());
-    diag.spacing = *spacing;
-    auto with_normals = run.Run("normals", [&] { return EstimateNormals(*budgeted, *spacing, params.normals); });
-    if (!with_normals) return std::unexpected(with_normals.error());
-    auto vfh = run.Run("vfh", [&] { return ComputeVfh(*with_normals, params.vfh); });
-    if (!vfh) return std::unexpected(vfh.error());
-    Descriptor d = Vector(kind, std::move(*vfh));
+  // ESF works on the points alone, VFH on points and normals.
+  if (kind == DescriptorKind::kEsf || kind == DescriptorKind::kVfh) {
+    auto prepared = Prepare(cloud, params, kind == DescriptorKind::kVfh, run, diag);
+    if (!prepared) return std::unexpected(prepared.error());
+    auto values = kind == DescriptorKind::kEsf ? run.Run("esf", [&] { return ComputeEsf(prepared->cloud, params.esf); })
+                                               : run.Run("vfh", [&] { return ComputeVfh(prepared->cloud, params.vfh); });
+    if (!values) return std::unexpected(values.error());
+    Descriptor d = Vector(kind, std::move(*values));
     d.diagnostics = std::move(diag);
     return d;
   }

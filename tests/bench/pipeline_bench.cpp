@@ -14,6 +14,7 @@
 #include <cmath>
 
 #include "gsh/pipeline.h"
+#include "support/synthetic_codebook.h"
 #include "support/synthetic_shapes.h"
 
 namespace gsh {
@@ -31,23 +32,9 @@ PipelineParams BenchParams() {
 
 // A codebook trained once on other synthetic shapes (fixed seeds: the same every run).
 const Codebook& BenchCodebook() {
-  static const Codebook codebook = [] {
-    const PipelineParams params = BenchParams();
-    std::vector<DescriptorMatrix> parts;
-    Eigen::Index rows = 0;
-    for (const Cloud& c : {test::MakeSphere(2000), test::MakeBoxSurface(2000), test::MakeTorus(2000)}) {
-      auto local = ComputeLocalFeatures(c, params);
-      rows += local->descriptors.rows();
-      parts.push_back(std::move(local->descriptors));
-    }
-    DescriptorMatrix all(rows, kFpfhColumns);
-    Eigen::Index at = 0;
-    for (const auto& p : parts) {
-      all.middleRows(at, p.rows()) = p;
-      at += p.rows();
-    }
-    return *TrainCodebook(all, {});
-  }();
+  static const Codebook codebook =
+      *test::TrainSyntheticCodebook({test::MakeSphere(2000), test::MakeBoxSurface(2000), test::MakeTorus(2000)}, {},
+                                    BenchParams());
   return codebook;
 }
 

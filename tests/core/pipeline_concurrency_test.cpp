@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "gsh/pipeline.h"
+#include "support/synthetic_codebook.h"
 #include "support/synthetic_shapes.h"
 
 namespace gsh {
@@ -12,22 +13,9 @@ namespace {
 
 TEST(PipelineConcurrency, SharedCodebookIsRaceFreeAndResultsMatchSerial) {
   PipelineParams params;
-  std::vector<DescriptorMatrix> parts;
-  Eigen::Index rows = 0;
-  for (const Cloud& c : {test::MakeSphere(800), test::MakeBoxSurface(800), test::MakeTorus(800)}) {
-    auto local = ComputeLocalFeatures(c, params);
-    ASSERT_TRUE(local) << local.error().message;
-    rows += local->descriptors.rows();
-    parts.push_back(std::move(local->descriptors));
-  }
-  DescriptorMatrix all(rows, kFpfhColumns);
-  Eigen::Index at = 0;
-  for (const auto& p : parts) {
-    all.middleRows(at, p.rows()) = p;
-    at += p.rows();
-  }
-  auto trained = TrainCodebook(all, {.num_types = 5});
-  ASSERT_TRUE(trained);
+  auto trained = test::TrainSyntheticCodebook({test::MakeSphere(800), test::MakeBoxSurface(800), test::MakeTorus(800)},
+                                              {.num_types = 5});
+  ASSERT_TRUE(trained) << trained.error().message;
   const auto codebook = std::make_shared<const Codebook>(std::move(*trained));
 
   const std::vector<Cloud> inputs = {test::MakeCylinder(600), test::MakeTorus(600, 1.0f, 0.4f, 2),

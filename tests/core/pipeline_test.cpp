@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "support/synthetic_codebook.h"
 #include "support/synthetic_shapes.h"
 
 namespace gsh {
@@ -23,24 +24,8 @@ float L1(const std::vector<float>& a, const std::vector<float>& b) {
 class PipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    PipelineParams params;
-    DescriptorMatrix all;
-    std::vector<Cloud> training = {MakeSphere(1500), MakeBoxSurface(1500), MakeCylinder(1500), MakeTorus(1500)};
-    std::vector<DescriptorMatrix> parts;
-    Eigen::Index rows = 0;
-    for (const auto& cloud : training) {
-      auto local = ComputeLocalFeatures(cloud, params);
-      ASSERT_TRUE(local) << local.error().message;
-      rows += local->descriptors.rows();
-      parts.push_back(std::move(local->descriptors));
-    }
-    all.resize(rows, kFpfhColumns);
-    Eigen::Index at = 0;
-    for (const auto& part : parts) {
-      all.middleRows(at, part.rows()) = part;
-      at += part.rows();
-    }
-    auto codebook = TrainCodebook(all, CodebookParams{});
+    auto codebook =
+        TrainSyntheticCodebook({MakeSphere(1500), MakeBoxSurface(1500), MakeCylinder(1500), MakeTorus(1500)});
     ASSERT_TRUE(codebook) << codebook.error().message;
     codebook_ = new Codebook(std::move(*codebook));
   }
