@@ -18,12 +18,12 @@ build: setup $(BUILD_DIR)/release/build.ninja
 	@cmake --build $(BUILD_DIR)/release -j $(JOBS)
 
 run: build
+	@if [ ! -f $(MODEL) ]; then echo "make run: no model bundle at $(MODEL) (train one: bash models/train_default.sh)"; exit 2; fi
 	@if [ ! -x $(BUILD_DIR)/release/server/gsh-server ]; then \
-	  echo "make run: the build is complete, but gsh-server does not exist yet (the gRPC service is issue #5)"; \
-	  echo "          and there is no trained model at $(MODEL) yet (the trainer is issue #4)."; \
+	  echo "make run: the build is complete and $(MODEL) is there, but gsh-server does not exist yet"; \
+	  echo "          (the gRPC service is issue #5). gsh-train and the core library are built."; \
 	  exit 2; \
 	fi
-	@if [ ! -f $(MODEL) ]; then echo "make run: no model bundle at $(MODEL) (train one: see README)"; exit 2; fi
 	$(BUILD_DIR)/release/server/gsh-server --model $(MODEL) --address $(ADDRESS)
 
 test: build

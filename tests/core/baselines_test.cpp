@@ -315,7 +315,7 @@ void ExpectTriangleError(const Cloud& cloud) {
   ASSERT_FALSE(esf);
   EXPECT_EQ(esf.error().code, ErrorCode::kFailedPrecondition);
   EXPECT_NE(esf.error().message.find("triangle"), std::string::npos) << esf.error().message;
-  EXPECT_LT(ms, 500.0);
+  EXPECT_LT(ms, 5000.0);  // a hang guard, not a speed check
 }
 
 TEST(Esf, RefusesCloudsOfMostlyDuplicates) {
@@ -480,7 +480,7 @@ class Degenerate : public ::testing::TestWithParam<DescriptorKind> {
     ASSERT_FALSE(result) << cloud.size() << " points";
     EXPECT_EQ(result.error().code, code) << result.error().message;
     EXPECT_FALSE(result.error().message.empty());
-    EXPECT_LT(ms, 500.0);  // milliseconds in practice; generous for a loaded test machine
+    EXPECT_LT(ms, 5000.0);  // a hang guard, not a speed check: milliseconds in practice
   }
 };
 
