@@ -14,3 +14,8 @@ add_executable(gsh-train src/train_main.cpp)
 target_link_libraries(gsh-train PRIVATE gsh_models gsh_io CLI11::CLI11)
 set_target_properties(gsh-train PROPERTIES OUTPUT_NAME gsh-train)
 gsh_target_warnings(gsh-train)
+
+add_executable(gsh-eval src/eval_main.cpp)
+target_link_libraries(gsh-eval PRIVATE gsh_models gsh_io CLI11::CLI11)
+set_target_properties(gsh-eval PROPERTIES OUTPUT_NAME gsh-eval)
+gsh_target_warnings(gsh-eval)

@@ -27,19 +27,29 @@ bool NeedsCodebook(DescriptorKind kind) {
   return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
 }
 
-std::size_t SlotsPerObject(const DatasetItem& item, ViewMode views) {
+// The partial views in use: options.viewpoints, or all of PaperViewpoints().
+std::vector<Viewpoint> SelectedViewpoints(const TrainOptions& options) {
+  const std::vector<Viewpoint> all = PaperViewpoints();
+  if (options.viewpoints.empty()) return all;
+  std::vector<Viewpoint> chosen;
+  for (int v : options.viewpoints) chosen.push_back(all[static_cast<std::size_t>(v)]);
+  return chosen;
+}
+
+std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options) {
   if (!item.is_mesh) return 1;
-  switch (views) {
+  const std::size_t views = options.viewpoints.empty() ? PaperViewpoints().size() : options.viewpoints.size();
+  switch (options.views) {
     case ViewMode::kComplete: return 1;
-    case ViewMode::kPartial: return 8;
-    case ViewMode::kBoth: return 9;
+    case ViewMode::kPartial: return views;
+    case ViewMode::kBoth: return views + 1;
   }
   return 1;
 }
 
 // The object's samples, regenerated identically on every call (seeds derive from its index).
 std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
-  const std::size_t count = SlotsPerObject(item, options.views);
+  const std::size_t count = SlotsPerObject(item, options);
   std::vector<Slot> slots(count);
   if (!item.is_mesh) {
     slots[0].cloud = LoadCloud(item.path);
@@ -57,7 +67,7 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
   }
   if (options.views == ViewMode::kComplete) return slots;
   Result<Cloud> dense = SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1});
-  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+  for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
     Slot& slot = slots[next++];
     slot.cloud = dense ? RenderPartialView(*dense, viewpoint, options.view_params) : std::unexpected(dense.error());
   }
@@ -120,7 +130,7 @@ Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions&
                                      const ProgressFn& progress) {
   const std::vector<DatasetItem>& items = dataset.train;
   std::size_t total_slots = 0;
-  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options.views);
+  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options);
   const std::size_t max = options.codebook.max_samples;
   // Twice the even share per sample, so that TrainCodebook's own draw still has a choice.
   const std::size_t cap = max == 0 ? 0 : 2 * ((max + total_slots - 1) / total_slots);
@@ -186,6 +196,13 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
   if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
   if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
+  const auto num_viewpoints = static_cast<int>(PaperViewpoints().size());
+  for (int v : options.viewpoints) {
+    if (v < 0 || v >= num_viewpoints) {
+      return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
+                                                        std::to_string(num_viewpoints - 1));
+    }
+  }
   if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
   if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
   return ValidatePipelineParams(options.pipeline);
@@ -311,6 +328,11 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   if (!first_error.empty()) summary.notes["first_skip_reason"] = first_error;
   summary.notes["num_points"] = std::to_string(options.num_points);
   summary.notes["seed"] = std::to_string(options.seed);
+  if (!options.viewpoints.empty()) {
+    std::string list;
+    for (int v : options.viewpoints) list += (list.empty() ? "" : ",") + std::to_string(v);
+    summary.notes["viewpoints"] = list;
+  }
   if (Status s = ValidateBundle(bundle); !s) return std::unexpected(s.error());
   return bundle;
 }

@@ -31,6 +31,7 @@ struct TrainOptions {
   ViewMode views = ViewMode::kBoth;  // samples drawn from each mesh
   std::size_t num_points = 2048;     // surface samples of a complete cloud
   ViewParams view_params;            // partial views (of a kDenseViewSamples-point sampling)
+  std::vector<int> viewpoints;       // partial views: indices into PaperViewpoints(); {} = all 8
   PipelineParams pipeline;           // B is pipeline.gsh.num_bins
   CodebookParams codebook;           // n_C is codebook.num_types; seed and threads set from below
   SvmTrainParams svm;                // grids and folds; seed, threads and block sizes set from below

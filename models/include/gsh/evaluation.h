@@ -1,0 +1,182 @@
+#pragma once
+// Evaluating model bundles (issue 4): a bundle on labelled files, and the paper's protocols
+// (Sec. V.B) on instance-disjoint 50:50 splits. Pure functions; reports are returned as text
+// (CSV, JSON, SVG, Markdown) for the caller to print or write.
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "gsh/bundle.h"
+#include "gsh/dataset.h"
+#include "gsh/error.h"
+#include "gsh/training.h"
+
+namespace gsh {
+
+// ---- Splits -------------------------------------------------------------------------------------
+
+struct InstanceSplit {
+  std::vector<DatasetItem> train;
+  std::vector<DatasetItem> test;
+};
+
+// Per class, the object instances (groups) shuffled by `seed` and split in half: floor(n/2) to
+// train, the rest to test (all files of one group on one side). Deterministic for a seed; the
+// items keep their labels and groups, in their input order within each side.
+// kInvalidArgument on a negative label or a group with two labels.
+Result<InstanceSplit> SplitByInstance(const std::vector<DatasetItem>& items, std::uint64_t seed);
+
+// ---- Evaluating a bundle ------------------------------------------------------------------------
+
+struct EvalOptions {
+  ViewMode views = ViewMode::kComplete;  // kComplete: one surface sampling; kPartial: views
+  std::vector<int> viewpoints;           // partial views: indices into PaperViewpoints(); {} = all 8
+  std::size_t num_points = 2048;         // surface samples of a complete cloud
+  ViewParams view_params;                // partial views (of a kDenseViewSamples-point sampling)
+  std::uint64_t seed = 1000003;          // surface sampling; differs from TrainOptions' default
+  int threads = 0;                       // 0 = std::thread::hardware_concurrency()
+};
+
+struct Prediction {
+  std::string path;             // the file, with "#view<v>" for partial view v
+  int true_label = 0;           // index into the bundle's classes
+  int predicted_label = -1;     // -1: the sample failed (see error)
+  double score = 0.0;           // probability of predicted_label
+  std::string error;            // why it failed
+};
+
+// Classifies every item (labels index the bundle's classes): a point file as it is, a mesh as
+// one complete cloud or as each selected partial view (kBoth gives both). A failing sample is a
+// Prediction with predicted_label -1, not an error. Output in item order, views in order.
+// kInvalidArgument on bad options or an item label outside the bundle's classes.
+Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const std::vector<DatasetItem>& items,
+                                               const EvalOptions& options = {}, const ProgressFn& progress = {});
+
+struct ClassMapping {
+  std::vector<DatasetItem> items;                    // labels re-indexed to the model's classes
+  std::vector<std::string> unknown_classes;          // data folders the model does not know
+  std::size_t unknown_items = 0;                     // their files, left out
+};
+
+// Maps items labelled by data_classes onto model_classes by name.
+ClassMapping MapToModelClasses(const std::vector<DatasetItem>& items, const std::vector<std::string>& data_classes,
+                               const std::vector<std::string>& model_classes);
+
+// ---- Reports ------------------------------------------------------------------------------------
+
+struct ConfusionMatrix {
+  std::vector<std::string> classes;
+  std::vector<std::vector<int>> counts;  // [true][predicted]
+  std::size_t failed = 0;                // predictions with predicted_label -1 (not in counts)
+
+  int Total() const;     // samples in counts
+  int Correct() const;   // the diagonal
+  double Accuracy() const;             // Correct / Total; 0 when empty
+  std::vector<double> Recall() const;  // per true class; 0 for a class without samples
+};
+
+// Failed predictions are counted apart. kInvalidArgument on a label outside classes.
+Result<ConfusionMatrix> BuildConfusionMatrix(const std::vector<std::string>& classes,
+                                             const std::vector<Prediction>& predictions);
+
+// A fixed-width text table: rows true classes, columns predicted, with recall per row.
+std::string ConfusionMatrixTable(const ConfusionMatrix& matrix);
+// "path,true_label,predicted_label,score" then one row per prediction (names, CSV-quoted when
+// needed; a failed sample has an empty predicted_label).
+std::string PredictionsCsv(const std::vector<Prediction>& predictions, const std::vector<std::string>& classes);
+// {"accuracy", "correct", "samples", "failed", "per_class_recall", "confusion_matrix":
+// {"classes", "counts"}}, plus `extra` fields given as already-encoded JSON values.
+std::string SummaryJson(const ConfusionMatrix& matrix,
+                        const std::vector<std::pair<std::string, std::string>>& extra = {});
+// A heat map (cell shade = row-normalised count), class names on both axes, counts in cells.
+std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view title = "");
+
+// JSON string literal of s, quotes included.
+std::string JsonString(std::string_view s);
+
+// ---- The paper's protocols (Sec. V.B) -----------------------------------------------------------
+
+enum class Protocol { kA, kB, kC };
+
+// "a", "b", "c"; the inverse; kInvalidArgument on any other name.
+std::string_view ProtocolName(Protocol protocol);
+Result<Protocol> ParseProtocol(std::string_view name);
+
+struct ProtocolViews {
+  ViewMode train_views = ViewMode::kPartial;
+  std::vector<int> train_viewpoints;  // {} = all 8
+  ViewMode test_views = ViewMode::kPartial;
+  std::vector<int> test_viewpoints;   // {} = all 8
+};
+
+// (a) partial views for both; (b) train on the 4 elevation-30 views, test on the 4 elevation-60
+// ones; (c) train on complete clouds, test on partial views.
+ProtocolViews ViewsOf(Protocol protocol);
+// One line saying so, for reports.
+std::string_view ProtocolDescription(Protocol protocol);
+
+struct ProtocolOptions {
+  Protocol protocol = Protocol::kA;
+  std::vector<DescriptorKind> descriptors = {DescriptorKind::kGsh};  // each evaluated on its own
+  int repeats = 3;          // splits, seeds seed, seed + 1, ...
+  std::uint64_t seed = 1;   // splits; training and sampling seeds derive from it
+  // Per run: descriptors, views and seed are set, viewpoints too where the protocol fixes them
+  // (b); otherwise the given viewpoints ({} = all 8) apply.
+  TrainOptions train;
+  EvalOptions eval;
+};
+
+struct ProtocolRun {
+  DescriptorKind descriptor = DescriptorKind::kGsh;
+  int repeat = 0;
+  double accuracy = 0.0;  // over the test samples that did not fail
+  std::size_t samples = 0;
+  std::size_t failed = 0;
+  std::string error;      // training failed: accuracy not counted
+};
+
+struct ProtocolRow {
+  DescriptorKind descriptor = DescriptorKind::kGsh;
+  double mean = 0.0;
+  double stddev = 0.0;  // population standard deviation over the repeats that trained
+  int runs = 0;         // repeats that trained
+};
+
+struct ProtocolReport {
+  Protocol protocol = Protocol::kA;
+  int repeats = 0;
+  std::uint64_t seed = 0;
+  std::vector<ProtocolRun> runs;
+  std::vector<ProtocolRow> rows;  // one per descriptor, in the options' order
+};
+
+// Called when one (repeat, descriptor) run starts (step "train" / "test" progress is forwarded
+// through `progress` with the step name prefixed).
+struct ProtocolProgress {
+  int repeat = 0;
+  DescriptorKind descriptor = DescriptorKind::kGsh;
+  TrainingProgress step;
+};
+using ProtocolProgressFn = std::function<void(const ProtocolProgress&)>;
+
+// For each repeat r: SplitByInstance(dataset.train, seed + r); for each descriptor, TrainModel on
+// the train half and EvaluateBundle on the test half with the protocol's views. A run whose
+// training fails is recorded with its error. Fails on bad options or a class with fewer than
+// four objects (each half needs two for grouped cross-validation).
+Result<ProtocolReport> RunProtocol(const Dataset& dataset, const ProtocolOptions& options,
+                                   const ProtocolProgressFn& progress = {});
+
+// Mean and standard deviation from the runs.
+std::vector<ProtocolRow> SummariseRuns(const std::vector<DescriptorKind>& descriptors,
+                                       const std::vector<ProtocolRun>& runs);
+
+std::string ProtocolJson(const ProtocolReport& report, std::string_view data_dir = "");
+// | descriptor | accuracy (mean ± std) | runs |, with a heading naming the protocol.
+std::string ProtocolMarkdown(const ProtocolReport& report, std::string_view data_dir = "");
+
+}  // namespace gsh

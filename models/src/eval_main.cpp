@@ -1,0 +1,208 @@
+// gsh-eval: evaluates a model bundle on a labelled data directory, or runs the paper's
+// protocols (Sec. V.B) on instance-disjoint splits of one.
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "gsh/bundle.h"
+#include "gsh/dataset.h"
+#include "gsh/evaluation.h"
+#include "gsh/training.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// "\r<step> done/total  rate obj/s  ETA" on stderr, the line rewritten in place.
+class ProgressLine {
+ public:
+  void operator()(const gsh::TrainingProgress& p) { Show(std::string(p.step), p); }
+  void operator()(const gsh::ProtocolProgress& p) {
+    Show("split " + std::to_string(p.repeat + 1) + " " + std::string(gsh::DescriptorKindName(p.descriptor)) + " " +
+             std::string(p.step.step),
+         p.step);
+  }
+
+ private:
+  void Show(const std::string& step, const gsh::TrainingProgress& p) {
+    const auto now = std::chrono::steady_clock::now();
+    if (step != step_) {
+      step_ = step;
+      start_ = now;
+      first_done_ = p.done;  // the rate counts objects finished after the first report
+    }
+    const double elapsed = std::chrono::duration<double>(now - start_).count();
+    const double rate = elapsed > 0.0 ? static_cast<double>(p.done - first_done_) / elapsed : 0.0;
+    const double eta = rate > 0.0 ? static_cast<double>(p.total - p.done) / rate : 0.0;
+    std::fprintf(stderr, "\r%-28s %zu/%zu objects  %.2f obj/s  ETA %.0f s   ", step_.c_str(), p.done, p.total,
+                 rate, eta);
+    if (p.done == p.total) std::fprintf(stderr, "(%.1f s)\n", elapsed);
+    std::fflush(stderr);
+  }
+
+  std::string step_;
+  std::chrono::steady_clock::time_point start_;
+  std::size_t first_done_ = 0;
+};
+
+int Fail(const std::string& message) {
+  std::cerr << "gsh-eval: " << message << "\n";
+  return 1;
+}
+
+bool WriteText(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  out.close();
+  if (!out) std::cerr << "gsh-eval: cannot write " << path << "\n";
+  return static_cast<bool>(out);
+}
+
+struct Args {
+  std::string model, data, views = "complete", out, protocol, descriptors = "gsh";
+  int threads = 0, repeats = 3;
+  std::uint64_t seed = 1;
+};
+
+int EvaluateModel(const Args& args) {
+  auto mode = gsh::ParseViewMode(args.views);
+  if (!mode) return Fail(mode.error().message);
+  if (*mode == gsh::ViewMode::kBoth) return Fail("--views must be complete or partial");
+  auto bundle = gsh::ReadBundle(args.model);
+  if (!bundle) return Fail(bundle.error().message);
+  auto dataset = gsh::ScanDataset(args.data);
+  if (!dataset) return Fail(dataset.error().message);
+  const std::vector<gsh::DatasetItem>& files = dataset->modelnet_layout ? dataset->test : dataset->train;
+  gsh::ClassMapping mapping = gsh::MapToModelClasses(files, dataset->classes, bundle->classes);
+  std::cerr << "gsh-eval: model " << bundle->model_id << ", " << mapping.items.size() << " files"
+            << (dataset->modelnet_layout ? " (test/ folders)" : "") << "\n";
+  if (mapping.unknown_items > 0) {
+    std::cerr << "gsh-eval: " << mapping.unknown_items << " files of classes the model does not know, left out:";
+    for (const std::string& name : mapping.unknown_classes) std::cerr << " " << name;
+    std::cerr << "\n";
+  }
+  if (mapping.items.empty()) return Fail("no file of a class the model knows");
+
+  const auto start = std::chrono::steady_clock::now();
+  gsh::EvalOptions options;
+  options.views = *mode;
+  options.threads = args.threads;
+  ProgressLine progress;
+  auto predictions = gsh::EvaluateBundle(*bundle, mapping.items, options,
+                                         [&](const gsh::TrainingProgress& p) { progress(p); });
+  if (!predictions) return Fail(predictions.error().message);
+  auto matrix = gsh::BuildConfusionMatrix(bundle->classes, *predictions);
+  if (!matrix) return Fail(matrix.error().message);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  std::printf("accuracy   %.4f (%d/%d samples, %zu failed, %.1f s)\n", matrix->Accuracy(), matrix->Correct(),
+              matrix->Total(), matrix->failed, seconds);
+  if (mapping.unknown_items > 0) std::printf("unknown    %zu files of unknown classes\n", mapping.unknown_items);
+  std::printf("\n%s", gsh::ConfusionMatrixTable(*matrix).c_str());
+  for (const gsh::Prediction& p : *predictions) {
+    if (p.predicted_label < 0) {
+      std::printf("\nfirst failure: %s: %s\n", p.path.c_str(), p.error.c_str());
+      break;
+    }
+  }
+  if (args.out.empty()) return 0;
+  std::error_code ec;
+  fs::create_directories(args.out, ec);
+  if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
+  const fs::path out = args.out;
+  std::string unknown = "[";
+  for (std::size_t i = 0; i < mapping.unknown_classes.size(); ++i) {
+    unknown += (i ? ", " : "") + gsh::JsonString(mapping.unknown_classes[i]);
+  }
+  unknown += "]";
+  const std::string json = gsh::SummaryJson(*matrix, {{"model", gsh::JsonString(bundle->model_id)},
+                                                      {"data", gsh::JsonString(args.data)},
+                                                      {"views", gsh::JsonString(args.views)},
+                                                      {"unknown_class_files", std::to_string(mapping.unknown_items)},
+                                                      {"unknown_classes", unknown}});
+  const bool ok = WriteText(out / "predictions.csv", gsh::PredictionsCsv(*predictions, bundle->classes)) &&
+                  WriteText(out / "summary.json", json) &&
+                  WriteText(out / "confusion_matrix.svg", gsh::ConfusionMatrixSvg(*matrix, bundle->model_id));
+  if (!ok) return 1;
+  std::printf("\nwrote      %s/{predictions.csv,summary.json,confusion_matrix.svg}\n", args.out.c_str());
+  return 0;
+}
+
+int RunProtocol(const Args& args) {
+  auto protocol = gsh::ParseProtocol(args.protocol);
+  if (!protocol) return Fail(protocol.error().message);
+  auto kinds = gsh::ParseDescriptorList(args.descriptors);
+  if (!kinds) return Fail(kinds.error().message);
+  auto dataset = gsh::ScanDataset(args.data);
+  if (!dataset) return Fail(dataset.error().message);
+  std::cerr << "gsh-eval: protocol (" << args.protocol << "): " << gsh::ProtocolDescription(*protocol) << "; "
+            << dataset->classes.size() << " classes, " << dataset->train.size() << " objects\n";
+
+  gsh::ProtocolOptions options;
+  options.protocol = *protocol;
+  options.descriptors = *kinds;
+  options.repeats = args.repeats;
+  options.seed = args.seed;
+  options.train.threads = args.threads;
+  options.eval.threads = args.threads;
+  const auto start = std::chrono::steady_clock::now();
+  ProgressLine progress;
+  auto report = gsh::RunProtocol(*dataset, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
+  if (!report) return Fail(report.error().message);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  std::printf("protocol (%s): %s, %d repeats, %.1f s\n\n", args.protocol.c_str(),
+              std::string(gsh::ProtocolDescription(*protocol)).c_str(), args.repeats, seconds);
+  std::printf("%-10s %10s %8s %5s\n", "descriptor", "accuracy", "std", "runs");
+  for (const gsh::ProtocolRow& row : report->rows) {
+    std::printf("%-10s %10.4f %8.4f %5d\n", std::string(gsh::DescriptorKindName(row.descriptor)).c_str(), row.mean,
+                row.stddev, row.runs);
+  }
+  for (const gsh::ProtocolRun& run : report->runs) {
+    if (!run.error.empty()) {
+      std::printf("failed: %s split %d: %s\n", std::string(gsh::DescriptorKindName(run.descriptor)).c_str(),
+                  run.repeat + 1, run.error.c_str());
+    }
+  }
+  if (args.out.empty()) return 0;
+  std::error_code ec;
+  fs::create_directories(args.out, ec);
+  if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
+  const fs::path out = args.out;
+  const std::string stem = "protocol_" + args.protocol;
+  if (!WriteText(out / (stem + ".json"), gsh::ProtocolJson(*report, args.data)) ||
+      !WriteText(out / (stem + ".md"), gsh::ProtocolMarkdown(*report, args.data))) {
+    return 1;
+  }
+  std::printf("\nwrote      %s/%s.{json,md}\n", args.out.c_str(), stem.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gsh::SilenceLibsvmOutput();
+  CLI::App app{"Evaluate a GSH model bundle on DIR, or run the paper's protocols (a, b, c) on splits of DIR."};
+  Args args;
+  app.add_option("--model", args.model, "model bundle (.gshm) to evaluate");
+  app.add_option("--data", args.data, "data directory, one folder per class")->required();
+  app.add_option("--views", args.views, "with --model: complete|partial (8 views per mesh)")->capture_default_str();
+  app.add_option("--protocol", args.protocol, "a|b|c: train and test on 50:50 instance splits of DIR");
+  app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone")
+      ->capture_default_str();
+  app.add_option("--repeats", args.repeats, "with --protocol: splits, each with its own seed")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  app.add_option("--seed", args.seed, "with --protocol: seed of the first split")->capture_default_str();
+  app.add_option("--out", args.out, "report directory to write");
+  app.add_option("--threads", args.threads, "worker threads (0 = all cores)")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  if (args.model.empty() == args.protocol.empty()) return Fail("give exactly one of --model and --protocol");
+  return args.model.empty() ? RunProtocol(args) : EvaluateModel(args);
+}

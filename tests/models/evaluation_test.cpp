@@ -1,0 +1,423 @@
+#include "gsh/evaluation.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include <unistd.h>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "gsh/dataset.h"
+#include "gsh/sampling.h"
+
+namespace gsh {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Synthetic shapes and data sets, as in training_test.cpp.
+const std::vector<std::string> kClasses = {"box", "cylinder", "sphere"};
+
+Mesh Box(const Eigen::Vector3f& size) {
+  Mesh m;
+  for (int i = 0; i < 8; ++i) {
+    m.vertices.emplace_back((i & 1 ? 0.5f : -0.5f) * size.x(), (i & 2 ? 0.5f : -0.5f) * size.y(),
+                            (i & 4 ? 0.5f : -0.5f) * size.z());
+  }
+  m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                 {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return m;
+}
+
+Mesh Cylinder(float radius, float height, int sides = 24) {
+  Mesh m;
+  for (int i = 0; i < sides; ++i) {
+    const float a = 2.0f * std::numbers::pi_v<float> * static_cast<float>(i) / static_cast<float>(sides);
+    m.vertices.emplace_back(radius * std::cos(a), radius * std::sin(a), -0.5f * height);
+    m.vertices.emplace_back(radius * std::cos(a), radius * std::sin(a), 0.5f * height);
+  }
+  const int bottom = 2 * sides, top = bottom + 1;
+  m.vertices.emplace_back(0.0f, 0.0f, -0.5f * height);
+  m.vertices.emplace_back(0.0f, 0.0f, 0.5f * height);
+  for (int i = 0; i < sides; ++i) {
+    const int j = (i + 1) % sides;
+    m.triangles.push_back({2 * i, 2 * j, 2 * i + 1});
+    m.triangles.push_back({2 * i + 1, 2 * j, 2 * j + 1});
+    m.triangles.push_back({bottom, 2 * j, 2 * i});
+    m.triangles.push_back({top, 2 * i + 1, 2 * j + 1});
+  }
+  return m;
+}
+
+// An icosahedron subdivided twice onto an ellipsoid with the given radii.
+Mesh Ellipsoid(const Eigen::Vector3f& radii) {
+  const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
+  Mesh m;
+  m.vertices = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  m.triangles = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                 {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                 {3, 8, 9},  {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (int level = 0; level < 2; ++level) {
+    std::vector<std::array<int, 3>> next;
+    for (const auto& tri : m.triangles) {
+      int mid[3];
+      for (int e = 0; e < 3; ++e) {
+        m.vertices.push_back(0.5f * (m.vertices[static_cast<std::size_t>(tri[static_cast<std::size_t>(e)])] +
+                                     m.vertices[static_cast<std::size_t>(tri[static_cast<std::size_t>((e + 1) % 3)])]));
+        mid[e] = static_cast<int>(m.vertices.size()) - 1;
+      }
+      next.push_back({tri[0], mid[0], mid[2]});
+      next.push_back({tri[1], mid[1], mid[0]});
+      next.push_back({tri[2], mid[2], mid[1]});
+      next.push_back({mid[0], mid[1], mid[2]});
+    }
+    m.triangles = std::move(next);
+  }
+  for (Eigen::Vector3f& v : m.vertices) v = v.normalized().cwiseProduct(radii);
+  return m;
+}
+
+// Shape of class c with random proportions, size and rotation.
+Mesh RandomShape(int c, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  Mesh m;
+  if (c == 0) m = Box({0.6f + u(rng), 0.6f + u(rng), 0.6f + u(rng)});
+  if (c == 1) m = Cylinder(0.3f + 0.3f * u(rng), 1.2f + u(rng));
+  if (c == 2) m = Ellipsoid({0.9f + 0.2f * u(rng), 0.9f + 0.2f * u(rng), 0.9f + 0.2f * u(rng)});
+  std::normal_distribution<float> n;
+  const Eigen::Quaternionf q = Eigen::Quaternionf(n(rng), n(rng), n(rng), n(rng)).normalized();
+  const float scale = 0.5f + 2.0f * u(rng);
+  for (Eigen::Vector3f& v : m.vertices) v = scale * (q * v);
+  return m;
+}
+
+void WriteObj(const Mesh& m, const fs::path& path) {
+  std::ofstream out(path);
+  for (const Eigen::Vector3f& v : m.vertices) out << "v " << v.x() << ' ' << v.y() << ' ' << v.z() << '\n';
+  for (const auto& t : m.triangles) out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
+}
+
+class TempDir {
+ public:
+  TempDir() {
+    path_ = fs::temp_directory_path() / ("gsh_evaluation_test_" + std::to_string(::getpid()) + "_" +
+                                         std::to_string(counter_++));
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() { fs::remove_all(path_); }
+  const fs::path& path() const { return path_; }
+
+ private:
+  static inline int counter_ = 0;
+  fs::path path_;
+};
+
+void WriteDataset(const fs::path& root, int per_class, unsigned seed) {
+  std::mt19937 rng(seed);
+  for (int c = 0; c < 3; ++c) {
+    fs::create_directories(root / kClasses[static_cast<std::size_t>(c)]);
+    for (int i = 0; i < per_class; ++i) {
+      WriteObj(RandomShape(c, rng), root / kClasses[static_cast<std::size_t>(c)] / ("obj" + std::to_string(i) + ".obj"));
+    }
+  }
+}
+
+TrainOptions SmallOptions() {
+  TrainOptions options;
+  options.views = ViewMode::kComplete;
+  options.num_points = 600;
+  options.codebook.num_types = 5;
+  options.pipeline.gsh.num_bins = 6;
+  options.svm.c_grid = {1.0, 10.0, 100.0};
+  options.svm.gamma_factor_grid = {0.5, 1.0, 2.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  return options;
+}
+
+// n objects per class for `classes` classes, group = object index.
+std::vector<DatasetItem> Items(int classes, int per_class) {
+  std::vector<DatasetItem> items;
+  int group = 0;
+  for (int c = 0; c < classes; ++c) {
+    for (int i = 0; i < per_class; ++i) {
+      DatasetItem item;
+      item.path = fs::path("c").concat(std::to_string(c)) / fs::path("o").concat(std::to_string(i));
+      item.label = c;
+      item.group = group++;
+      items.push_back(item);
+    }
+  }
+  return items;
+}
+
+std::set<int> Groups(const std::vector<DatasetItem>& items) {
+  std::set<int> groups;
+  for (const DatasetItem& item : items) groups.insert(item.group);
+  return groups;
+}
+
+TEST(SplitByInstanceTest, HalvesEachClassWithoutSharingObjects) {
+  std::vector<DatasetItem> items = Items(3, 6);
+  // Two files (views) of the same object must stay together.
+  for (int c = 0; c < 3; ++c) items.push_back({.path = "extra", .label = c, .group = 6 * c});
+  Result<InstanceSplit> split = SplitByInstance(items, 7);
+  ASSERT_TRUE(split) << split.error().message;
+  EXPECT_EQ(split->train.size() + split->test.size(), items.size());
+  const std::set<int> train = Groups(split->train), test = Groups(split->test);
+  for (int g : train) EXPECT_EQ(test.count(g), 0u) << "object " << g << " on both sides";
+  for (int c = 0; c < 3; ++c) {
+    int train_objects = 0, test_objects = 0;
+    for (int g : train) train_objects += g / 6 == c ? 1 : 0;
+    for (int g : test) test_objects += g / 6 == c ? 1 : 0;
+    EXPECT_EQ(train_objects, 3);
+    EXPECT_EQ(test_objects, 3);
+  }
+}
+
+TEST(SplitByInstanceTest, OddCountsGiveTheExtraObjectToTest) {
+  Result<InstanceSplit> split = SplitByInstance(Items(2, 5), 1);
+  ASSERT_TRUE(split);
+  EXPECT_EQ(split->train.size(), 4u);
+  EXPECT_EQ(split->test.size(), 6u);
+}
+
+TEST(SplitByInstanceTest, DeterministicAndSeedDependent) {
+  const std::vector<DatasetItem> items = Items(3, 10);
+  const std::set<int> a = Groups(SplitByInstance(items, 1)->train);
+  EXPECT_EQ(a, Groups(SplitByInstance(items, 1)->train));
+  EXPECT_NE(a, Groups(SplitByInstance(items, 2)->train));
+  EXPECT_NE(a, Groups(SplitByInstance(items, 3)->train));
+}
+
+TEST(SplitByInstanceTest, RejectsAGroupWithTwoLabels) {
+  std::vector<DatasetItem> items = Items(2, 2);
+  items[1].group = items[2].group;
+  Result<InstanceSplit> split = SplitByInstance(items, 1);
+  ASSERT_FALSE(split);
+  EXPECT_EQ(split.error().code, ErrorCode::kInvalidArgument);
+}
+
+std::vector<Prediction> HandPredictions() {
+  // true 0: 0 0 1; true 1: 1 1 1 2; true 2: 2 0, one failed.
+  const int pairs[][2] = {{0, 0}, {0, 0}, {0, 1}, {1, 1}, {1, 1}, {1, 1}, {1, 2}, {2, 2}, {2, 0}, {2, -1}};
+  std::vector<Prediction> predictions;
+  for (const auto& p : pairs) {
+    Prediction prediction;
+    prediction.path = "x";
+    prediction.true_label = p[0];
+    prediction.predicted_label = p[1];
+    prediction.score = 0.5;
+    predictions.push_back(prediction);
+  }
+  return predictions;
+}
+
+TEST(ConfusionMatrixTest, CountsAccuracyAndRecallByHand) {
+  Result<ConfusionMatrix> m = BuildConfusionMatrix({"a", "b", "c"}, HandPredictions());
+  ASSERT_TRUE(m) << m.error().message;
+  EXPECT_EQ(m->counts, (std::vector<std::vector<int>>{{2, 1, 0}, {0, 3, 1}, {1, 0, 1}}));
+  EXPECT_EQ(m->failed, 1u);
+  EXPECT_EQ(m->Total(), 9);
+  EXPECT_EQ(m->Correct(), 6);
+  EXPECT_DOUBLE_EQ(m->Accuracy(), 6.0 / 9.0);
+  const std::vector<double> recall = m->Recall();
+  ASSERT_EQ(recall.size(), 3u);
+  EXPECT_DOUBLE_EQ(recall[0], 2.0 / 3.0);
+  EXPECT_DOUBLE_EQ(recall[1], 0.75);
+  EXPECT_DOUBLE_EQ(recall[2], 0.5);
+}
+
+TEST(ConfusionMatrixTest, RejectsLabelsOutsideTheClasses) {
+  std::vector<Prediction> predictions = HandPredictions();
+  predictions[0].predicted_label = 3;
+  Result<ConfusionMatrix> m = BuildConfusionMatrix({"a", "b", "c"}, predictions);
+  ASSERT_FALSE(m);
+  EXPECT_EQ(m.error().code, ErrorCode::kInvalidArgument);
+}
+
+TEST(ReportsTest, SummaryJsonCsvAndSvg) {
+  const ConfusionMatrix m = BuildConfusionMatrix({"alpha", "beta<&>", "gamma"}, HandPredictions()).value();
+  const std::string json = SummaryJson(m, {{"model", JsonString("m\"1")}});
+  for (const char* key : {"\"accuracy\": 0.666667", "\"per_class_recall\"", "\"confusion_matrix\"",
+                          "\"classes\"", "\"counts\"", "\"samples\": 9", "\"failed\": 1", "\"alpha\": 0.666667",
+                          "[2, 1, 0]", "\"model\": \"m\\\"1\""}) {
+    EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
+  }
+  const std::string csv = PredictionsCsv(HandPredictions(), m.classes);
+  EXPECT_EQ(csv.rfind("path,true_label,predicted_label,score\n", 0), 0u);
+  EXPECT_NE(csv.find("x,alpha,beta<&>,0.500000\n"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("x,gamma,,\n"), std::string::npos) << csv;  // the failed one
+  const std::string svg = ConfusionMatrixSvg(m, "test");
+  EXPECT_EQ(svg.rfind("<svg", 0), 0u);
+  EXPECT_NE(svg.find("</svg>"), std::string::npos);
+  EXPECT_NE(svg.find("alpha"), std::string::npos);
+  EXPECT_NE(svg.find("beta&lt;&amp;&gt;"), std::string::npos);
+  EXPECT_NE(svg.find("gamma"), std::string::npos);
+  EXPECT_EQ(svg.find("beta<"), std::string::npos);
+  EXPECT_NE(svg.find(">3</text>"), std::string::npos);  // a count in its cell
+  const std::string table = ConfusionMatrixTable(m);
+  EXPECT_NE(table.find("recall"), std::string::npos);
+}
+
+TEST(ProtocolTest, ViewsNamesAndSummary) {
+  EXPECT_EQ(ParseProtocol("b").value(), Protocol::kB);
+  EXPECT_FALSE(ParseProtocol("d"));
+  const ProtocolViews b = ViewsOf(Protocol::kB);
+  const std::vector<Viewpoint> all = PaperViewpoints();
+  for (int v : b.train_viewpoints) EXPECT_EQ(all[static_cast<std::size_t>(v)].elevation_deg, 30.0f);
+  for (int v : b.test_viewpoints) EXPECT_EQ(all[static_cast<std::size_t>(v)].elevation_deg, 60.0f);
+  EXPECT_EQ(b.train_viewpoints.size(), 4u);
+  EXPECT_EQ(ViewsOf(Protocol::kC).train_views, ViewMode::kComplete);
+  EXPECT_EQ(ViewsOf(Protocol::kC).test_views, ViewMode::kPartial);
+
+  ProtocolReport report;
+  report.repeats = 2;
+  report.seed = 1;
+  auto run = [](DescriptorKind kind, int repeat, double accuracy, std::string error) {
+    ProtocolRun r;
+    r.descriptor = kind;
+    r.repeat = repeat;
+    r.accuracy = accuracy;
+    r.error = std::move(error);
+    return r;
+  };
+  report.runs = {run(DescriptorKind::kGsh, 0, 0.5, ""), run(DescriptorKind::kGsh, 1, 0.7, ""),
+                 run(DescriptorKind::kEsf, 0, 0.9, ""), run(DescriptorKind::kEsf, 1, 0.0, "failed")};
+  report.rows = SummariseRuns({DescriptorKind::kGsh, DescriptorKind::kEsf}, report.runs);
+  ASSERT_EQ(report.rows.size(), 2u);
+  EXPECT_NEAR(report.rows[0].mean, 0.6, 1e-12);
+  EXPECT_NEAR(report.rows[0].stddev, 0.1, 1e-12);
+  EXPECT_EQ(report.rows[1].runs, 1);
+  EXPECT_NEAR(report.rows[1].mean, 0.9, 1e-12);
+  const std::string md = ProtocolMarkdown(report);
+  EXPECT_NE(md.find("| gsh | 0.600 ± 0.100 | 2 |"), std::string::npos) << md;
+  const std::string json = ProtocolJson(report);
+  EXPECT_NE(json.find("\"mean_accuracy\": 0.600000"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"error\": \"failed\""), std::string::npos) << json;
+}
+
+TEST(ProtocolTest, RejectsClassesTooSmallToSplit) {
+  TempDir dir;
+  WriteDataset(dir.path(), 3, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  Result<ProtocolReport> report = RunProtocol(*dataset, {});
+  ASSERT_FALSE(report);
+  EXPECT_EQ(report.error().code, ErrorCode::kFailedPrecondition);
+}
+
+TEST(TrainOptionsTest, ViewpointIndexOutOfRangeIsRejected) {
+  TempDir dir;
+  WriteDataset(dir.path(), 2, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  TrainOptions options = SmallOptions();
+  options.views = ViewMode::kPartial;
+  options.viewpoints = {0, 8};
+  Result<ModelBundle> bundle = TrainModel(*dataset, options);
+  ASSERT_FALSE(bundle);
+  EXPECT_EQ(bundle.error().code, ErrorCode::kInvalidArgument);
+}
+
+TEST(EvaluateBundleTest, EndToEndOnSyntheticShapesBeatsChance) {
+  SilenceLibsvmOutput();
+  TempDir train_dir, test_dir;
+  WriteDataset(train_dir.path(), 4, 11);
+  WriteDataset(test_dir.path(), 4, 99);
+  fs::create_directories(test_dir.path() / "torus");  // a class the model does not know
+  std::mt19937 rng(5);
+  WriteObj(RandomShape(0, rng), test_dir.path() / "torus" / "t.obj");
+  Result<Dataset> train = ScanDataset(train_dir.path());
+  Result<Dataset> test = ScanDataset(test_dir.path());
+  ASSERT_TRUE(train && test);
+
+  const auto start = std::chrono::steady_clock::now();
+  Result<ModelBundle> bundle = TrainModel(*train, SmallOptions());
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  const ClassMapping mapping = MapToModelClasses(test->train, test->classes, bundle->classes);
+  EXPECT_EQ(mapping.items.size(), 12u);
+  EXPECT_EQ(mapping.unknown_items, 1u);
+  EXPECT_EQ(mapping.unknown_classes, std::vector<std::string>{"torus"});
+
+  std::size_t calls = 0;
+  EvalOptions eval;
+  eval.num_points = 600;
+  eval.threads = 2;
+  Result<std::vector<Prediction>> predictions =
+      EvaluateBundle(*bundle, mapping.items, eval, [&](const TrainingProgress&) { ++calls; });
+  ASSERT_TRUE(predictions) << predictions.error().message;
+  EXPECT_EQ(calls, 12u);
+  ASSERT_EQ(predictions->size(), 12u);
+  Result<ConfusionMatrix> matrix = BuildConfusionMatrix(bundle->classes, *predictions);
+  ASSERT_TRUE(matrix);
+  std::cout << "train + evaluate took "
+            << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << " s\n"
+            << ConfusionMatrixTable(*matrix);
+  EXPECT_EQ(matrix->failed, 0u);
+  EXPECT_GE(matrix->Accuracy(), 0.6);  // chance is 1/3
+  for (const Prediction& p : *predictions) {
+    if (p.predicted_label >= 0) {
+      EXPECT_GT(p.score, 0.0);
+    }
+  }
+
+  // Partial views: eight predictions per mesh, named by view.
+  std::vector<DatasetItem> one = {mapping.items[0]};
+  EvalOptions partial;
+  partial.views = ViewMode::kPartial;
+  partial.viewpoints = {4, 5};
+  partial.threads = 1;
+  Result<std::vector<Prediction>> views = EvaluateBundle(*bundle, one, partial);
+  ASSERT_TRUE(views) << views.error().message;
+  ASSERT_EQ(views->size(), 2u);
+  EXPECT_NE((*views)[0].path.find("#view4"), std::string::npos);
+  EXPECT_NE((*views)[1].path.find("#view5"), std::string::npos);
+
+  std::vector<DatasetItem> bad = {mapping.items[0]};
+  bad[0].label = 3;
+  Result<std::vector<Prediction>> rejected = EvaluateBundle(*bundle, bad);
+  ASSERT_FALSE(rejected);
+  EXPECT_EQ(rejected.error().code, ErrorCode::kInvalidArgument);
+}
+
+TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 31);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  ProtocolOptions options;
+  options.protocol = Protocol::kC;
+  options.descriptors = {DescriptorKind::kEsf};
+  options.repeats = 2;
+  options.seed = 3;
+  options.train = SmallOptions();
+  options.eval.viewpoints = {0, 6};  // two of the eight views keep the test short
+  options.eval.threads = 2;
+  const auto start = std::chrono::steady_clock::now();
+  Result<ProtocolReport> report = RunProtocol(*dataset, options);
+  ASSERT_TRUE(report) << report.error().message;
+  std::cout << "protocol (c) took " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
+            << " s\n" << ProtocolMarkdown(*report);
+  ASSERT_EQ(report->runs.size(), 2u);
+  for (const ProtocolRun& run : report->runs) {
+    EXPECT_TRUE(run.error.empty()) << run.error;
+    EXPECT_EQ(run.samples + run.failed, 6u * 2u);  // 2 test objects x 3 classes x 2 views
+  }
+  ASSERT_EQ(report->rows.size(), 1u);
+  EXPECT_EQ(report->rows[0].runs, 2);
+  EXPECT_GT(report->rows[0].mean, 0.0);
+}
+
+}  // namespace
+}  // namespace gsh
