@@ -1,5 +1,7 @@
 #include "gsh/evaluation.h"
 
+#include "parallel.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -14,32 +16,8 @@
 namespace gsh {
 namespace {
 
-int ResolveThreads(int threads) {
-  return threads > 0 ? threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-}
-
-// Runs fn(i) for i in [0, n) on `threads` jthreads; progress is serialised by a mutex.
-template <typename Fn>
-void ParallelFor(std::size_t n, int threads, std::string_view step, const ProgressFn& progress, Fn fn) {
-  std::atomic<std::size_t> next{0};
-  std::size_t done = 0;
-  std::mutex mutex;
-  auto work = [&] {
-    for (std::size_t i = next++; i < n; i = next++) {
-      fn(i);
-      if (!progress) continue;
-      std::lock_guard lock(mutex);
-      progress({step, ++done, n});
-    }
-  };
-  const std::size_t workers = std::min<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), n);
-  if (workers <= 1) {
-    work();
-    return;
-  }
-  std::vector<std::jthread> pool;
-  for (std::size_t t = 0; t < workers; ++t) pool.emplace_back(work);
-}
+using models_detail::ParallelFor;
+using models_detail::ResolveThreads;
 
 std::string Format(const char* format, double value) {
   char buffer[64];

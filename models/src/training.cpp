@@ -1,5 +1,7 @@
 #include "gsh/training.h"
 
+#include "parallel.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -12,6 +14,9 @@
 
 namespace gsh {
 namespace {
+
+using models_detail::ParallelFor;
+using models_detail::ResolveThreads;
 
 // One sample slot of an object: the complete cloud, or partial view v of the paper's 8.
 struct Slot {
@@ -72,29 +77,6 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     slot.cloud = dense ? RenderPartialView(*dense, viewpoint, options.view_params) : std::unexpected(dense.error());
   }
   return slots;
-}
-
-// Runs fn(i) for i in [0, n) on `threads` jthreads; progress is serialised by a mutex.
-template <typename Fn>
-void ParallelFor(std::size_t n, int threads, std::string_view step, const ProgressFn& progress, Fn fn) {
-  std::atomic<std::size_t> next{0};
-  std::size_t done = 0;
-  std::mutex mutex;
-  auto work = [&] {
-    for (std::size_t i = next++; i < n; i = next++) {
-      fn(i);
-      if (!progress) continue;
-      std::lock_guard lock(mutex);
-      progress({step, ++done, n});
-    }
-  };
-  const std::size_t workers = std::min<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), n);
-  if (workers <= 1) {
-    work();
-    return;
-  }
-  std::vector<std::jthread> pool;
-  for (std::size_t t = 0; t < workers; ++t) pool.emplace_back(work);
 }
 
 // Evenly strided rows, at most cap (0 = all).
@@ -248,8 +230,7 @@ Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list) {
 
 Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options, const ProgressFn& progress) {
   if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
-  const int threads = options.threads > 0 ? options.threads
-                                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int threads = ResolveThreads(options.threads);
   const std::vector<DatasetItem>& items = dataset.train;
 
   std::optional<Codebook> codebook;
