@@ -11,11 +11,11 @@ gsh_target_warnings(gsh_models)
 
 find_package(CLI11 CONFIG REQUIRED)
 add_executable(gsh-train src/train_main.cpp)
-target_link_libraries(gsh-train PRIVATE gsh_models gsh_io CLI11::CLI11)
+target_link_libraries(gsh-train PRIVATE gsh_models gsh_io gsh::pcl_core CLI11::CLI11)
 set_target_properties(gsh-train PROPERTIES OUTPUT_NAME gsh-train)
 gsh_target_warnings(gsh-train)
 
 add_executable(gsh-eval src/eval_main.cpp)
-target_link_libraries(gsh-eval PRIVATE gsh_models gsh_io CLI11::CLI11)
+target_link_libraries(gsh-eval PRIVATE gsh_models gsh_io gsh::pcl_core CLI11::CLI11)
 set_target_properties(gsh-eval PROPERTIES OUTPUT_NAME gsh-eval)
 gsh_target_warnings(gsh-eval)

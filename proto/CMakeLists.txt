@@ -20,3 +20,10 @@ add_library(gsh_proto STATIC ${generated})
 target_include_directories(gsh_proto SYSTEM PUBLIC ${out})
 target_link_libraries(gsh_proto PUBLIC protobuf::libprotobuf PkgConfig::GRPCPP)
 set_target_properties(gsh_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# gsh_rpc: conversions between core types and gsh.v1 messages, and the error -> status mapping.
+add_library(gsh_rpc STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/rpc.cpp)
+target_include_directories(gsh_rpc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(gsh_rpc PUBLIC gsh_proto gsh_core)
+set_target_properties(gsh_rpc PROPERTIES POSITION_INDEPENDENT_CODE ON)
+gsh_target_warnings(gsh_rpc)

@@ -1,5 +1,6 @@
 #include "gsh/pipeline.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numeric>
@@ -117,77 +118,136 @@ Result<LocalFeatures> ComputeLocalFeatures(const Cloud& cloud, const PipelinePar
   return LocalFeatures{std::move(prepared->cloud), prepared->spacing, std::move(*descriptors)};
 }
 
+Result<PreparedCloud> PrepareCloud(const Cloud& cloud, std::span<const DescriptorKind> kinds,
+                                   const PipelineParams& params, const StopCheck& stop) {
+  if (kinds.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor kind given");
+  auto wants = [&](DescriptorKind k) { return std::find(kinds.begin(), kinds.end(), k) != kinds.end(); };
+  const bool local = std::any_of(kinds.begin(), kinds.end(), NeedsCodebook);
+  const bool normals = local || wants(DescriptorKind::kVfh);
+
+  PreparedCloud out;
+  PipelineDiagnostics& diag = out.diagnostics;
+  StageRunner run(diag, stop);
+  auto prepared = Prepare(cloud, params, normals, run, diag);
+  if (!prepared) return std::unexpected(prepared.error());
+  out.cloud = std::move(prepared->cloud);
+  out.spacing = prepared->spacing;
+  out.has_local_features = local;
+  out.has_surface = wants(DescriptorKind::kGsh);
+  if (local) {
+    auto descriptors = run.Run("local_features", [&] {
+      return params.local_feature == LocalFeature::kFpfh ? ComputeFpfh(out.cloud, out.spacing, params.fpfh)
+                                                         : ComputeRsd(out.cloud, out.spacing, params.rsd);
+    });
+    if (!descriptors) return std::unexpected(descriptors.error());
+    out.local_features = std::move(*descriptors);
+  }
+  if (out.has_surface) {
+    auto triangulation = run.Run("triangulate", [&] { return Triangulate(out.cloud, out.spacing, params.surface); });
+    if (!triangulation) return std::unexpected(triangulation.error());
+    auto surface = run.Run("surface_graph", [&] {
+      return BuildSurfaceGraph(out.cloud, triangulation->triangles, params.graph);
+    });
+    if (!surface) return std::unexpected(surface.error());
+    diag.surface = surface->diagnostics;
+    out.surface = std::move(*surface);
+  }
+  if (wants(DescriptorKind::kVfh)) {
+    auto vfh = run.Run("vfh", [&] { return ComputeVfh(out.cloud, params.vfh); });
+    if (!vfh) return std::unexpected(vfh.error());
+    out.vfh = std::move(*vfh);
+  }
+  if (wants(DescriptorKind::kEsf)) {
+    auto esf = run.Run("esf", [&] { return ComputeEsf(out.cloud, params.esf); });
+    if (!esf) return std::unexpected(esf.error());
+    out.esf = std::move(*esf);
+  }
+  return out;
+}
+
+Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKind kind, const Codebook* codebook,
+                                    const PipelineParams& params, const StopCheck& stop) {
+  const std::string name(DescriptorKindName(kind));
+  if (NeedsCodebook(kind) && codebook == nullptr) {
+    return MakeError(ErrorCode::kFailedPrecondition, name + " needs a codebook, and none was given");
+  }
+  const bool missing = (kind == DescriptorKind::kVfh && prepared.vfh.empty()) ||
+                       (kind == DescriptorKind::kEsf && prepared.esf.empty()) ||
+                       (NeedsCodebook(kind) && !prepared.has_local_features) ||
+                       (kind == DescriptorKind::kGsh && !prepared.has_surface);
+  if (missing) return MakeError(ErrorCode::kFailedPrecondition, "the cloud was not prepared for " + name);
+
+  Descriptor d;
+  PipelineDiagnostics diag;
+  diag.points_in = prepared.diagnostics.points_in;
+  diag.points_used = prepared.diagnostics.points_used;
+  diag.spacing = prepared.spacing;
+  diag.surface = prepared.diagnostics.surface;
+  StageRunner run(diag, stop);
+  if (kind == DescriptorKind::kEsf || kind == DescriptorKind::kVfh) {
+    d = Vector(kind, kind == DescriptorKind::kEsf ? prepared.esf : prepared.vfh);
+    d.diagnostics = std::move(diag);
+    return d;
+  }
+
+  auto labels = run.Run("assign", [&] { return AssignTypes(*codebook, prepared.local_features); });
+  if (!labels) return std::unexpected(labels.error());
+  const int num_types = codebook->NumTypes();
+  if (kind == DescriptorKind::kBow) {
+    auto bow = run.Run("bow", [&] { return ComputeBow(*labels, num_types); });
+    if (!bow) return std::unexpected(bow.error());
+    d.values = std::move(*bow);
+  } else if (kind == DescriptorKind::kGfpfh) {
+    auto gfpfh = run.Run("gfpfh", [&] { return ComputeGfpfh(prepared.cloud, *labels, num_types, params.gfpfh); });
+    if (!gfpfh) return std::unexpected(gfpfh.error());
+    d.values = std::move(*gfpfh);
+  } else {
+    const SurfaceGraph& graph = prepared.surface.graph;
+    Result<GshMatrix> gsh = MakeError(ErrorCode::kInternal, "unreachable");
+    if (params.weighted_geodesics) {
+      WeightedGeodesicParams weighted = params.weighted;
+      weighted.num_bins = params.gsh.num_bins;  // binned once against the final boundaries
+      auto histogram =
+          run.Run("geodesics", [&] { return HistogramPairDistances(graph, *labels, num_types, weighted); });
+      if (!histogram) return std::unexpected(histogram.error());
+      diag.max_geodesic_length = histogram->max_distance;
+      gsh = run.Run("gsh", [&] { return ComputeGsh(*histogram, params.gsh); });
+    } else {
+      auto counts =
+          run.Run("geodesics", [&] { return CountPairHopDistances(graph, *labels, num_types, params.geodesic); });
+      if (!counts) return std::unexpected(counts.error());
+      diag.max_geodesic_hops = counts->max_hops;
+      gsh = run.Run("gsh", [&] { return ComputeGsh(*counts, params.gsh); });
+    }
+    if (!gsh) return std::unexpected(gsh.error());
+    d.rows = gsh->rows;
+    d.cols = gsh->cols;
+    d.values = std::move(gsh->values);
+  }
+  d.kind = kind;
+  if (kind != DescriptorKind::kGsh) {
+    d.rows = 1;
+    d.cols = static_cast<int>(d.values.size());
+  }
+  d.labels = std::move(*labels);
+  d.diagnostics = std::move(diag);
+  return d;
+}
+
 Result<Descriptor> ComputeDescriptor(const Cloud& cloud, DescriptorKind kind, const Codebook* codebook,
                                      const PipelineParams& params, const StopCheck& stop) {
   if (NeedsCodebook(kind) && codebook == nullptr) {
     return MakeError(ErrorCode::kFailedPrecondition,
                      std::string(DescriptorKindName(kind)) + " needs a codebook, and none was given");
   }
-  PipelineDiagnostics diag;
-  StageRunner run(diag, stop);
-
-  // ESF works on the points alone, VFH on points and normals.
-  if (kind == DescriptorKind::kEsf || kind == DescriptorKind::kVfh) {
-    auto prepared = Prepare(cloud, params, kind == DescriptorKind::kVfh, run, diag);
-    if (!prepared) return std::unexpected(prepared.error());
-    auto values = kind == DescriptorKind::kEsf ? run.Run("esf", [&] { return ComputeEsf(prepared->cloud, params.esf); })
-                                               : run.Run("vfh", [&] { return ComputeVfh(prepared->cloud, params.vfh); });
-    if (!values) return std::unexpected(values.error());
-    Descriptor d = Vector(kind, std::move(*values));
-    d.diagnostics = std::move(diag);
-    return d;
-  }
-
-  auto local = ComputeLocalFeatures(cloud, params, &diag, stop);
-  if (!local) return std::unexpected(local.error());
-  auto labels = run.Run("assign", [&] { return AssignTypes(*codebook, local->descriptors); });
-  if (!labels) return std::unexpected(labels.error());
-  const int num_types = codebook->NumTypes();
-
-  Descriptor d;
-  if (kind == DescriptorKind::kBow) {
-    auto bow = run.Run("bow", [&] { return ComputeBow(*labels, num_types); });
-    if (!bow) return std::unexpected(bow.error());
-    d = Vector(kind, std::move(*bow));
-  } else if (kind == DescriptorKind::kGfpfh) {
-    auto gfpfh = run.Run("gfpfh", [&] { return ComputeGfpfh(local->cloud, *labels, num_types, params.gfpfh); });
-    if (!gfpfh) return std::unexpected(gfpfh.error());
-    d = Vector(kind, std::move(*gfpfh));
-  } else {
-    auto triangulation =
-        run.Run("triangulate", [&] { return Triangulate(local->cloud, local->spacing, params.surface); });
-    if (!triangulation) return std::unexpected(triangulation.error());
-    auto surface = run.Run("surface_graph", [&] {
-      return BuildSurfaceGraph(local->cloud, triangulation->triangles, params.graph);
-    });
-    if (!surface) return std::unexpected(surface.error());
-    diag.surface = surface->diagnostics;
-    Result<GshMatrix> gsh = MakeError(ErrorCode::kInternal, "unreachable");
-    if (params.weighted_geodesics) {
-      WeightedGeodesicParams weighted = params.weighted;
-      weighted.num_bins = params.gsh.num_bins;  // binned once against the final boundaries
-      auto histogram = run.Run("geodesics", [&] {
-        return HistogramPairDistances(surface->graph, *labels, num_types, weighted);
-      });
-      if (!histogram) return std::unexpected(histogram.error());
-      diag.max_geodesic_length = histogram->max_distance;
-      gsh = run.Run("gsh", [&] { return ComputeGsh(*histogram, params.gsh); });
-    } else {
-      auto counts = run.Run("geodesics", [&] {
-        return CountPairHopDistances(surface->graph, *labels, num_types, params.geodesic);
-      });
-      if (!counts) return std::unexpected(counts.error());
-      diag.max_geodesic_hops = counts->max_hops;
-      gsh = run.Run("gsh", [&] { return ComputeGsh(*counts, params.gsh); });
-    }
-    if (!gsh) return std::unexpected(gsh.error());
-    d.kind = kind;
-    d.rows = gsh->rows;
-    d.cols = gsh->cols;
-    d.values = std::move(gsh->values);
-  }
-  d.labels = std::move(*labels);
-  d.diagnostics = std::move(diag);
+  const DescriptorKind kinds[] = {kind};
+  Result<PreparedCloud> prepared = PrepareCloud(cloud, kinds, params, stop);
+  if (!prepared) return std::unexpected(prepared.error());
+  Result<Descriptor> d = DescribePrepared(*prepared, kind, codebook, params, stop);
+  if (!d) return d;
+  std::vector<StageTime> stages = prepared->diagnostics.stages;
+  stages.insert(stages.end(), d->diagnostics.stages.begin(), d->diagnostics.stages.end());
+  d->diagnostics.stages = std::move(stages);
   return d;
 }
 

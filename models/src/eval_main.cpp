@@ -1,6 +1,7 @@
 // gsh-eval: evaluates a model bundle on a labelled data directory, or runs the paper's
 // protocols (Sec. V.B) on instance-disjoint splits of one.
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include <string>
 
 #include <CLI/CLI.hpp>
+#include <pcl/console/print.h>
 
 #include "gsh/bundle.h"
 #include "gsh/dataset.h"
@@ -24,7 +26,8 @@ class ProgressLine {
  public:
   void operator()(const gsh::TrainingProgress& p) { Show(std::string(p.step), p); }
   void operator()(const gsh::ProtocolProgress& p) {
-    Show("split " + std::to_string(p.repeat + 1) + " " + std::string(gsh::DescriptorKindName(p.descriptor)) + " " +
+    if (p.repeat < 0) return Show(std::string(p.step.step), p.step);  // the shared preparation
+    Show("split " + std::to_string(p.repeat + 1) + " " + gsh::DescriptorSetName(p.descriptor) + " " +
              std::string(p.step.step),
          p.step);
   }
@@ -134,18 +137,62 @@ int EvaluateModel(const Args& args) {
   return 0;
 }
 
-int RunProtocol(const Args& args) {
-  auto protocol = gsh::ParseProtocol(args.protocol);
-  if (!protocol) return Fail(protocol.error().message);
-  auto kinds = gsh::ParseDescriptorList(args.descriptors);
+// "a,b,c" -> the protocols, in order, without repeats.
+gsh::Result<std::vector<gsh::Protocol>> ParseProtocols(const std::string& list) {
+  std::vector<gsh::Protocol> out;
+  std::size_t start = 0;
+  while (start <= list.size()) {
+    const std::size_t comma = std::min(list.find(',', start), list.size());
+    auto protocol = gsh::ParseProtocol(list.substr(start, comma - start));
+    if (!protocol) return std::unexpected(protocol.error());
+    if (std::find(out.begin(), out.end(), *protocol) != out.end()) {
+      return gsh::MakeError(gsh::ErrorCode::kInvalidArgument, "protocol '" + list.substr(start, comma - start) + "' repeated");
+    }
+    out.push_back(*protocol);
+    start = comma + 1;
+  }
+  return out;
+}
+
+// One Markdown table: a row per descriptor, a column per protocol, "mean ± std".
+std::string CombinedMarkdown(const std::vector<gsh::ProtocolReport>& reports, const Args& args) {
+  std::string out = "| descriptor |";
+  std::string rule = "|---|";
+  for (const gsh::ProtocolReport& r : reports) {
+    out += " (" + std::string(gsh::ProtocolName(r.protocol)) + ") |";
+    rule += "---|";
+  }
+  out += "\n" + rule + "\n";
+  for (std::size_t d = 0; d < reports.front().rows.size(); ++d) {
+    out += "| " + gsh::DescriptorSetName(reports.front().rows[d].descriptor) + " |";
+    for (const gsh::ProtocolReport& r : reports) {
+      char cell[64];
+      std::snprintf(cell, sizeof cell, " %.3f ± %.3f |", r.rows[d].mean, r.rows[d].stddev);
+      out += cell;
+    }
+    out += "\n";
+  }
+  out += "\n";
+  for (const gsh::ProtocolReport& r : reports) {
+    out += "(" + std::string(gsh::ProtocolName(r.protocol)) + ") " + std::string(gsh::ProtocolDescription(r.protocol)) + ". ";
+  }
+  out += "\n\nData " + args.data + "; " + std::to_string(args.repeats) + " instance-disjoint 50:50 splits per protocol, seeds " +
+         std::to_string(args.seed) + ".." + std::to_string(args.seed + static_cast<std::uint64_t>(args.repeats) - 1) +
+         "; accuracy over test views, mean ± population std over splits.\n";
+  return out;
+}
+
+int RunProtocols(const Args& args) {
+  auto protocols = ParseProtocols(args.protocol);
+  if (!protocols) return Fail(protocols.error().message);
+  auto kinds = gsh::ParseDescriptorSets(args.descriptors);
   if (!kinds) return Fail(kinds.error().message);
   auto dataset = gsh::ScanDataset(args.data);
   if (!dataset) return Fail(dataset.error().message);
-  std::cerr << "gsh-eval: protocol (" << args.protocol << "): " << gsh::ProtocolDescription(*protocol) << "; "
-            << dataset->classes.size() << " classes, " << dataset->train.size() << " objects\n";
+  std::cerr << "gsh-eval: protocols " << args.protocol << " on " << dataset->classes.size() << " classes, "
+            << dataset->train.size() << " objects\n";
 
   gsh::ProtocolOptions options;
-  options.protocol = *protocol;
   options.descriptors = *kinds;
   options.repeats = args.repeats;
   options.seed = args.seed;
@@ -153,34 +200,41 @@ int RunProtocol(const Args& args) {
   options.eval.threads = args.threads;
   const auto start = std::chrono::steady_clock::now();
   ProgressLine progress;
-  auto report = gsh::RunProtocol(*dataset, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
-  if (!report) return Fail(report.error().message);
+  auto reports = gsh::RunProtocols(*dataset, *protocols, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
+  if (!reports) return Fail(reports.error().message);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-  std::printf("protocol (%s): %s, %d repeats, %.1f s\n\n", args.protocol.c_str(),
-              std::string(gsh::ProtocolDescription(*protocol)).c_str(), args.repeats, seconds);
-  std::printf("%-10s %10s %8s %5s\n", "descriptor", "accuracy", "std", "runs");
-  for (const gsh::ProtocolRow& row : report->rows) {
-    std::printf("%-10s %10.4f %8.4f %5d\n", std::string(gsh::DescriptorKindName(row.descriptor)).c_str(), row.mean,
-                row.stddev, row.runs);
-  }
-  for (const gsh::ProtocolRun& run : report->runs) {
-    if (!run.error.empty()) {
-      std::printf("failed: %s split %d: %s\n", std::string(gsh::DescriptorKindName(run.descriptor)).c_str(),
-                  run.repeat + 1, run.error.c_str());
+  for (const gsh::ProtocolReport& report : *reports) {
+    std::printf("protocol (%s): %s, %d repeats\n", std::string(gsh::ProtocolName(report.protocol)).c_str(),
+                std::string(gsh::ProtocolDescription(report.protocol)).c_str(), args.repeats);
+    std::printf("%-10s %10s %8s %5s\n", "descriptor", "accuracy", "std", "runs");
+    for (const gsh::ProtocolRow& row : report.rows) {
+      std::printf("%-10s %10.4f %8.4f %5d\n", gsh::DescriptorSetName(row.descriptor).c_str(), row.mean,
+                  row.stddev, row.runs);
     }
+    for (const gsh::ProtocolRun& run : report.runs) {
+      if (!run.error.empty()) {
+        std::printf("failed: %s split %d: %s\n", gsh::DescriptorSetName(run.descriptor).c_str(),
+                    run.repeat + 1, run.error.c_str());
+      }
+    }
+    std::printf("\n");
   }
+  std::printf("total %.1f s\n", seconds);
   if (args.out.empty()) return 0;
   std::error_code ec;
   fs::create_directories(args.out, ec);
   if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
   const fs::path out = args.out;
-  const std::string stem = "protocol_" + args.protocol;
-  if (!WriteText(out / (stem + ".json"), gsh::ProtocolJson(*report, args.data)) ||
-      !WriteText(out / (stem + ".md"), gsh::ProtocolMarkdown(*report, args.data))) {
-    return 1;
+  for (const gsh::ProtocolReport& report : *reports) {
+    const std::string stem = "protocol_" + std::string(gsh::ProtocolName(report.protocol));
+    if (!WriteText(out / (stem + ".json"), gsh::ProtocolJson(report, args.data)) ||
+        !WriteText(out / (stem + ".md"), gsh::ProtocolMarkdown(report, args.data))) {
+      return 1;
+    }
   }
-  std::printf("\nwrote      %s/%s.{json,md}\n", args.out.c_str(), stem.c_str());
+  if (!WriteText(out / "results.md", CombinedMarkdown(*reports, args))) return 1;
+  std::printf("wrote      %s/{results.md,protocol_*.json,protocol_*.md}\n", args.out.c_str());
   return 0;
 }
 
@@ -188,13 +242,14 @@ int RunProtocol(const Args& args) {
 
 int main(int argc, char** argv) {
   gsh::SilenceLibsvmOutput();
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
   CLI::App app{"Evaluate a GSH model bundle on DIR, or run the paper's protocols (a, b, c) on splits of DIR."};
   Args args;
   app.add_option("--model", args.model, "model bundle (.gshm) to evaluate");
   app.add_option("--data", args.data, "data directory, one folder per class")->required();
   app.add_option("--views", args.views, "with --model: complete|partial (8 views per mesh)")->capture_default_str();
-  app.add_option("--protocol", args.protocol, "a|b|c: train and test on 50:50 instance splits of DIR");
-  app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone")
+  app.add_option("--protocol", args.protocol, "a|b|c or a list (a,b,c): train and test on 50:50 instance splits of DIR");
+  app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone; a+b = one model on both (e.g. gsh,esf,gsh+esf)")
       ->capture_default_str();
   app.add_option("--repeats", args.repeats, "with --protocol: splits, each with its own seed")
       ->capture_default_str()
@@ -204,5 +259,5 @@ int main(int argc, char** argv) {
   app.add_option("--threads", args.threads, "worker threads (0 = all cores)")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (args.model.empty() == args.protocol.empty()) return Fail("give exactly one of --model and --protocol");
-  return args.model.empty() ? RunProtocol(args) : EvaluateModel(args);
+  return args.model.empty() ? RunProtocols(args) : EvaluateModel(args);
 }

@@ -1,6 +1,9 @@
 #include "gsh/evaluation.h"
 
+#include "gsh/classify.h"
+
 #include "parallel.h"
+#include "training_internal.h"
 
 #include <algorithm>
 #include <atomic>
@@ -8,6 +11,7 @@
 #include <cstdio>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -59,24 +63,13 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
 }
 
 Prediction Classify(const ModelBundle& bundle, const Cloud& cloud, Prediction p) {
-  std::vector<float> features;
-  const Codebook* codebook = bundle.codebook ? &*bundle.codebook : nullptr;
-  for (DescriptorKind kind : bundle.descriptors) {
-    Result<Descriptor> d = ComputeDescriptor(cloud, kind, codebook, bundle.pipeline);
-    if (!d) {
-      p.error = std::string(DescriptorKindName(kind)) + ": " + d.error().message;
-      return p;
-    }
-    features.insert(features.end(), d->values.begin(), d->values.end());
-  }
-  Result<std::vector<double>> probabilities = PredictProbabilities(bundle.svm, features);
-  if (!probabilities) {
-    p.error = "SVM: " + probabilities.error().message;
+  Result<Classification> c = ClassifyCloud(bundle, cloud);
+  if (!c) {
+    p.error = c.error().message;
     return p;
   }
-  const auto best = std::max_element(probabilities->begin(), probabilities->end());
-  p.predicted_label = static_cast<int>(best - probabilities->begin());
-  p.score = *best;
+  p.predicted_label = c->ranking.front();
+  p.score = c->probabilities[static_cast<std::size_t>(p.predicted_label)];
   return p;
 }
 
@@ -114,6 +107,22 @@ std::string XmlEscape(std::string_view s) {
   }
   return out;
 }
+
+// White to dark blue (#08306b) as f goes from 0 to 1; text on cells above 0.5 should be white.
+std::string Shade(double f) {
+  f = std::clamp(f, 0.0, 1.0);
+  auto channel = [f](int to) { return static_cast<int>(std::lround(255.0 + f * (to - 255))); };
+  char colour[16];
+  std::snprintf(colour, sizeof colour, "#%02x%02x%02x", channel(0x08), channel(0x30), channel(0x6b));
+  return colour;
+}
+
+std::string SvgHeader(int width, int height) {
+  const std::string w = std::to_string(width), h = std::to_string(height);
+  return "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + w + "\" height=\"" + h + "\" viewBox=\"0 0 " + w +
+         " " + h + "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+}
+
 
 }  // namespace
 
@@ -337,10 +346,7 @@ std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view t
   for (const std::string& name : matrix.classes) longest = std::max(longest, name.size());
   const int cell = 44, label = 12 + 7 * static_cast<int>(std::min<std::size_t>(longest, 30)), top_title = 40;
   const int left = label, top = top_title + label, width = left + k * cell + 20, height = top + k * cell + 40;
-  std::string out = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + std::to_string(width) + "\" height=\"" +
-                    std::to_string(height) + "\" viewBox=\"0 0 " + std::to_string(width) + " " +
-                    std::to_string(height) + "\" font-family=\"sans-serif\" font-size=\"12\">\n";
-  out += "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  std::string out = SvgHeader(width, height);
   std::string heading = title.empty() ? "Confusion matrix" : std::string(title);
   heading += " (accuracy " + Format("%.3f", matrix.Accuracy()) + ", " + std::to_string(matrix.Total()) + " samples)";
   out += "<text x=\"10\" y=\"20\" font-size=\"14\" font-weight=\"bold\">" + XmlEscape(heading) + "</text>\n";
@@ -362,10 +368,7 @@ std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view t
     for (int j = 0; j < k; ++j) {
       const int n = row[static_cast<std::size_t>(j)];
       const double f = sum == 0 ? 0.0 : static_cast<double>(n) / sum;
-      // White to dark blue (#08306b); text turns white on dark cells.
-      auto channel = [f](int to) { return static_cast<int>(std::lround(255.0 + f * (to - 255))); };
-      char colour[16];
-      std::snprintf(colour, sizeof colour, "#%02x%02x%02x", channel(0x08), channel(0x30), channel(0x6b));
+      const std::string colour = Shade(f);
       const int x = left + j * cell, y = top + i * cell;
       out += "<rect x=\"" + std::to_string(x) + "\" y=\"" + std::to_string(y) + "\" width=\"" +
              std::to_string(cell) + "\" height=\"" + std::to_string(cell) + "\" fill=\"" + colour +
@@ -375,6 +378,50 @@ std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view t
              "</text>\n";
     }
   }
+  return out + "</svg>\n";
+}
+
+std::string GshMatrixSvg(int rows, int cols, std::span<const float> values, std::string_view title) {
+  if (rows < 1 || cols < 1 || values.size() != static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)) {
+    return SvgHeader(400, 40) + "<text x=\"10\" y=\"24\">no matrix: " + std::to_string(values.size()) +
+           " values for " + std::to_string(rows) + " x " + std::to_string(cols) + "</text>\n</svg>\n";
+  }
+  // Rows are type pairs 1-1, 1-2, ..., n-n when rows = n (n + 1) / 2 (the paper's Fig. 3).
+  int types = 0;
+  while ((types + 1) * (types + 2) / 2 <= rows) ++types;
+  const bool pairs = types * (types + 1) / 2 == rows && rows > 1;
+  std::vector<std::string> names;
+  for (int a = 1; pairs && a <= types; ++a) {
+    for (int b = a; b <= types; ++b) names.push_back(std::to_string(a) + "-" + std::to_string(b));
+  }
+  for (int r = static_cast<int>(names.size()); r < rows; ++r) names.push_back(std::to_string(r + 1));
+  const float peak = *std::max_element(values.begin(), values.end());
+  const int cell_w = std::clamp(600 / cols, 4, 28), cell_h = std::clamp(720 / rows, 3, 16);
+  const int left = 56, top = 44, width = left + cols * cell_w + 20, height = top + rows * cell_h + 36;
+  std::string out = SvgHeader(width, height);
+  std::string heading = title.empty() ? "GSH matrix" : std::string(title);
+  heading += " (" + std::to_string(rows) + " x " + std::to_string(cols) + ", max " + Format("%.3f", peak) + ")";
+  out += "<text x=\"10\" y=\"20\" font-size=\"14\" font-weight=\"bold\">" + XmlEscape(heading) + "</text>\n";
+  out += "<text x=\"" + std::to_string(left) + "\" y=\"" + std::to_string(top - 8) + "\">distance bin &#8594;</text>\n";
+  out += "<text x=\"10\" y=\"" + std::to_string(top - 8) + "\">" + (pairs ? "types" : "row") + "</text>\n";
+  const int label_every = std::max(1, 12 / cell_h);
+  for (int r = 0; r < rows; ++r) {
+    const int y = top + r * cell_h;
+    if (r % label_every == 0) {
+      out += "<text x=\"" + std::to_string(left - 4) + "\" y=\"" + std::to_string(y + std::min(cell_h, 12) - 2) +
+             "\" text-anchor=\"end\" font-size=\"10\">" + names[static_cast<std::size_t>(r)] + "</text>\n";
+    }
+    for (int c = 0; c < cols; ++c) {
+      const float v = values[static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c)];
+      const double f = peak > 0.0f ? static_cast<double>(v) / peak : 0.0;
+      out += "<rect x=\"" + std::to_string(left + c * cell_w) + "\" y=\"" + std::to_string(y) + "\" width=\"" +
+             std::to_string(cell_w) + "\" height=\"" + std::to_string(cell_h) + "\" fill=\"" + Shade(f) +
+             "\"><title>" + names[static_cast<std::size_t>(r)] + " bin " + std::to_string(c + 1) + ": " +
+             Format("%.4f", v) + "</title></rect>\n";
+    }
+  }
+  out += "<text x=\"" + std::to_string(left) + "\" y=\"" + std::to_string(top + rows * cell_h + 16) +
+         "\" font-size=\"10\">bin 1 = shortest geodesic distance; shade = value / max</text>\n";
   return out + "</svg>\n";
 }
 
@@ -418,10 +465,34 @@ std::string_view ProtocolDescription(Protocol protocol) {
   return "";
 }
 
-std::vector<ProtocolRow> SummariseRuns(const std::vector<DescriptorKind>& descriptors,
+std::string DescriptorSetName(const DescriptorSet& set) {
+  std::string out;
+  for (DescriptorKind kind : set) out += (out.empty() ? "" : "+") + std::string(DescriptorKindName(kind));
+  return out;
+}
+
+Result<std::vector<DescriptorSet>> ParseDescriptorSets(std::string_view list) {
+  std::vector<DescriptorSet> sets;
+  std::size_t start = 0;
+  while (start <= list.size()) {
+    const std::size_t comma = std::min(list.find(',', start), list.size());
+    std::string entry(list.substr(start, comma - start));
+    std::replace(entry.begin(), entry.end(), '+', ',');
+    Result<std::vector<DescriptorKind>> set = ParseDescriptorList(entry);
+    if (!set) return std::unexpected(set.error());
+    if (std::find(sets.begin(), sets.end(), *set) != sets.end()) {
+      return MakeError(ErrorCode::kInvalidArgument, "descriptor set '" + DescriptorSetName(*set) + "' repeated");
+    }
+    sets.push_back(std::move(*set));
+    start = comma + 1;
+  }
+  return sets;
+}
+
+std::vector<ProtocolRow> SummariseRuns(const std::vector<DescriptorSet>& descriptors,
                                        const std::vector<ProtocolRun>& runs) {
   std::vector<ProtocolRow> rows;
-  for (DescriptorKind kind : descriptors) {
+  for (const DescriptorSet& kind : descriptors) {
     ProtocolRow row{.descriptor = kind};
     for (const ProtocolRun& run : runs) {
       if (run.descriptor != kind || !run.error.empty()) continue;
@@ -439,67 +510,224 @@ std::vector<ProtocolRow> SummariseRuns(const std::vector<DescriptorKind>& descri
   return rows;
 }
 
-Result<ProtocolReport> RunProtocol(const Dataset& dataset, const ProtocolOptions& options,
-                                   const ProtocolProgressFn& progress) {
+namespace {
+
+// An object's samples, prepared once for every descriptor of a protocol run: slot 0 the complete
+// cloud, slot 1 + v partial view v (meshes only; a point file has slot 0, used as it is).
+struct PreparedObject {
+  std::vector<std::optional<PreparedCloud>> slots;
+};
+
+std::vector<std::size_t> SlotsFor(ViewMode mode, const std::vector<int>& viewpoints, const PreparedObject& object) {
+  if (object.slots.size() <= 1) return {0};
+  std::vector<std::size_t> out;
+  if (mode != ViewMode::kPartial) out.push_back(0);
+  if (mode == ViewMode::kComplete) return out;
+  if (viewpoints.empty()) {
+    for (std::size_t v = 1; v < object.slots.size(); ++v) out.push_back(v);
+  } else {
+    for (int v : viewpoints) out.push_back(1 + static_cast<std::size_t>(v));
+  }
+  return out;
+}
+
+struct SampleRef {
+  const PreparedCloud* prepared = nullptr;  // null: the sample failed to prepare
+  int label = 0;
+  int group = 0;
+};
+
+std::vector<SampleRef> SamplesOf(const std::vector<DatasetItem>& items, const std::vector<std::size_t>& index_of,
+                                 const std::vector<PreparedObject>& objects, ViewMode mode,
+                                 const std::vector<int>& viewpoints) {
+  std::vector<SampleRef> out;
+  for (std::size_t k = 0; k < items.size(); ++k) {
+    const PreparedObject& object = objects[index_of[k]];
+    for (std::size_t slot : SlotsFor(mode, viewpoints, object)) {
+      const auto& prepared = object.slots[slot];
+      out.push_back({prepared ? &*prepared : nullptr, items[k].label, items[k].group});
+    }
+  }
+  return out;
+}
+
+// Feature vectors of each sample, the set's descriptors concatenated (nullopt where preparation
+// or description failed).
+std::vector<std::optional<std::vector<float>>> Describe(const std::vector<SampleRef>& samples, const DescriptorSet& set,
+                                                        const Codebook* codebook, const PipelineParams& params,
+                                                        int threads) {
+  std::vector<std::optional<std::vector<float>>> out(samples.size());
+  models_detail::ParallelFor(samples.size(), threads, "describe", {}, [&](std::size_t i) {
+    if (samples[i].prepared == nullptr) return;
+    std::vector<float> values;
+    for (DescriptorKind kind : set) {
+      Result<Descriptor> d = DescribePrepared(*samples[i].prepared, kind, codebook, params);
+      if (!d) return;
+      values.insert(values.end(), d->values.begin(), d->values.end());
+    }
+    out[i] = std::move(values);
+  });
+  return out;
+}
+
+// Trains on one side of a split and tests on the other, from prepared samples.
+ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, const std::vector<SampleRef>& train,
+                    const std::vector<SampleRef>& test, const ProtocolOptions& options, int threads) {
+  ProtocolRun run;
+  run.descriptor = kind;
+  run.repeat = repeat;
+  TrainOptions train_options = options.train;
+  train_options.descriptors = kind;
+  train_options.seed = seed;
+  std::optional<Codebook> codebook;
+  const auto needs_codebook = [](DescriptorKind k) {
+    return k == DescriptorKind::kGsh || k == DescriptorKind::kBow || k == DescriptorKind::kGfpfh;
+  };
+  if (std::any_of(kind.begin(), kind.end(), needs_codebook)) {
+    const std::size_t cap = models_detail::CodebookRowsPerSample(train.size(), train_options);
+    std::vector<DescriptorMatrix> pooled;
+    for (const SampleRef& s : train) {
+      if (s.prepared != nullptr) pooled.push_back(models_detail::StrideRows(s.prepared->local_features, cap));
+    }
+    Result<Codebook> trained = models_detail::TrainCodebookOnRows(pooled, train_options, threads);
+    if (!trained) {
+      run.error = trained.error().message;
+      return run;
+    }
+    codebook = std::move(*trained);
+  }
+  const Codebook* codebook_ptr = codebook ? &*codebook : nullptr;
+  auto train_values = Describe(train, kind, codebook_ptr, options.train.pipeline, threads);
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+  for (std::size_t i = 0; i < train.size(); ++i) {
+    if (!train_values[i]) continue;
+    features.push_back(std::move(*train_values[i]));
+    labels.push_back(train[i].label);
+    groups.push_back(train[i].group);
+  }
+  if (features.empty()) {
+    run.error = "every training sample failed";
+    return run;
+  }
+  Result<TrainedSvm> svm = models_detail::TrainClassifier(features, labels, groups, train_options, codebook_ptr, threads);
+  if (!svm) {
+    run.error = svm.error().message;
+    return run;
+  }
+  auto test_values = Describe(test, kind, codebook_ptr, options.train.pipeline, threads);
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < test.size(); ++i) {
+    Result<int> label = test_values[i] ? PredictLabel(svm->model, *test_values[i])
+                                       : Result<int>(MakeError(ErrorCode::kInternal, "failed"));
+    if (!label) {
+      ++run.failed;
+      continue;
+    }
+    ++run.samples;
+    correct += *label == test[i].label;
+  }
+  run.accuracy = run.samples == 0 ? 0.0 : static_cast<double>(correct) / static_cast<double>(run.samples);
+  return run;
+}
+
+}  // namespace
+
+Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::span<const Protocol> protocols,
+                                                 const ProtocolOptions& options, const ProtocolProgressFn& progress) {
+  if (protocols.empty()) return MakeError(ErrorCode::kInvalidArgument, "no protocol selected");
   if (options.repeats < 1) return MakeError(ErrorCode::kInvalidArgument, "repeats must be >= 1");
   if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
-  std::vector<int> objects(dataset.classes.size(), 0);
+  if (Status s = ValidatePipelineParams(options.train.pipeline); !s) return std::unexpected(s.error());
+  if (Status s = ValidateViewpoints(options.train.viewpoints); !s) return std::unexpected(s.error());
+  if (Status s = ValidateViewpoints(options.eval.viewpoints); !s) return std::unexpected(s.error());
+  std::vector<int> objects_per_class(dataset.classes.size(), 0);
   for (const DatasetItem& item : dataset.train) {
-    if (item.label >= 0 && static_cast<std::size_t>(item.label) < objects.size()) ++objects[static_cast<std::size_t>(item.label)];
+    if (item.label < 0 || static_cast<std::size_t>(item.label) >= objects_per_class.size()) {
+      return MakeError(ErrorCode::kInvalidArgument, "item " + item.path.string() + " has a label outside the classes");
+    }
+    ++objects_per_class[static_cast<std::size_t>(item.label)];
   }
-  for (std::size_t c = 0; c < objects.size(); ++c) {
-    if (objects[c] < 4) {
+  for (std::size_t c = 0; c < objects_per_class.size(); ++c) {
+    if (objects_per_class[c] < 4) {
       return MakeError(ErrorCode::kFailedPrecondition, "class '" + dataset.classes[c] + "' has " +
-                                                           std::to_string(objects[c]) +
+                                                           std::to_string(objects_per_class[c]) +
                                                            " objects; a 50:50 split needs at least 4");
     }
   }
-  const ProtocolViews views = ViewsOf(options.protocol);
-  ProtocolReport report;
-  report.protocol = options.protocol;
-  report.repeats = options.repeats;
-  report.seed = options.seed;
-  for (int r = 0; r < options.repeats; ++r) {
-    const std::uint64_t seed = options.seed + static_cast<std::uint64_t>(r);
-    Result<InstanceSplit> split = SplitByInstance(dataset.train, seed);
-    if (!split) return std::unexpected(split.error());
-    Dataset train = dataset;
-    train.train = split->train;
-    train.test.clear();
-    for (DescriptorKind kind : options.descriptors) {
-      ProtocolRun run;
-      run.descriptor = kind;
-      run.repeat = r;
-      auto forward = [&](const TrainingProgress& p) {
-        if (progress) progress({r, kind, p});
-      };
-      TrainOptions train_options = options.train;
-      train_options.descriptors = {kind};
-      train_options.views = views.train_views;
-      if (!views.train_viewpoints.empty()) train_options.viewpoints = views.train_viewpoints;
-      train_options.seed = seed;
-      Result<ModelBundle> bundle = TrainModel(train, train_options, forward);
-      if (!bundle) {
-        run.error = bundle.error().message;
-        report.runs.push_back(run);
-        continue;
-      }
-      EvalOptions eval = options.eval;
-      eval.views = views.test_views;
-      if (!views.test_viewpoints.empty()) eval.viewpoints = views.test_viewpoints;
-      eval.seed = seed * 7919 + 1000003;
-      Result<std::vector<Prediction>> predictions = EvaluateBundle(*bundle, split->test, eval, forward);
-      if (!predictions) return std::unexpected(predictions.error());
-      Result<ConfusionMatrix> matrix = BuildConfusionMatrix(bundle->classes, *predictions);
-      if (!matrix) return std::unexpected(matrix.error());
-      run.accuracy = matrix->Accuracy();
-      run.samples = static_cast<std::size_t>(matrix->Total());
-      run.failed = matrix->failed;
-      report.runs.push_back(run);
+  const int threads = models_detail::ResolveThreads(options.train.threads);
+
+  // Every sample of every object once: complete cloud and all 8 views, the PCL stages of every
+  // descriptor done here, so the repeats and descriptors below only redo codebook-dependent work.
+  std::vector<DescriptorKind> all_kinds;
+  for (const DescriptorSet& set : options.descriptors) {
+    if (set.empty()) return MakeError(ErrorCode::kInvalidArgument, "an empty descriptor set");
+    for (DescriptorKind kind : set) {
+      if (std::find(all_kinds.begin(), all_kinds.end(), kind) == all_kinds.end()) all_kinds.push_back(kind);
     }
   }
-  report.rows = SummariseRuns(options.descriptors, report.runs);
-  return report;
+  TrainOptions sampling = options.train;
+  sampling.views = ViewMode::kBoth;
+  sampling.viewpoints = {};
+  sampling.seed = options.seed;
+  const std::vector<DatasetItem>& items = dataset.train;
+  std::vector<PreparedObject> prepared(items.size());
+  auto forward_prepare = [&](const TrainingProgress& p) {
+    if (progress) progress({-1, options.descriptors.front(), p});
+  };
+  models_detail::ParallelFor(items.size(), threads, "prepare samples", forward_prepare, [&](std::size_t i) {
+    for (models_detail::Slot& slot : models_detail::MakeSamples(items[i], i, sampling)) {
+      std::optional<PreparedCloud>& out = prepared[i].slots.emplace_back();
+      if (!slot.cloud) continue;
+      Result<PreparedCloud> p = PrepareCloud(*slot.cloud, all_kinds, options.train.pipeline);
+      if (p) out = std::move(*p);
+    }
+  });
+  std::map<int, std::size_t> index_of_group;
+  for (std::size_t i = 0; i < items.size(); ++i) index_of_group[items[i].group] = i;
+  auto indices = [&](const std::vector<DatasetItem>& side) {
+    std::vector<std::size_t> out;
+    for (const DatasetItem& item : side) out.push_back(index_of_group.at(item.group));
+    return out;
+  };
+
+  std::vector<ProtocolReport> reports;
+  for (Protocol protocol : protocols) {
+    const ProtocolViews views = ViewsOf(protocol);
+    const std::vector<int>& train_viewpoints =
+        views.train_viewpoints.empty() ? options.train.viewpoints : views.train_viewpoints;
+    const std::vector<int>& test_viewpoints =
+        views.test_viewpoints.empty() ? options.eval.viewpoints : views.test_viewpoints;
+    ProtocolReport report;
+    report.protocol = protocol;
+    report.repeats = options.repeats;
+    report.seed = options.seed;
+    for (int r = 0; r < options.repeats; ++r) {
+      const std::uint64_t seed = options.seed + static_cast<std::uint64_t>(r);
+      Result<InstanceSplit> split = SplitByInstance(items, seed);
+      if (!split) return std::unexpected(split.error());
+      const std::vector<SampleRef> train =
+          SamplesOf(split->train, indices(split->train), prepared, views.train_views, train_viewpoints);
+      const std::vector<SampleRef> test =
+          SamplesOf(split->test, indices(split->test), prepared, views.test_views, test_viewpoints);
+      for (const DescriptorSet& set : options.descriptors) {
+        if (progress) progress({r, set, {"train and test", 0, 1}});
+        report.runs.push_back(RunOnce(set, r, seed, train, test, options, threads));
+        if (progress) progress({r, set, {"train and test", 1, 1}});
+      }
+    }
+    report.rows = SummariseRuns(options.descriptors, report.runs);
+    reports.push_back(std::move(report));
+  }
+  return reports;
+}
+
+Result<ProtocolReport> RunProtocol(const Dataset& dataset, const ProtocolOptions& options,
+                                   const ProtocolProgressFn& progress) {
+  const Protocol one[] = {options.protocol};
+  Result<std::vector<ProtocolReport>> reports = RunProtocols(dataset, one, options, progress);
+  if (!reports) return std::unexpected(reports.error());
+  return std::move(reports->front());
 }
 
 std::string ProtocolJson(const ProtocolReport& report, std::string_view data_dir) {
@@ -511,7 +739,7 @@ std::string ProtocolJson(const ProtocolReport& report, std::string_view data_dir
   for (std::size_t i = 0; i < report.rows.size(); ++i) {
     const ProtocolRow& row = report.rows[i];
     out += (i ? ",\n    " : "\n    ");
-    out += "{\"descriptor\": " + JsonString(DescriptorKindName(row.descriptor)) + ", \"mean_accuracy\": " +
+    out += "{\"descriptor\": " + JsonString(DescriptorSetName(row.descriptor)) + ", \"mean_accuracy\": " +
            Format("%.6f", row.mean) + ", \"std_accuracy\": " + Format("%.6f", row.stddev) +
            ", \"runs\": " + std::to_string(row.runs) + "}";
   }
@@ -519,7 +747,7 @@ std::string ProtocolJson(const ProtocolReport& report, std::string_view data_dir
   for (std::size_t i = 0; i < report.runs.size(); ++i) {
     const ProtocolRun& run = report.runs[i];
     out += (i ? ",\n    " : "\n    ");
-    out += "{\"descriptor\": " + JsonString(DescriptorKindName(run.descriptor)) + ", \"repeat\": " +
+    out += "{\"descriptor\": " + JsonString(DescriptorSetName(run.descriptor)) + ", \"repeat\": " +
            std::to_string(run.repeat) + ", \"accuracy\": " + Format("%.6f", run.accuracy) + ", \"samples\": " +
            std::to_string(run.samples) + ", \"failed\": " + std::to_string(run.failed);
     if (!run.error.empty()) out += ", \"error\": " + JsonString(run.error);
@@ -536,7 +764,7 @@ std::string ProtocolMarkdown(const ProtocolReport& report, std::string_view data
          std::to_string(report.seed) + ").\n\n";
   out += "| descriptor | accuracy (mean ± std) | runs |\n|---|---|---|\n";
   for (const ProtocolRow& row : report.rows) {
-    out += "| " + std::string(DescriptorKindName(row.descriptor)) + " | " + Format("%.3f", row.mean) + " ± " +
+    out += "| " + DescriptorSetName(row.descriptor) + " | " + Format("%.3f", row.mean) + " ± " +
            Format("%.3f", row.stddev) + " | " + std::to_string(row.runs) + " |\n";
   }
   return out;

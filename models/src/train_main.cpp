@@ -7,6 +7,7 @@
 #include <thread>
 
 #include <CLI/CLI.hpp>
+#include <pcl/console/print.h>
 
 #include "gsh/bundle.h"
 #include "gsh/dataset.h"
@@ -56,6 +57,7 @@ int Fail(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
   gsh::SilenceLibsvmOutput();
   CLI::App app{"Train a GSH model bundle from DIR (one sub-folder per class)."};
   std::string data_dir, out_path, descriptors = "gsh", views = "both";

@@ -1,6 +1,7 @@
 #include "gsh/training.h"
 
 #include "parallel.h"
+#include "training_internal.h"
 
 #include <algorithm>
 #include <atomic>
@@ -17,11 +18,13 @@ namespace {
 
 using models_detail::ParallelFor;
 using models_detail::ResolveThreads;
-
-// One sample slot of an object: the complete cloud, or partial view v of the paper's 8.
-struct Slot {
-  Result<Cloud> cloud = MakeError(ErrorCode::kInternal, "unset");
-};
+using models_detail::Slot;
+using models_detail::SlotsPerObject;
+using models_detail::MakeSamples;
+using models_detail::CodebookRowsPerSample;
+using models_detail::StrideRows;
+using models_detail::TrainCodebookOnRows;
+using models_detail::TrainClassifier;
 
 struct ObjectResult {
   std::vector<std::optional<std::vector<float>>> features;  // one per slot; empty = skipped
@@ -40,6 +43,93 @@ std::vector<Viewpoint> SelectedViewpoints(const TrainOptions& options) {
   for (int v : options.viewpoints) chosen.push_back(all[static_cast<std::size_t>(v)]);
   return chosen;
 }
+
+std::string UtcNow(const char* format) {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof buffer, format, &tm);
+  return buffer;
+}
+
+std::string JoinNames(const std::vector<DescriptorKind>& kinds, char separator) {
+  std::string out;
+  for (DescriptorKind kind : kinds) {
+    if (!out.empty()) out += separator;
+    out += DescriptorKindName(kind);
+  }
+  return out;
+}
+
+Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& options, int threads,
+                                     const ProgressFn& progress) {
+  const std::vector<DatasetItem>& items = dataset.train;
+  std::size_t total_slots = 0;
+  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options);
+  const std::size_t cap = CodebookRowsPerSample(total_slots, options);
+  std::vector<std::vector<DescriptorMatrix>> per_object(items.size());
+  ParallelFor(items.size(), threads, "local features", progress, [&](std::size_t i) {
+    for (Slot& slot : MakeSamples(items[i], i, options)) {
+      if (!slot.cloud) continue;
+      Result<LocalFeatures> local = ComputeLocalFeatures(*slot.cloud, options.pipeline);
+      if (local) per_object[i].push_back(StrideRows(local->descriptors, cap));
+    }
+  });
+  std::vector<DescriptorMatrix> pooled;
+  for (auto& object : per_object) {
+    for (DescriptorMatrix& m : object) pooled.push_back(std::move(m));
+  }
+  return TrainCodebookOnRows(pooled, options, threads);
+}
+
+ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
+                            const Codebook* codebook) {
+  ObjectResult result;
+  for (Slot& slot : MakeSamples(item, index, options)) {
+    std::optional<std::vector<float>> features;
+    Error error;
+    Result<PreparedCloud> prepared = slot.cloud ? PrepareCloud(*slot.cloud, options.descriptors, options.pipeline)
+                                                : Result<PreparedCloud>(std::unexpected(slot.cloud.error()));
+    if (prepared) {
+      features.emplace();
+      for (DescriptorKind kind : options.descriptors) {
+        Result<Descriptor> d = DescribePrepared(*prepared, kind, codebook, options.pipeline);
+        if (!d) {
+          error = d.error();
+          features.reset();
+          break;
+        }
+        features->insert(features->end(), d->values.begin(), d->values.end());
+      }
+    } else {
+      error = prepared.error();
+    }
+    if (!features && result.first_error.empty()) result.first_error = item.path.string() + ": " + error.message;
+    result.features.push_back(std::move(features));
+  }
+  return result;
+}
+
+Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
+  if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
+  if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
+  if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
+  const auto num_viewpoints = static_cast<int>(PaperViewpoints().size());
+  for (int v : options.viewpoints) {
+    if (v < 0 || v >= num_viewpoints) {
+      return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
+                                                        std::to_string(num_viewpoints - 1));
+    }
+  }
+  if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
+  if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
+  return ValidatePipelineParams(options.pipeline);
+}
+
+}  // namespace
+
+namespace models_detail {
 
 std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options) {
   if (!item.is_mesh) return 1;
@@ -79,6 +169,12 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
   return slots;
 }
 
+std::size_t CodebookRowsPerSample(std::size_t total_samples, const TrainOptions& options) {
+  const std::size_t max = options.codebook.max_samples;
+  if (max == 0 || total_samples == 0) return 0;
+  return 2 * ((max + total_samples - 1) / total_samples);
+}
+
 // Evenly strided rows, at most cap (0 = all).
 DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap) {
   const auto rows = static_cast<std::size_t>(m.rows());
@@ -90,55 +186,18 @@ DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap) {
   return out;
 }
 
-std::string UtcNow(const char* format) {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buffer[32];
-  std::strftime(buffer, sizeof buffer, format, &tm);
-  return buffer;
-}
-
-std::string JoinNames(const std::vector<DescriptorKind>& kinds, char separator) {
-  std::string out;
-  for (DescriptorKind kind : kinds) {
-    if (!out.empty()) out += separator;
-    out += DescriptorKindName(kind);
-  }
-  return out;
-}
-
-Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& options, int threads,
-                                     const ProgressFn& progress) {
-  const std::vector<DatasetItem>& items = dataset.train;
-  std::size_t total_slots = 0;
-  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options);
-  const std::size_t max = options.codebook.max_samples;
-  // Twice the even share per sample, so that TrainCodebook's own draw still has a choice.
-  const std::size_t cap = max == 0 ? 0 : 2 * ((max + total_slots - 1) / total_slots);
-  std::vector<std::vector<DescriptorMatrix>> pooled(items.size());
-  ParallelFor(items.size(), threads, "local features", progress, [&](std::size_t i) {
-    for (Slot& slot : MakeSamples(items[i], i, options)) {
-      if (!slot.cloud) continue;
-      Result<LocalFeatures> local = ComputeLocalFeatures(*slot.cloud, options.pipeline);
-      if (local) pooled[i].push_back(StrideRows(local->descriptors, cap));
-    }
-  });
+Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, const TrainOptions& options, int threads) {
   Eigen::Index rows = 0, cols = 0;
-  for (const auto& object : pooled) {
-    for (const DescriptorMatrix& m : object) {
-      rows += m.rows();
-      cols = m.cols();
-    }
+  for (const DescriptorMatrix& m : pooled) {
+    rows += m.rows();
+    cols = m.cols();
   }
   if (rows == 0) return MakeError(ErrorCode::kFailedPrecondition, "no sample yielded local features for the codebook");
   DescriptorMatrix all(rows, cols);
   Eigen::Index at = 0;
-  for (const auto& object : pooled) {
-    for (const DescriptorMatrix& m : object) {
-      all.middleRows(at, m.rows()) = m;
-      at += m.rows();
-    }
+  for (const DescriptorMatrix& m : pooled) {
+    all.middleRows(at, m.rows()) = m;
+    at += m.rows();
   }
   CodebookParams params = options.codebook;
   params.seed = options.seed;
@@ -148,49 +207,25 @@ Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions&
   return codebook;
 }
 
-ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
-                            const Codebook* codebook) {
-  ObjectResult result;
-  for (Slot& slot : MakeSamples(item, index, options)) {
-    std::optional<std::vector<float>> features;
-    Error error;
-    if (slot.cloud) {
-      features.emplace();
-      for (DescriptorKind kind : options.descriptors) {
-        Result<Descriptor> d = ComputeDescriptor(*slot.cloud, kind, codebook, options.pipeline);
-        if (!d) {
-          error = d.error();
-          features.reset();
-          break;
-        }
-        features->insert(features->end(), d->values.begin(), d->values.end());
-      }
-    } else {
-      error = slot.cloud.error();
-    }
-    if (!features && result.first_error.empty()) result.first_error = item.path.string() + ": " + error.message;
-    result.features.push_back(std::move(features));
-  }
-  return result;
-}
-
-Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
-  if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
-  if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
-  if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
-  const auto num_viewpoints = static_cast<int>(PaperViewpoints().size());
-  for (int v : options.viewpoints) {
-    if (v < 0 || v >= num_viewpoints) {
-      return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
-                                                        std::to_string(num_viewpoints - 1));
+Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features, std::span<const int> labels,
+                                   std::span<const int> groups, const TrainOptions& options,
+                                   const Codebook* codebook, int threads) {
+  SvmTrainParams params = options.svm;
+  params.seed = options.seed;
+  params.threads = threads;
+  if (params.kernel.block_sizes.empty()) {
+    for (DescriptorKind kind : options.descriptors) {
+      Result<int> length = DescriptorLength(kind, options.pipeline, codebook);
+      if (!length) return std::unexpected(length.error());
+      params.kernel.block_sizes.push_back(*length);
     }
   }
-  if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
-  if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
-  return ValidatePipelineParams(options.pipeline);
+  Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, params);
+  if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
+  return svm;
 }
 
-}  // namespace
+}  // namespace models_detail
 
 std::string_view ViewModeName(ViewMode mode) {
   switch (mode) {
@@ -269,18 +304,8 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   }
   if (features.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + first_error);
 
-  SvmTrainParams svm_params = options.svm;
-  svm_params.seed = options.seed;
-  svm_params.threads = threads;
-  if (svm_params.kernel.block_sizes.empty()) {
-    for (DescriptorKind kind : options.descriptors) {
-      Result<int> length = DescriptorLength(kind, options.pipeline, codebook_ptr);
-      if (!length) return std::unexpected(length.error());
-      svm_params.kernel.block_sizes.push_back(*length);
-    }
-  }
-  Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, svm_params);
-  if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
+  Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, options, codebook_ptr, threads);
+  if (!svm) return std::unexpected(svm.error());
 
   const GridPointScore& best = svm->report.grid[svm->report.chosen];
   double variance = 0.0;

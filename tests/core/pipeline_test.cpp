@@ -61,8 +61,8 @@ TEST_F(PipelineTest, GshShapeAndRowSums) {
   EXPECT_GT(d.diagnostics.surface.triangles, 1000);
   std::vector<std::string> stages;
   for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
-  EXPECT_EQ(stages, (std::vector<std::string>{"budget", "spacing", "normals", "local_features", "assign",
-                                              "triangulate", "surface_graph", "geodesics", "gsh"}));
+  EXPECT_EQ(stages, (std::vector<std::string>{"budget", "spacing", "normals", "local_features", "triangulate",
+                                              "surface_graph", "assign", "geodesics", "gsh"}));
 }
 
 TEST_F(PipelineTest, EveryKindGivesAFiniteDescriptorOfItsSize) {
@@ -180,6 +180,44 @@ TEST_F(PipelineTest, BudgetBoundsThePointsUsed) {
   EXPECT_EQ(d.diagnostics.points_in, 5000u);
   EXPECT_EQ(d.diagnostics.points_used, 1000u);
   EXPECT_EQ(d.labels.size(), 1000u);
+}
+
+TEST_F(PipelineTest, OnePreparationGivesEveryKindItsOwnDescriptor) {
+  const Cloud cloud = MakeTorus(1800);
+  const std::vector<DescriptorKind> kinds = {DescriptorKind::kGsh, DescriptorKind::kBow, DescriptorKind::kVfh,
+                                             DescriptorKind::kEsf, DescriptorKind::kGfpfh};
+  auto prepared = PrepareCloud(cloud, kinds);
+  ASSERT_TRUE(prepared) << prepared.error().message;
+  EXPECT_EQ(prepared->local_features.rows(), static_cast<Eigen::Index>(prepared->cloud.size()));
+  for (DescriptorKind kind : kinds) {
+    auto shared = DescribePrepared(*prepared, kind, codebook_);
+    ASSERT_TRUE(shared) << DescriptorKindName(kind) << ": " << shared.error().message;
+    const Descriptor alone = Compute(cloud, kind);
+    EXPECT_EQ(shared->rows, alone.rows) << DescriptorKindName(kind);
+    EXPECT_EQ(shared->cols, alone.cols) << DescriptorKindName(kind);
+    EXPECT_EQ(shared->values, alone.values) << DescriptorKindName(kind);
+    EXPECT_EQ(shared->labels, alone.labels) << DescriptorKindName(kind);
+  }
+}
+
+TEST_F(PipelineTest, DescribingAKindThePreparationSkippedIsAnError) {
+  const DescriptorKind esf_only[] = {DescriptorKind::kEsf};
+  Cloud bare = MakeSphere(800);
+  bare.normals.clear();
+  auto prepared = PrepareCloud(bare, esf_only);
+  ASSERT_TRUE(prepared) << prepared.error().message;
+  EXPECT_FALSE(prepared->has_local_features);
+  EXPECT_TRUE(prepared->cloud.normals.empty());  // ESF needs no normals: none estimated
+  EXPECT_TRUE(DescribePrepared(*prepared, DescriptorKind::kEsf, nullptr));
+  for (DescriptorKind kind : {DescriptorKind::kGsh, DescriptorKind::kBow, DescriptorKind::kVfh, DescriptorKind::kGfpfh}) {
+    auto d = DescribePrepared(*prepared, kind, codebook_);
+    ASSERT_FALSE(d) << DescriptorKindName(kind);
+    EXPECT_EQ(d.error().code, ErrorCode::kFailedPrecondition);
+    EXPECT_NE(d.error().message.find("not prepared"), std::string::npos) << d.error().message;
+  }
+  auto none = PrepareCloud(MakeSphere(800), std::span<const DescriptorKind>{});
+  ASSERT_FALSE(none);
+  EXPECT_EQ(none.error().code, ErrorCode::kInvalidArgument);
 }
 
 TEST(PipelineParamsTest, DefaultsValidateAndBadValuesDoNot) {

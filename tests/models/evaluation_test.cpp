@@ -178,7 +178,7 @@ TEST(ProtocolTest, ViewsNamesAndSummary) {
   report.seed = 1;
   auto run = [](DescriptorKind kind, int repeat, double accuracy, std::string error) {
     ProtocolRun r;
-    r.descriptor = kind;
+    r.descriptor = {kind};
     r.repeat = repeat;
     r.accuracy = accuracy;
     r.error = std::move(error);
@@ -186,7 +186,7 @@ TEST(ProtocolTest, ViewsNamesAndSummary) {
   };
   report.runs = {run(DescriptorKind::kGsh, 0, 0.5, ""), run(DescriptorKind::kGsh, 1, 0.7, ""),
                  run(DescriptorKind::kEsf, 0, 0.9, ""), run(DescriptorKind::kEsf, 1, 0.0, "failed")};
-  report.rows = SummariseRuns({DescriptorKind::kGsh, DescriptorKind::kEsf}, report.runs);
+  report.rows = SummariseRuns({{DescriptorKind::kGsh}, {DescriptorKind::kEsf}}, report.runs);
   ASSERT_EQ(report.rows.size(), 2u);
   EXPECT_NEAR(report.rows[0].mean, 0.6, 1e-12);
   EXPECT_NEAR(report.rows[0].stddev, 0.1, 1e-12);
@@ -283,6 +283,48 @@ TEST(EvaluateBundleTest, EndToEndOnSyntheticShapesBeatsChance) {
   EXPECT_EQ(rejected.error().code, ErrorCode::kInvalidArgument);
 }
 
+TEST(DescriptorSetsTest, ParseNamesAndRejects) {
+  Result<std::vector<DescriptorSet>> sets = ParseDescriptorSets("gsh,esf,gsh+esf");
+  ASSERT_TRUE(sets) << sets.error().message;
+  ASSERT_EQ(sets->size(), 3u);
+  EXPECT_EQ((*sets)[2], (DescriptorSet{DescriptorKind::kGsh, DescriptorKind::kEsf}));
+  EXPECT_EQ(DescriptorSetName((*sets)[2]), "gsh+esf");
+  for (const char* bad : {"", "gsh,,esf", "gsh+gsh", "esf,esf", "gsh+sift"}) {
+    Result<std::vector<DescriptorSet>> rejected = ParseDescriptorSets(bad);
+    ASSERT_FALSE(rejected) << bad;
+    EXPECT_EQ(rejected.error().code, ErrorCode::kInvalidArgument) << bad;
+  }
+}
+
+TEST(RunProtocolTest, SeveralProtocolsAndACombinedSetShareOnePreparation) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 37);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  ProtocolOptions options;
+  options.descriptors = {{DescriptorKind::kBow}, {DescriptorKind::kBow, DescriptorKind::kEsf}};
+  options.repeats = 1;
+  options.train = SmallOptions();
+  options.train.viewpoints = {1, 5};
+  options.eval.viewpoints = {0, 6};
+  const Protocol protocols[] = {Protocol::kA, Protocol::kB};
+  Result<std::vector<ProtocolReport>> reports = RunProtocols(*dataset, protocols, options);
+  ASSERT_TRUE(reports) << reports.error().message;
+  ASSERT_EQ(reports->size(), 2u);
+  EXPECT_EQ((*reports)[0].protocol, Protocol::kA);
+  EXPECT_EQ((*reports)[1].protocol, Protocol::kB);
+  for (const ProtocolReport& report : *reports) {
+    ASSERT_EQ(report.runs.size(), 2u);
+    for (const ProtocolRun& run : report.runs) EXPECT_TRUE(run.error.empty()) << run.error;
+    EXPECT_EQ(DescriptorSetName(report.rows[1].descriptor), "bow+esf");
+    EXPECT_NE(ProtocolMarkdown(report).find("| bow+esf |"), std::string::npos) << ProtocolMarkdown(report);
+  }
+  // (a) tests the given views (2 x 2 test objects x 3 classes); (b) its own 4 elevation-60 views.
+  EXPECT_EQ((*reports)[0].runs[0].samples + (*reports)[0].runs[0].failed, 2u * 6u);
+  EXPECT_EQ((*reports)[1].runs[0].samples + (*reports)[1].runs[0].failed, 4u * 6u);
+}
+
 TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {
   SilenceLibsvmOutput();
   TempDir dir;
@@ -291,7 +333,7 @@ TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {
   ASSERT_TRUE(dataset);
   ProtocolOptions options;
   options.protocol = Protocol::kC;
-  options.descriptors = {DescriptorKind::kEsf};
+  options.descriptors = {{DescriptorKind::kEsf}};
   options.repeats = 2;
   options.seed = 3;
   options.train = SmallOptions();

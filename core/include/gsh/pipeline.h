@@ -8,6 +8,7 @@
 // normals only, ESF the points only.
 
 #include <functional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -89,6 +90,32 @@ struct Descriptor {
   std::vector<int> labels;    // surface type of each used point (GSH, BOW, GFPFH)
   PipelineDiagnostics diagnostics;
 };
+
+// Everything about one cloud that does not depend on the codebook, for a set of descriptor kinds:
+// the budgeted cloud (with normals when any kind needs them), its local descriptors (GSH, BOW,
+// GFPFH), its connected surface graph (GSH) and the codebook-free descriptors (VFH, ESF).
+// Computed once per cloud and shared by every descriptor of a bundle; the trainer's evaluator
+// keeps these to try several codebooks without redoing the PCL stages.
+struct PreparedCloud {
+  Cloud cloud;
+  float spacing = 0.0f;                 // 0 unless normals were estimated
+  bool has_local_features = false;
+  DescriptorMatrix local_features;      // one row per point of `cloud`
+  bool has_surface = false;
+  ConnectedSurface surface;
+  std::vector<float> vfh, esf;          // empty unless asked for
+  PipelineDiagnostics diagnostics;      // the stages run so far
+};
+
+// Stops at the first failing stage (errors as ComputeDescriptor's); kInvalidArgument on no kinds.
+Result<PreparedCloud> PrepareCloud(const Cloud& cloud, std::span<const DescriptorKind> kinds,
+                                   const PipelineParams& params = {}, const StopCheck& stop = {});
+
+// The descriptor of a prepared cloud. The params must be those PrepareCloud was given;
+// kFailedPrecondition when the cloud was not prepared for `kind` or a needed codebook is missing.
+// Diagnostics hold only this step's stages (plus the prepared cloud's counts).
+Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKind kind, const Codebook* codebook,
+                                    const PipelineParams& params = {}, const StopCheck& stop = {});
 
 // One descriptor of one object cloud. The cloud must be finite (non-finite points are an error,
 // not silently dropped: files are cleaned by gsh_io, requests must be clean). GSH, BOW and GFPFH

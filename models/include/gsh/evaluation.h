@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -96,6 +97,11 @@ std::string SummaryJson(const ConfusionMatrix& matrix,
 // A heat map (cell shade = row-normalised count), class names on both axes, counts in cells.
 std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view title = "");
 
+// A heat map of a descriptor matrix laid out as in the paper's Fig. 3: rows the surface-type pairs
+// (labelled 1-1, 1-2, ..., n-n when rows = n (n + 1) / 2), columns the geodesic distance bins,
+// shade = value / the largest value. A size mismatch gives an SVG that says so.
+std::string GshMatrixSvg(int rows, int cols, std::span<const float> values, std::string_view title = "");
+
 // JSON string literal of s, quotes included.
 std::string JsonString(std::string_view s);
 
@@ -120,19 +126,29 @@ ProtocolViews ViewsOf(Protocol protocol);
 // One line saying so, for reports.
 std::string_view ProtocolDescription(Protocol protocol);
 
+// Descriptors concatenated into one feature vector, named "gsh+esf".
+using DescriptorSet = std::vector<DescriptorKind>;
+std::string DescriptorSetName(const DescriptorSet& set);
+// "gsh,esf,gsh+esf" -> {{gsh}, {esf}, {gsh, esf}}; kInvalidArgument on an unknown name, a kind
+// repeated within a set, a set repeated, or an empty entry.
+Result<std::vector<DescriptorSet>> ParseDescriptorSets(std::string_view list);
+
 struct ProtocolOptions {
   Protocol protocol = Protocol::kA;
-  std::vector<DescriptorKind> descriptors = {DescriptorKind::kGsh};  // each evaluated on its own
+  // Each set evaluated on its own; a set of several kinds is one model on their concatenation
+  // (one chi^2 kernel block per kind), as gsh-train --descriptors gsh,esf trains.
+  std::vector<DescriptorSet> descriptors = {{DescriptorKind::kGsh}};
   int repeats = 3;          // splits, seeds seed, seed + 1, ...
   std::uint64_t seed = 1;   // splits; training and sampling seeds derive from it
   // Per run: descriptors, views and seed are set, viewpoints too where the protocol fixes them
-  // (b); otherwise the given viewpoints ({} = all 8) apply.
+  // (b); otherwise train.viewpoints / eval.viewpoints ({} = all 8) apply. Sampling, pipeline,
+  // codebook, SVM and threads come from `train`; of `eval` only the viewpoints are used.
   TrainOptions train;
   EvalOptions eval;
 };
 
 struct ProtocolRun {
-  DescriptorKind descriptor = DescriptorKind::kGsh;
+  DescriptorSet descriptor = {DescriptorKind::kGsh};
   int repeat = 0;
   double accuracy = 0.0;  // over the test samples that did not fail
   std::size_t samples = 0;
@@ -141,7 +157,7 @@ struct ProtocolRun {
 };
 
 struct ProtocolRow {
-  DescriptorKind descriptor = DescriptorKind::kGsh;
+  DescriptorSet descriptor = {DescriptorKind::kGsh};
   double mean = 0.0;
   double stddev = 0.0;  // population standard deviation over the repeats that trained
   int runs = 0;         // repeats that trained
@@ -155,24 +171,32 @@ struct ProtocolReport {
   std::vector<ProtocolRow> rows;  // one per descriptor, in the options' order
 };
 
-// Called when one (repeat, descriptor) run starts (step "train" / "test" progress is forwarded
-// through `progress` with the step name prefixed).
+// Progress of the shared preparation (repeat -1, step "prepare samples") and of each
+// (repeat, descriptor) run (steps "describe", forwarded from the parallel loops).
 struct ProtocolProgress {
   int repeat = 0;
-  DescriptorKind descriptor = DescriptorKind::kGsh;
+  DescriptorSet descriptor = {DescriptorKind::kGsh};
   TrainingProgress step;
 };
 using ProtocolProgressFn = std::function<void(const ProtocolProgress&)>;
 
-// For each repeat r: SplitByInstance(dataset.train, seed + r); for each descriptor, TrainModel on
-// the train half and EvaluateBundle on the test half with the protocol's views. A run whose
-// training fails is recorded with its error. Fails on bad options or a class with fewer than
-// four objects (each half needs two for grouped cross-validation).
+// First, every object's samples (its complete cloud and all 8 partial views, sampled with
+// options.seed as TrainModel would) are prepared once for all descriptors (PrepareCloud: the
+// PCL stages), and kept in memory (~0.4 MB per sample with GSH). Then for each repeat r:
+// SplitByInstance(dataset.train, seed + r); for each descriptor, a codebook (if needed) on the
+// train half's samples, the chi^2 SVM as TrainModel trains it, and the test half's samples
+// classified, each side with the protocol's views. A run whose training fails is recorded with
+// its error; a test sample that fails counts in `failed`. Fails on bad options or a class with
+// fewer than four objects (each half needs two for grouped cross-validation).
 Result<ProtocolReport> RunProtocol(const Dataset& dataset, const ProtocolOptions& options,
                                    const ProtocolProgressFn& progress = {});
+// Several protocols on one preparation (options.protocol is ignored), reports in their order.
+Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::span<const Protocol> protocols,
+                                                 const ProtocolOptions& options,
+                                                 const ProtocolProgressFn& progress = {});
 
 // Mean and standard deviation from the runs.
-std::vector<ProtocolRow> SummariseRuns(const std::vector<DescriptorKind>& descriptors,
+std::vector<ProtocolRow> SummariseRuns(const std::vector<DescriptorSet>& descriptors,
                                        const std::vector<ProtocolRun>& runs);
 
 std::string ProtocolJson(const ProtocolReport& report, std::string_view data_dir = "");

@@ -1,0 +1,25 @@
+#pragma once
+// Classifying one cloud with a model bundle: the bundle's descriptors, concatenated, then its
+// SVM. The one path the server, the evaluator and the tests share.
+
+#include <vector>
+
+#include "gsh/bundle.h"
+#include "gsh/cloud.h"
+#include "gsh/error.h"
+#include "gsh/pipeline.h"
+
+namespace gsh {
+
+struct Classification {
+  std::vector<double> probabilities;  // one per bundle class (bundle.classes order); sum to 1
+  std::vector<int> ranking;           // class indices by descending probability (ties: lower index)
+  PipelineDiagnostics diagnostics;    // every descriptor's stages, then "svm"
+};
+
+// Errors are the pipeline's (kInvalidArgument for a bad cloud, kFailedPrecondition for a
+// degenerate one, the stop check's own status), each message prefixed with the descriptor's name.
+// Thread-safe: many threads may share one bundle.
+Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop = {});
+
+}  // namespace gsh

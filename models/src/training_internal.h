@@ -1,0 +1,40 @@
+#pragma once
+// Private to gsh_models: the pieces of training that the trainer and the protocol runner share,
+// so both make samples, codebooks and SVMs the same way.
+
+#include <cstddef>
+#include <span>
+#include <vector>
+
+#include "gsh/classifier.h"
+#include "gsh/codebook.h"
+#include "gsh/training.h"
+
+namespace gsh::models_detail {
+
+// One sample slot of an object: the complete cloud, or partial view v of the selected ones.
+struct Slot {
+  Result<Cloud> cloud = MakeError(ErrorCode::kInternal, "unset");
+};
+
+// Slots per object under options.views / options.viewpoints (1 for a point file).
+std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options);
+
+// The object's samples, regenerated identically on every call (seeds derive from options.seed
+// and its index): the complete cloud first (unless kPartial), then the selected views in order.
+std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const TrainOptions& options);
+
+// Rows per sample to keep for the codebook: twice the even share of codebook.max_samples, so that
+// TrainCodebook's own draw still has a choice (0 = all).
+std::size_t CodebookRowsPerSample(std::size_t total_samples, const TrainOptions& options);
+// Evenly strided rows, at most cap (0 = all).
+DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap);
+// Stacks the pooled rows and trains the codebook with the options' parameters and seed.
+Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, const TrainOptions& options, int threads);
+
+// The chi^2 SVM on the features (one kernel block per descriptor), folds grouped by object.
+Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features, std::span<const int> labels,
+                                   std::span<const int> groups, const TrainOptions& options,
+                                   const Codebook* codebook, int threads);
+
+}  // namespace gsh::models_detail

@@ -1,0 +1,36 @@
+#pragma once
+// The one place where core types meet gsh.v1 messages: clouds, descriptor kinds, diagnostics and
+// the mapping of core errors to gRPC status codes. Server and client both link this (gsh_rpc).
+
+#include <cstddef>
+#include <string>
+
+#include <grpcpp/support/status.h>
+
+#include "gsh/baselines.h"
+#include "gsh/cloud.h"
+#include "gsh/error.h"
+#include "gsh/pipeline.h"
+#include "gsh/v1/gsh.pb.h"
+
+namespace gsh::rpc {
+
+// Packs points (and normals, when the cloud has them) as float triples.
+void CloudToProto(const Cloud& cloud, v1::Cloud* out);
+
+// Unpacks and validates a request cloud: xyz length a multiple of 3, at most max_points points
+// (checked before anything is allocated), normals empty or as long as xyz, every value finite.
+// kInvalidArgument with a message naming the problem (and the first bad index) otherwise.
+Result<Cloud> CloudFromProto(const v1::Cloud& cloud, std::size_t max_points);
+
+v1::DescriptorKind KindToProto(DescriptorKind kind);
+// kInvalidArgument for DESCRIPTOR_KIND_UNSPECIFIED or an unknown value.
+Result<DescriptorKind> KindFromProto(int kind);
+
+void DiagnosticsToProto(const PipelineDiagnostics& diagnostics, v1::Diagnostics* out);
+
+// The only mapping from core error codes to gRPC status codes.
+grpc::StatusCode ToGrpcCode(ErrorCode code);
+grpc::Status ToGrpcStatus(const Error& error);
+
+}  // namespace gsh::rpc
