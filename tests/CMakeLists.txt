@@ -38,5 +38,9 @@ endfunction()
 gsh_add_tests(core core gsh_core gsh::pcl_core)  # PCL: tests compare with it directly
 gsh_add_tests(io io gsh_io gsh::pcl_io)
 gsh_add_tests(models models gsh_models gsh_io)
+# The CLI tests run the real gsh-train and gsh-eval.
+target_compile_definitions(cli_test PRIVATE GSH_TRAIN_BINARY="$<TARGET_FILE:gsh-train>"
+                                            GSH_EVAL_BINARY="$<TARGET_FILE:gsh-eval>")
+add_dependencies(cli_test gsh-train gsh-eval)
 gsh_add_tests(data data gsh_io gsh::pcl_io)
 add_subdirectory(bench)

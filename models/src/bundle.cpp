@@ -270,6 +270,11 @@ Status ValidateBundle(const ModelBundle& bundle) {
   return {};
 }
 
+std::string PipelineFingerprint(const PipelineParams& params) {
+  // PipelineConfig has no map fields: plain serialisation is already deterministic.
+  return ToProto(params).SerializeAsString();
+}
+
 std::string EncodeBundle(const ModelBundle& bundle) {
   v1::ModelBundle message;
   message.set_model_id(bundle.model_id);

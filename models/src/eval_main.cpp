@@ -16,43 +16,11 @@
 #include "gsh/dataset.h"
 #include "gsh/evaluation.h"
 #include "gsh/training.h"
+#include "progress_line.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-
-// "\r<step> done/total  rate obj/s  ETA" on stderr, the line rewritten in place.
-class ProgressLine {
- public:
-  void operator()(const gsh::TrainingProgress& p) { Show(std::string(p.step), p); }
-  void operator()(const gsh::ProtocolProgress& p) {
-    if (p.repeat < 0) return Show(std::string(p.step.step), p.step);  // the shared preparation
-    Show("split " + std::to_string(p.repeat + 1) + " " + gsh::DescriptorSetName(p.descriptor) + " " +
-             std::string(p.step.step),
-         p.step);
-  }
-
- private:
-  void Show(const std::string& step, const gsh::TrainingProgress& p) {
-    const auto now = std::chrono::steady_clock::now();
-    if (step != step_) {
-      step_ = step;
-      start_ = now;
-      first_done_ = p.done;  // the rate counts objects finished after the first report
-    }
-    const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double rate = elapsed > 0.0 ? static_cast<double>(p.done - first_done_) / elapsed : 0.0;
-    const double eta = rate > 0.0 ? static_cast<double>(p.total - p.done) / rate : 0.0;
-    std::fprintf(stderr, "\r%-28s %zu/%zu objects  %.2f obj/s  ETA %.0f s   ", step_.c_str(), p.done, p.total,
-                 rate, eta);
-    if (p.done == p.total) std::fprintf(stderr, "(%.1f s)\n", elapsed);
-    std::fflush(stderr);
-  }
-
-  std::string step_;
-  std::chrono::steady_clock::time_point start_;
-  std::size_t first_done_ = 0;
-};
 
 int Fail(const std::string& message) {
   std::cerr << "gsh-eval: " << message << "\n";
@@ -72,6 +40,9 @@ struct Args {
   int threads = 0, repeats = 3;
   std::uint64_t seed = 1;
 };
+
+int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
+                   const gsh::EvalOptions& options, const fs::path& dir);
 
 int EvaluateModel(const Args& args) {
   auto mode = gsh::ParseViewMode(args.views);
@@ -96,7 +67,7 @@ int EvaluateModel(const Args& args) {
   gsh::EvalOptions options;
   options.views = *mode;
   options.threads = args.threads;
-  ProgressLine progress;
+  gsh::ProgressLine progress;
   auto predictions = gsh::EvaluateBundle(*bundle, mapping.items, options,
                                          [&](const gsh::TrainingProgress& p) { progress(p); });
   if (!predictions) return Fail(predictions.error().message);
@@ -134,6 +105,33 @@ int EvaluateModel(const Args& args) {
                   WriteText(out / "confusion_matrix.svg", gsh::ConfusionMatrixSvg(*matrix, bundle->model_id));
   if (!ok) return 1;
   std::printf("\nwrote      %s/{predictions.csv,summary.json,confusion_matrix.svg}\n", args.out.c_str());
+  return WriteGshImages(*bundle, mapping.items, options, out / "gsh");
+}
+
+// One GSH matrix picture (paper Fig. 3) per class: its first file's, when the model has a codebook.
+int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
+                   const gsh::EvalOptions& options, const fs::path& dir) {
+  if (!bundle.codebook) return 0;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return Fail("cannot create " + dir.string() + ": " + ec.message());
+  std::vector<bool> done(bundle.classes.size(), false);
+  std::size_t written = 0;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const auto label = static_cast<std::size_t>(items[i].label);
+    if (done[label]) continue;
+    done[label] = true;
+    auto d = gsh::DescribeExample(bundle, items[i], i, gsh::DescriptorKind::kGsh, options);
+    if (!d) {
+      std::cerr << "gsh-eval: no GSH picture for " << items[i].path << ": " << d.error().message << "\n";
+      continue;
+    }
+    const std::string name = bundle.classes[label] + "_" + items[i].path.stem().string();
+    const std::string title = bundle.classes[label] + ": " + items[i].path.filename().string();
+    if (!WriteText(dir / (name + ".svg"), gsh::GshMatrixSvg(d->rows, d->cols, d->values, title))) return 1;
+    ++written;
+  }
+  std::printf("wrote      %s/ (%zu GSH matrix pictures, one per class)\n", dir.c_str(), written);
   return 0;
 }
 
@@ -199,7 +197,7 @@ int RunProtocols(const Args& args) {
   options.train.threads = args.threads;
   options.eval.threads = args.threads;
   const auto start = std::chrono::steady_clock::now();
-  ProgressLine progress;
+  gsh::ProgressLine progress;
   auto reports = gsh::RunProtocols(*dataset, *protocols, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
   if (!reports) return Fail(reports.error().message);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

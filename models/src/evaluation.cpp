@@ -186,6 +186,16 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
   return out;
 }
 
+Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem& item, std::size_t index,
+                                   DescriptorKind kind, const EvalOptions& options) {
+  if (Status s = ValidateViewpoints(options.viewpoints); !s) return std::unexpected(s.error());
+  std::vector<Sample> samples = MakeEvalSamples(item, index, options);
+  if (samples.empty()) return MakeError(ErrorCode::kInvalidArgument, "no sample of " + item.path.string());
+  if (!samples.front().cloud) return std::unexpected(samples.front().cloud.error());
+  return ComputeDescriptor(*samples.front().cloud, kind, bundle.codebook ? &*bundle.codebook : nullptr,
+                           bundle.pipeline);
+}
+
 ClassMapping MapToModelClasses(const std::vector<DatasetItem>& items, const std::vector<std::string>& data_classes,
                                const std::vector<std::string>& model_classes) {
   ClassMapping mapping;

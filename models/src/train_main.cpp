@@ -1,6 +1,7 @@
 // gsh-train: trains a model bundle from a labelled data directory (one folder per class).
 
 #include <chrono>
+#include <cstdlib>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -12,33 +13,9 @@
 #include "gsh/bundle.h"
 #include "gsh/dataset.h"
 #include "gsh/training.h"
+#include "progress_line.h"
 
 namespace {
-
-// "\r<step> done/total  rate obj/s  ETA" on stderr, the line rewritten in place.
-class ProgressLine {
- public:
-  void operator()(const gsh::TrainingProgress& p) {
-    const auto now = std::chrono::steady_clock::now();
-    if (p.step != step_) {
-      step_ = std::string(p.step);
-      start_ = now;
-      first_done_ = p.done;  // the rate counts objects finished after the first report
-    }
-    const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double rate = elapsed > 0.0 ? static_cast<double>(p.done - first_done_) / elapsed : 0.0;
-    const double eta = rate > 0.0 ? static_cast<double>(p.total - p.done) / rate : 0.0;
-    std::fprintf(stderr, "\r%-15s %zu/%zu objects  %.2f obj/s  ETA %.0f s   ", step_.c_str(), p.done, p.total,
-                 rate, eta);
-    if (p.done == p.total) std::fprintf(stderr, "(%.1f s)\n", elapsed);
-    std::fflush(stderr);
-  }
-
- private:
-  std::string step_;
-  std::chrono::steady_clock::time_point start_;
-  std::size_t first_done_ = 0;
-};
 
 std::string CommandLine(int argc, char** argv) {
   std::string out;
@@ -52,6 +29,13 @@ std::string CommandLine(int argc, char** argv) {
 int Fail(const std::string& message) {
   std::cerr << "gsh-train: " << message << "\n";
   return 1;
+}
+
+// $XDG_CACHE_HOME/gsh, else $HOME/.cache/gsh, else none.
+std::string DefaultCacheDir() {
+  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg != nullptr && *xdg != '\0') return std::string(xdg) + "/gsh";
+  if (const char* home = std::getenv("HOME"); home != nullptr && *home != '\0') return std::string(home) + "/.cache/gsh";
+  return "";
 }
 
 }  // namespace
@@ -73,7 +57,14 @@ int main(int argc, char** argv) {
   app.add_option("--points", options.num_points, "surface samples of a complete cloud")->capture_default_str();
   app.add_option("--seed", options.seed, "random seed")->capture_default_str();
   app.add_option("--threads", options.threads, "worker threads (0 = all cores)")->capture_default_str();
+  std::string cache_dir = DefaultCacheDir();
+  bool no_cache = false;
+  app.add_option("--cache", cache_dir, "per-sample feature cache directory (reruns read, not recompute)")
+      ->envname("GSH_CACHE_DIR")
+      ->capture_default_str();
+  app.add_flag("--no-cache", no_cache, "neither read nor write the cache");
   CLI11_PARSE(app, argc, argv);
+  if (!no_cache) options.cache_dir = cache_dir;
 
   auto kinds = gsh::ParseDescriptorList(descriptors);
   if (!kinds) return Fail(kinds.error().message);
@@ -91,8 +82,9 @@ int main(int argc, char** argv) {
             << " training objects" << (dataset->modelnet_layout ? " (train/ folders)" : "") << "\n";
 
   const auto start = std::chrono::steady_clock::now();
-  ProgressLine progress;
-  auto bundle = gsh::TrainModel(*dataset, options, std::ref(progress));
+  gsh::ProgressLine progress;
+  gsh::CacheStats cache;
+  auto bundle = gsh::TrainModel(*dataset, options, std::ref(progress), &cache);
   if (!bundle) return Fail(bundle.error().message);
   if (auto written = gsh::WriteBundle(*bundle, out_path); !written) return Fail(written.error().message);
 
@@ -111,6 +103,9 @@ int main(int argc, char** argv) {
   std::printf("CV         %.3f +- %.3f over %d folds (grouped by object)\n", s.cv_accuracy, s.cv_accuracy_std,
               s.cv_folds);
   std::printf("chosen     C = %g, gamma factor = %g\n", s.chosen_c, s.chosen_gamma_factor);
+  if (!options.cache_dir.empty()) {
+    std::printf("cache      %s: %zu hits, %zu misses\n", options.cache_dir.c_str(), cache.hits, cache.misses);
+  }
   std::printf("wrote      %s (%.1f s)\n", out_path.c_str(), seconds);
   return 0;
 }

@@ -11,6 +11,7 @@
 #include <optional>
 #include <thread>
 
+#include "gsh/feature_cache.h"
 #include "gsh/io.h"
 
 namespace gsh {
@@ -62,18 +63,75 @@ std::string JoinNames(const std::vector<DescriptorKind>& kinds, char separator) 
   return out;
 }
 
+// Everything that determines an object's samples: the file (path, size, modification time), the
+// sampling (views, viewpoints, points, view parameters, seed) and every pipeline parameter.
+CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
+  CacheKey key;
+  key.Add("gsh-sample/1");
+  std::error_code ec;
+  const std::filesystem::path canonical = std::filesystem::weakly_canonical(item.path, ec);
+  key.Add((ec ? item.path : canonical).string());
+  key.Add(static_cast<std::uint64_t>(std::filesystem::file_size(item.path, ec)));
+  key.Add(static_cast<std::uint64_t>(std::filesystem::last_write_time(item.path, ec).time_since_epoch().count()));
+  key.Add(static_cast<std::uint64_t>(item.is_mesh)).Add(ViewModeName(options.views));
+  key.Add(static_cast<std::uint64_t>(options.viewpoints.size()));
+  for (int v : options.viewpoints) key.Add(static_cast<std::uint64_t>(v));
+  key.Add(static_cast<std::uint64_t>(options.num_points)).Add(static_cast<std::uint64_t>(kDenseViewSamples));
+  const ViewParams& view = options.view_params;
+  key.Add(view.distance_factor).Add(view.up.x()).Add(view.up.y()).Add(view.up.z()).Add(view.hpr.radius_exponent);
+  key.Add(options.seed + 2 * static_cast<std::uint64_t>(index));
+  key.Add(PipelineFingerprint(options.pipeline));
+  return key;
+}
+
+std::string CodebookFingerprint(const Codebook* codebook) {
+  if (codebook == nullptr) return "none";
+  CacheKey key;
+  key.Add(std::string_view(reinterpret_cast<const char*>(codebook->centres.data()),
+                           static_cast<std::size_t>(codebook->centres.size()) * sizeof(float)));
+  key.Add(static_cast<double>(codebook->offset));
+  return key.Hex();
+}
+
+// Looks up every slot of an object; misses are nullopt. All-miss when the cache is off.
+std::vector<std::optional<DescriptorMatrix>> Lookup(const FeatureCache& cache, const std::vector<std::string>& keys) {
+  std::vector<std::optional<DescriptorMatrix>> out(keys.size());
+  for (std::size_t j = 0; j < keys.size() && cache.enabled(); ++j) out[j] = cache.Get(keys[j]);
+  return out;
+}
+
+bool AllFound(const std::vector<std::optional<DescriptorMatrix>>& found) {
+  return std::all_of(found.begin(), found.end(), [](const auto& m) { return m.has_value(); });
+}
+
 Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& options, int threads,
-                                     const ProgressFn& progress) {
+                                     const ProgressFn& progress, const FeatureCache& cache) {
   const std::vector<DatasetItem>& items = dataset.train;
   std::size_t total_slots = 0;
   for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options);
   const std::size_t cap = CodebookRowsPerSample(total_slots, options);
   std::vector<std::vector<DescriptorMatrix>> per_object(items.size());
   ParallelFor(items.size(), threads, "local features", progress, [&](std::size_t i) {
-    for (Slot& slot : MakeSamples(items[i], i, options)) {
-      if (!slot.cloud) continue;
-      Result<LocalFeatures> local = ComputeLocalFeatures(*slot.cloud, options.pipeline);
-      if (local) per_object[i].push_back(StrideRows(local->descriptors, cap));
+    const std::size_t slots = SlotsPerObject(items[i], options);
+    std::vector<std::string> keys;
+    const CacheKey base = ObjectKey(items[i], i, options);
+    for (std::size_t j = 0; j < slots; ++j) keys.push_back(CacheKey(base).Add(j).Add("rows").Add(cap).Hex());
+    std::vector<std::optional<DescriptorMatrix>> found = Lookup(cache, keys);
+    if (cache.enabled() && AllFound(found)) {
+      for (auto& m : found) per_object[i].push_back(std::move(*m));
+      return;
+    }
+    std::vector<Slot> samples = MakeSamples(items[i], i, options);
+    for (std::size_t j = 0; j < samples.size(); ++j) {
+      if (found[j]) {
+        per_object[i].push_back(std::move(*found[j]));
+        continue;
+      }
+      if (!samples[j].cloud) continue;
+      Result<LocalFeatures> local = ComputeLocalFeatures(*samples[j].cloud, options.pipeline);
+      if (!local) continue;
+      per_object[i].push_back(StrideRows(local->descriptors, cap));
+      cache.Put(keys[j], per_object[i].back());
     }
   });
   std::vector<DescriptorMatrix> pooled;
@@ -84,9 +142,27 @@ Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions&
 }
 
 ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
-                            const Codebook* codebook) {
+                            const Codebook* codebook, const FeatureCache& cache) {
   ObjectResult result;
-  for (Slot& slot : MakeSamples(item, index, options)) {
+  const std::size_t slots = SlotsPerObject(item, options);
+  std::vector<std::string> keys;
+  CacheKey base = ObjectKey(item, index, options);
+  base.Add("descriptors").Add(CodebookFingerprint(codebook));
+  for (DescriptorKind kind : options.descriptors) base.Add(DescriptorKindName(kind));
+  for (std::size_t j = 0; j < slots; ++j) keys.push_back(CacheKey(base).Add(j).Hex());
+  std::vector<std::optional<DescriptorMatrix>> found = Lookup(cache, keys);
+  const auto values = [](const DescriptorMatrix& m) { return std::vector<float>(m.data(), m.data() + m.size()); };
+  if (cache.enabled() && AllFound(found)) {
+    for (const auto& m : found) result.features.emplace_back(values(*m));
+    return result;
+  }
+  std::vector<Slot> samples = MakeSamples(item, index, options);
+  for (std::size_t j = 0; j < samples.size(); ++j) {
+    if (found[j]) {
+      result.features.emplace_back(values(*found[j]));
+      continue;
+    }
+    const Slot& slot = samples[j];
     std::optional<std::vector<float>> features;
     Error error;
     Result<PreparedCloud> prepared = slot.cloud ? PrepareCloud(*slot.cloud, options.descriptors, options.pipeline)
@@ -105,7 +181,11 @@ ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const Tr
     } else {
       error = prepared.error();
     }
-    if (!features && result.first_error.empty()) result.first_error = item.path.string() + ": " + error.message;
+    if (features) {
+      cache.Put(keys[j], Eigen::Map<const DescriptorMatrix>(features->data(), 1, static_cast<Eigen::Index>(features->size())));
+    } else if (result.first_error.empty()) {
+      result.first_error = item.path.string() + ": " + error.message;
+    }
     result.features.push_back(std::move(features));
   }
   return result;
@@ -263,14 +343,16 @@ Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list) {
   return kinds;
 }
 
-Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options, const ProgressFn& progress) {
+Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options, const ProgressFn& progress,
+                               CacheStats* cache_stats) {
   if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
+  const FeatureCache cache = options.cache_dir.empty() ? FeatureCache() : FeatureCache(options.cache_dir);
   const int threads = ResolveThreads(options.threads);
   const std::vector<DatasetItem>& items = dataset.train;
 
   std::optional<Codebook> codebook;
   if (std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook)) {
-    Result<Codebook> trained = TrainPooledCodebook(dataset, options, threads, progress);
+    Result<Codebook> trained = TrainPooledCodebook(dataset, options, threads, progress, cache);
     if (!trained) return std::unexpected(trained.error());
     codebook = std::move(*trained);
   }
@@ -278,7 +360,8 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
 
   std::vector<ObjectResult> objects(items.size());
   ParallelFor(items.size(), threads, "descriptors", progress,
-              [&](std::size_t i) { objects[i] = DescribeObject(items[i], i, options, codebook_ptr); });
+              [&](std::size_t i) { objects[i] = DescribeObject(items[i], i, options, codebook_ptr, cache); });
+  if (cache_stats != nullptr) *cache_stats = {cache.hits(), cache.misses()};
 
   ModelBundle bundle;
   TrainingSummary& summary = bundle.summary;

@@ -58,6 +58,8 @@ Result<int> DescriptorLength(DescriptorKind kind, const PipelineParams& params, 
 Status ValidateBundle(const ModelBundle& bundle);
 
 std::string EncodeBundle(const ModelBundle& bundle);
+// Bytes that differ whenever any pipeline parameter differs (the bundle's own encoding of them).
+std::string PipelineFingerprint(const PipelineParams& params);
 // `source` names the bytes' origin in error messages (a path).
 Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source = "bundle");
 

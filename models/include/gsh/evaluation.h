@@ -58,6 +58,11 @@ struct Prediction {
 Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const std::vector<DatasetItem>& items,
                                                const EvalOptions& options = {}, const ProgressFn& progress = {});
 
+// The descriptor of an item's first evaluation sample (as EvaluateBundle makes it: the complete
+// cloud, or the first selected view), under the bundle's parameters; for report pictures.
+Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem& item, std::size_t index,
+                                   DescriptorKind kind, const EvalOptions& options = {});
+
 struct ClassMapping {
   std::vector<DatasetItem> items;                    // labels re-indexed to the model's classes
   std::vector<std::string> unknown_classes;          // data folders the model does not know

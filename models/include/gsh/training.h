@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <string>
 #include <string_view>
@@ -38,6 +39,14 @@ struct TrainOptions {
   std::uint64_t seed = 1;            // sampling, codebook and folds
   int threads = 0;                   // worker threads; 0 = std::thread::hardware_concurrency()
   std::string command_line;          // recorded in the summary
+  // Per-sample local-feature rows and descriptors are read from / written to this directory
+  // (gsh/feature_cache.h); "" = no cache. The model is the same with or without it.
+  std::filesystem::path cache_dir;
+};
+
+struct CacheStats {
+  std::size_t hits = 0;
+  std::size_t misses = 0;
 };
 
 struct TrainingProgress {
@@ -54,6 +63,6 @@ using ProgressFn = std::function<void(const TrainingProgress&)>;
 // no usable sample, or when the codebook or the SVM cannot be trained (e.g. a class left with
 // fewer than two objects). The result is the same whatever the thread count.
 Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options,
-                               const ProgressFn& progress = {});
+                               const ProgressFn& progress = {}, CacheStats* cache_stats = nullptr);
 
 }  // namespace gsh

@@ -1,0 +1,135 @@
+// gsh-train and gsh-eval as users run them: the real binaries on a small synthetic data set,
+// checked through their exit codes and the files they write.
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <sys/wait.h>
+
+#include <gtest/gtest.h>
+
+#include "gsh/bundle.h"
+#include "models/synthetic_dataset.h"
+
+namespace gsh {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace gsh::test;
+
+struct CommandRun {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr
+};
+
+CommandRun Execute(const std::string& command) {
+  CommandRun run;
+  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
+  if (pipe == nullptr) return run;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) run.output += buffer;
+  const int status = pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return run;
+}
+
+std::string Read(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// The number after "key": in a flat JSON text, or -1.
+double JsonNumber(const std::string& json, const std::string& key) {
+  const std::size_t at = json.find("\"" + key + "\":");
+  return at == std::string::npos ? -1.0 : std::stod(json.substr(at + key.size() + 3));
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    WriteDataset(dir_->path() / "train", 4, 51);
+    WriteDataset(dir_->path() / "test", 3, 52);  // other objects
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static fs::path Path(const std::string& name) { return dir_->path() / name; }
+  static TempDir* dir_;
+};
+
+TempDir* CliTest::dir_ = nullptr;
+
+TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
+  const fs::path model = Path("model.gshm"), report = Path("report");
+  const CommandRun train = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
+                            model.string() + " --descriptor gsh,esf --views complete --points 600 --types 4" +
+                            " --bins 6 --threads 2 --cache " + Path("cache").string());
+  ASSERT_EQ(train.exit_code, 0) << train.output;
+  EXPECT_NE(train.output.find("CV "), std::string::npos) << train.output;
+  EXPECT_EQ(train.output.find("Not enough neighbors"), std::string::npos) << "PCL's console noise is not silenced";
+  Result<ModelBundle> bundle = ReadBundle(model);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  EXPECT_NE(bundle->summary.command_line.find("--descriptor gsh,esf"), std::string::npos);
+  EXPECT_EQ(bundle->descriptors.size(), 2u);
+
+  const CommandRun eval = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                           Path("test").string() + " --out " + report.string());
+  ASSERT_EQ(eval.exit_code, 0) << eval.output;
+  const std::string csv = Read(report / "predictions.csv");
+  EXPECT_EQ(csv.rfind("path,true_label,predicted_label,score\n", 0), 0u) << csv;
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 9);  // header + 3 classes x 3 objects
+  const std::string json = Read(report / "summary.json");
+  const double accuracy = JsonNumber(json, "accuracy");
+  EXPECT_GT(accuracy, 0.6) << json;  // chance is 1/3
+  EXPECT_NE(json.find("\"per_class_recall\""), std::string::npos);
+  EXPECT_NE(json.find("\"confusion_matrix\""), std::string::npos);
+  EXPECT_NE(Read(report / "confusion_matrix.svg").find("</svg>"), std::string::npos);
+  std::size_t gsh_images = 0;
+  for (const auto& e : fs::directory_iterator(report / "gsh")) gsh_images += e.path().extension() == ".svg";
+  EXPECT_EQ(gsh_images, 3u) << "one GSH matrix image per class";
+
+  // The same command again reads every sample from the cache.
+  const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
+                            Path("again.gshm").string() + " --descriptor gsh,esf --views complete --points 600" +
+                            " --types 4 --bins 6 --threads 2 --cache " + Path("cache").string());
+  ASSERT_EQ(again.exit_code, 0) << again.output;
+  EXPECT_NE(again.output.find("24 hits, 0 misses"), std::string::npos) << again.output;
+}
+
+TEST_F(CliTest, ProtocolRunWritesItsTable) {
+  const fs::path out = Path("protocol");
+  const CommandRun run = Execute(std::string(GSH_EVAL_BINARY) + " --data " + Path("train").string() +
+                          " --protocol a,c --descriptors esf,bow+esf --repeats 1 --threads 2 --out " + out.string());
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string table = Read(out / "results.md");
+  EXPECT_NE(table.find("| descriptor | (a) | (c) |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| bow+esf |"), std::string::npos) << table;
+  EXPECT_TRUE(fs::exists(out / "protocol_a.json"));
+  EXPECT_TRUE(fs::exists(out / "protocol_c.md"));
+}
+
+TEST_F(CliTest, BadArgumentsFailWithAMessage) {
+  const CommandRun missing = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("nowhere").string() + " --out " +
+                              Path("x.gshm").string());
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.output.find("nowhere"), std::string::npos) << missing.output;
+  const CommandRun kind = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
+                           Path("x.gshm").string() + " --descriptor sift");
+  EXPECT_NE(kind.exit_code, 0);
+  EXPECT_NE(kind.output.find("unknown descriptor 'sift'"), std::string::npos) << kind.output;
+  { std::ofstream(Path("broken.gshm")) << "GSHMODEL but not really"; }
+  const CommandRun model = Execute(std::string(GSH_EVAL_BINARY) + " --model " + Path("broken.gshm").string() + " --data " +
+                            Path("test").string());
+  EXPECT_NE(model.exit_code, 0);
+  EXPECT_NE(model.output.find("broken.gshm"), std::string::npos) << model.output;
+  const CommandRun both = Execute(std::string(GSH_EVAL_BINARY) + " --data " + Path("test").string());
+  EXPECT_NE(both.exit_code, 0);
+  EXPECT_NE(both.output.find("exactly one of --model and --protocol"), std::string::npos) << both.output;
+}
+
+}  // namespace
+}  // namespace gsh

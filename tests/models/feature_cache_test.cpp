@@ -1,0 +1,122 @@
+#include "gsh/feature_cache.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "gsh/dataset.h"
+#include "gsh/training.h"
+#include "models/synthetic_dataset.h"
+
+namespace gsh {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace gsh::test;
+
+DescriptorMatrix Sample() {
+  DescriptorMatrix m(3, 4);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = 0.5f * static_cast<float>(i);
+  return m;
+}
+
+std::vector<fs::path> Entries(const fs::path& dir) {
+  std::vector<fs::path> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) out.push_back(e.path());
+  }
+  return out;
+}
+
+TEST(CacheKeyTest, EveryPartAndItsBoundaryCounts) {
+  EXPECT_EQ(CacheKey().Add("ab").Add("c").Hex(), CacheKey().Add("ab").Add("c").Hex());
+  EXPECT_NE(CacheKey().Add("ab").Add("c").Hex(), CacheKey().Add("a").Add("bc").Hex());
+  EXPECT_NE(CacheKey().Add(1.0).Hex(), CacheKey().Add(std::uint64_t{1}).Hex());
+  EXPECT_EQ(CacheKey().Hex().size(), 32u);
+}
+
+TEST(FeatureCacheTest, RoundTripAndDisabled) {
+  TempDir dir;
+  const FeatureCache cache(dir.path() / "cache");
+  const std::string key = CacheKey().Add("x").Hex();
+  EXPECT_FALSE(cache.Get(key));
+  cache.Put(key, Sample());
+  auto back = cache.Get(key);
+  ASSERT_TRUE(back);
+  EXPECT_EQ(*back, Sample());
+  EXPECT_EQ(cache.hits(), 1u);
+  EXPECT_EQ(cache.misses(), 1u);
+  const FeatureCache off;
+  off.Put(key, Sample());
+  EXPECT_FALSE(off.Get(key));
+}
+
+TEST(FeatureCacheTest, TruncatedOrCorruptEntriesAreMisses) {
+  TempDir dir;
+  const FeatureCache cache(dir.path());
+  const std::string key = CacheKey().Add("y").Hex();
+  cache.Put(key, Sample());
+  const std::vector<fs::path> files = Entries(dir.path());
+  ASSERT_EQ(files.size(), 1u);
+  const auto size = fs::file_size(files[0]);
+  {
+    std::fstream f(files[0], std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(size - 3));
+    f.put('\x7f');
+  }
+  EXPECT_FALSE(cache.Get(key));  // a flipped byte in the values
+  fs::resize_file(files[0], size / 2);
+  EXPECT_FALSE(cache.Get(key));  // truncated
+  cache.Put(key, Sample());      // rewritten in place
+  EXPECT_TRUE(cache.Get(key));
+}
+
+TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {
+  SilenceLibsvmOutput();
+  TempDir data, cache_dir;
+  WriteDataset(data.path(), 3, 41);
+  Result<Dataset> dataset = ScanDataset(data.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options;
+  options.descriptors = {DescriptorKind::kGsh, DescriptorKind::kEsf};
+  options.views = ViewMode::kComplete;
+  options.num_points = 600;
+  options.codebook.num_types = 4;
+  options.pipeline.gsh.num_bins = 5;
+  options.svm.c_grid = {1.0, 10.0};
+  options.svm.gamma_factor_grid = {1.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  options.cache_dir = cache_dir.path();
+
+  CacheStats first, second;
+  Result<ModelBundle> cold = TrainModel(*dataset, options, {}, &first);
+  ASSERT_TRUE(cold) << cold.error().message;
+  EXPECT_EQ(first.hits, 0u);
+  EXPECT_EQ(first.misses, 2u * 9u);  // 9 objects: codebook rows, then descriptors
+  Result<ModelBundle> warm = TrainModel(*dataset, options, {}, &second);
+  ASSERT_TRUE(warm) << warm.error().message;
+  EXPECT_EQ(second.hits, 2u * 9u);
+  EXPECT_EQ(second.misses, 0u);
+  EXPECT_EQ(warm->codebook->centres, cold->codebook->centres);
+  EXPECT_EQ(warm->svm.support_vectors, cold->svm.support_vectors);
+  EXPECT_EQ(warm->svm.coefficients, cold->svm.coefficients);
+
+  // Another parameter is another key: nothing read.
+  CacheStats third;
+  options.pipeline.gsh.num_bins = 6;
+  ASSERT_TRUE(TrainModel(*dataset, options, {}, &third));
+  EXPECT_EQ(third.hits, 0u);
+
+  // A changed file is recomputed (size and modification time are in the key).
+  const fs::path file = dataset->train.front().path;
+  { std::ofstream(file, std::ios::app) << "\n# touched\n"; }
+  CacheStats fourth;
+  options.pipeline.gsh.num_bins = 5;
+  ASSERT_TRUE(TrainModel(*dataset, options, {}, &fourth));
+  EXPECT_EQ(fourth.misses, 2u);  // its codebook rows and its descriptors
+}
+
+}  // namespace
+}  // namespace gsh
