@@ -707,19 +707,50 @@ Result<TrainingSetup> PrepareTraining(Features features, std::span<const int> la
   return setup;
 }
 
-// Gamma factor major, C minor; one kernel matrix per gamma factor.
+// The weight vectors to try: params.weight_grid normalised, or the base spec's own weights.
+Result<std::vector<std::vector<double>>> WeightVectors(const KernelSpec& base, const SvmTrainParams& params) {
+  if (params.weight_grid.empty()) return std::vector<std::vector<double>>{base.weights};
+  std::vector<std::vector<double>> out;
+  for (std::vector<double> w : params.weight_grid) {
+    if (w.size() != base.weights.size()) {
+      return MakeError(ErrorCode::kInvalidArgument, "weight_grid entry has " + Str(w.size()) + " weights for " +
+                                                        Str(base.weights.size()) + " kernel blocks");
+    }
+    double sum = 0.0;
+    for (double v : w) {
+      if (!std::isfinite(v) || v < 0.0) return MakeError(ErrorCode::kInvalidArgument, "weight_grid weights must be finite and >= 0");
+      sum += v;
+    }
+    if (!(sum > 0.0)) return MakeError(ErrorCode::kInvalidArgument, "a weight_grid entry sums to 0");
+    for (double& v : w) v /= sum;
+    out.push_back(std::move(w));
+  }
+  return out;
+}
+
+KernelSpec Weighted(const KernelSpec& base, const std::vector<double>& weights, double factor) {
+  KernelSpec s = Scaled(base, factor);
+  s.weights = weights;
+  return s;
+}
+
+// Weights major, then gamma factor, C minor; one kernel matrix per (weights, gamma factor).
 Result<std::vector<GridPointScore>> SearchGrid(PrecomputedKernel& kernel, const TrainingSetup& setup,
                                                const SvmTrainParams& params) {
+  auto weight_vectors = WeightVectors(setup.base, params);
+  if (!weight_vectors) return std::unexpected(weight_vectors.error());
   std::vector<GridPointScore> grid;
-  for (double factor : params.gamma_factor_grid) {
-    kernel.Fill(Scaled(setup.base, factor), setup.distances, params.threads);
-    auto accuracy = ScoreCs(kernel, setup.problem, params);
-    if (!accuracy) return std::unexpected(accuracy.error());
-    for (std::size_t ci = 0; ci < params.c_grid.size(); ++ci) {
-      const auto& per_fold = (*accuracy)[ci];
-      const double mean = std::accumulate(per_fold.begin(), per_fold.end(), 0.0) /
-                          static_cast<double>(per_fold.size());
-      grid.push_back({params.c_grid[ci], factor, mean, per_fold});
+  for (const std::vector<double>& weights : *weight_vectors) {
+    for (double factor : params.gamma_factor_grid) {
+      kernel.Fill(Weighted(setup.base, weights, factor), setup.distances, params.threads);
+      auto accuracy = ScoreCs(kernel, setup.problem, params);
+      if (!accuracy) return std::unexpected(accuracy.error());
+      for (std::size_t ci = 0; ci < params.c_grid.size(); ++ci) {
+        const auto& per_fold = (*accuracy)[ci];
+        const double mean = std::accumulate(per_fold.begin(), per_fold.end(), 0.0) /
+                            static_cast<double>(per_fold.size());
+        grid.push_back({params.c_grid[ci], factor, weights, mean, per_fold});
+      }
     }
   }
   return grid;
@@ -728,7 +759,7 @@ Result<std::vector<GridPointScore>> SearchGrid(PrecomputedKernel& kernel, const 
 // The final model on all samples at the chosen point, with Platt sigmoids from its held-out folds.
 Result<SvmModel> FitChosen(PrecomputedKernel& kernel, const TrainingSetup& setup, Features features,
                            const GridPointScore& chosen, const SvmTrainParams& params) {
-  const KernelSpec spec = Scaled(setup.base, chosen.gamma_factor);
+  const KernelSpec spec = Weighted(setup.base, chosen.weights, chosen.gamma_factor);
   kernel.Fill(spec, setup.distances, params.threads);
   auto decisions = HeldOutDecisions(kernel, setup.problem, chosen.c, params);
   if (!decisions) return std::unexpected(decisions.error());

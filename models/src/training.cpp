@@ -300,6 +300,17 @@ Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features,
       params.kernel.block_sizes.push_back(*length);
     }
   }
+  const std::size_t blocks = params.kernel.block_sizes.size();
+  if (params.weight_grid.empty() && blocks > 1) {
+    // Uniform, and each descriptor dominant (4:1 against the others together): cross-validation
+    // decides how much each one counts, so a weak descriptor cannot drag a strong one down.
+    params.weight_grid.push_back(std::vector<double>(blocks, 1.0));
+    for (std::size_t b = 0; b < blocks; ++b) {
+      std::vector<double> w(blocks, 0.2 / static_cast<double>(blocks - 1));
+      w[b] = 0.8;
+      params.weight_grid.push_back(std::move(w));
+    }
+  }
   Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, params);
   if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
   return svm;
@@ -414,6 +425,9 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   summary.gsh_version = GSH_VERSION;
 #endif
   summary.notes["skipped_samples"] = std::to_string(skipped);
+  std::string weights;
+  for (double w : best.weights) weights += (weights.empty() ? "" : ",") + std::to_string(w);
+  summary.notes["kernel_weights"] = weights;
   if (!first_error.empty()) summary.notes["first_skip_reason"] = first_error;
   summary.notes["num_points"] = std::to_string(options.num_points);
   summary.notes["seed"] = std::to_string(options.seed);

@@ -1,5 +1,7 @@
 #include "gsh/classifier.h"
 
+#include <iostream>
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -342,6 +344,41 @@ TEST_F(Classifier, TwoBlockKernelTrains) {
   EXPECT_EQ(trained->report.base_gammas.size(), 2u);
   EXPECT_GE(trained->report.grid[trained->report.chosen].mean_accuracy, 0.9);
   EXPECT_TRUE(ValidateSvmModel(trained->model));
+}
+
+TEST_F(Classifier, WeightGridLetsCrossValidationDiscountANoiseBlock) {
+  // Block 1 carries the classes; block 2 is the same noise for every class.
+  DataShape shape;
+  shape.dims = 16;
+  shape.concentration = 1;  // noisy views: the informative block alone is not perfect
+  shape.instance_spread = 0.8;
+  Dataset train = MakeData(shape, 31, 32);
+  std::mt19937_64 rng(33);
+  for (auto& f : train.features) {
+    for (int i = 0; i < 16; ++i) f.push_back(static_cast<float>(GammaInt(rng, 1)) / 16.0f);
+  }
+  SvmTrainParams params;
+  params.kernel.block_sizes = {16, 16};
+  params.c_grid = {1.0, 10.0};
+  params.gamma_factor_grid = {1.0};
+  params.weight_grid = {{1.0, 1.0}, {4.0, 1.0}, {1.0, 4.0}};
+  auto trained = TrainSvmWithReport(train.features, train.labels, train.groups, params);
+  ASSERT_TRUE(trained) << trained.error().message;
+  ASSERT_EQ(trained->report.grid.size(), 6u);
+  const GridPointScore& best = trained->report.grid[trained->report.chosen];
+  for (const GridPointScore& g : trained->report.grid) {
+    std::cout << "weights " << g.weights[0] << "/" << g.weights[1] << " C " << g.c << ": " << g.mean_accuracy << "\n";
+  }
+  EXPECT_NEAR(best.weights[0], 0.8, 1e-12) << "CV should favour the informative block";
+  EXPECT_EQ(trained->model.kernel.weights, best.weights);
+  EXPECT_GE(best.mean_accuracy, trained->report.grid[4].mean_accuracy);  // {1, 4}, C = 1
+
+  params.weight_grid = {{1.0}};
+  auto wrong = TrainSvmWithReport(train.features, train.labels, train.groups, params);
+  ASSERT_FALSE(wrong);
+  EXPECT_NE(wrong.error().message.find("weight_grid"), std::string::npos) << wrong.error().message;
+  params.weight_grid = {{0.0, 0.0}};
+  EXPECT_FALSE(TrainSvmWithReport(train.features, train.labels, train.groups, params));
 }
 
 // The SvmModel layout documented in classifier.h reproduces libsvm's decision values.

@@ -97,6 +97,9 @@ struct SvmTrainParams {
   KernelSpec kernel;  // block layout; given gammas replace the 1/mean heuristic as base gammas
   std::vector<double> c_grid = {0.1, 1.0, 10.0, 100.0, 1000.0};  // C-SVC costs tried
   std::vector<double> gamma_factor_grid = {0.25, 0.5, 1.0, 2.0, 4.0};  // base gammas scaled by
+  // Block weight vectors tried as well (each normalised to sum 1; one weight per kernel block),
+  // so cross-validation picks how much each descriptor counts. {} = the kernel's weights only.
+  std::vector<std::vector<double>> weight_grid;
   int folds = 5;            // CV folds, >= 2; reduced to the fewest groups of any class (>= 2)
   double tolerance = 1e-3;  // libsvm's stopping tolerance eps (its default)
   double cache_mb = 100.0;  // libsvm's kernel cache per training run, MB (its default)
@@ -125,6 +128,7 @@ struct SvmModel {
 struct GridPointScore {
   double c = 0.0;
   double gamma_factor = 0.0;
+  std::vector<double> weights;         // the block weights (normalised)
   double mean_accuracy = 0.0;          // mean of fold_accuracy
   std::vector<double> fold_accuracy;   // one-vs-one vote accuracy on each held-out fold
 };
