@@ -63,6 +63,9 @@ int main(int argc, char** argv) {
       ->envname("GSH_CACHE_DIR")
       ->capture_default_str();
   app.add_flag("--no-cache", no_cache, "neither read nor write the cache");
+  app.add_flag("--with-codebook", options.always_codebook,
+               "train the surface-type codebook even if --descriptor does not need it (the server can then "
+               "compute gsh/bow/gfpfh descriptors on request)");
   CLI11_PARSE(app, argc, argv);
   if (!no_cache) options.cache_dir = cache_dir;
 

@@ -362,7 +362,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   const std::vector<DatasetItem>& items = dataset.train;
 
   std::optional<Codebook> codebook;
-  if (std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook)) {
+  if (options.always_codebook || std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook)) {
     Result<Codebook> trained = TrainPooledCodebook(dataset, options, threads, progress, cache);
     if (!trained) return std::unexpected(trained.error());
     codebook = std::move(*trained);

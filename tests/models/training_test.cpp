@@ -190,6 +190,27 @@ TEST(TrainModelTest, PartialViewsWithoutCodebookAreDeterministicAcrossThreads) {
   EXPECT_EQ(one->svm.coefficients, two->svm.coefficients);
 }
 
+TEST(TrainModelTest, AlwaysCodebookKeepsOneForAnEsfModel) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 2, 23);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  options.always_codebook = true;
+  Result<ModelBundle> bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  ASSERT_TRUE(bundle->codebook);
+  EXPECT_EQ(bundle->codebook->NumTypes(), 5);
+  EXPECT_TRUE(ValidateBundle(*bundle));
+  // The classifier still sees ESF only; GSH can be computed from the bundle.
+  EXPECT_EQ(bundle->svm.Dimension(), static_cast<std::size_t>(kEsfSize));
+  Result<Cloud> cloud = SampleSurface(Box({1.0f, 2.0f, 3.0f}), {.num_points = 600, .seed = 5});
+  ASSERT_TRUE(cloud);
+  EXPECT_TRUE(ComputeDescriptor(*cloud, DescriptorKind::kGsh, &*bundle->codebook, bundle->pipeline));
+}
+
 TEST(TrainModelTest, RejectsASingleClass) {
   TempDir dir;
   WriteDataset(dir.path(), 2, 5);

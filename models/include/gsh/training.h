@@ -35,6 +35,9 @@ struct TrainOptions {
   std::vector<int> viewpoints;       // partial views: indices into PaperViewpoints(); {} = all 8
   PipelineParams pipeline;           // B is pipeline.gsh.num_bins
   CodebookParams codebook;           // n_C is codebook.num_types; seed and threads set from below
+  // Train the codebook even when no classifier descriptor needs one, so that a server on the
+  // bundle can still compute GSH, BOW and GFPFH descriptors on request.
+  bool always_codebook = false;
   SvmTrainParams svm;                // grids and folds; seed, threads and block sizes set from below
   std::uint64_t seed = 1;            // sampling, codebook and folds
   int threads = 0;                   // worker threads; 0 = std::thread::hardware_concurrency()
