@@ -42,5 +42,5 @@ gsh_add_tests(models models gsh_models gsh_io)
 target_compile_definitions(cli_test PRIVATE GSH_TRAIN_BINARY="$<TARGET_FILE:gsh-train>"
                                             GSH_EVAL_BINARY="$<TARGET_FILE:gsh-eval>")
 add_dependencies(cli_test gsh-train gsh-eval)
-gsh_add_tests(data data gsh_io gsh::pcl_io)
+gsh_add_tests(data data gsh_io gsh_core gsh::pcl_io)
 add_subdirectory(bench)

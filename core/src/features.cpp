@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 #include <numeric>
+#include <optional>
 #include <queue>
 #include <span>
 #include <string>
@@ -14,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
 #include <pcl/features/fpfh.h>
 #include <pcl/features/normal_3d.h>
 #include <pcl/features/rsd.h>
@@ -246,6 +248,29 @@ Result<float> EstimatePointSpacing(const Cloud& cloud, const SpacingParams& para
   return spacing;
 }
 
+namespace {
+
+// The normal of the least-squares plane through the neighbours, from their covariance about
+// their own mean in double precision; nullopt when it is not finite.
+std::optional<Eigen::Vector3f> CentredPlaneNormal(const Cloud& cloud, const pcl::Indices& indices) {
+  if (indices.size() < 3) return std::nullopt;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int j : indices) mean += cloud.points[static_cast<std::size_t>(j)].cast<double>();
+  mean /= static_cast<double>(indices.size());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (int j : indices) {
+    const Eigen::Vector3d d = cloud.points[static_cast<std::size_t>(j)].cast<double>() - mean;
+    covariance += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
+  if (solver.info() != Eigen::Success) return std::nullopt;
+  const Eigen::Vector3f normal = solver.eigenvectors().col(0).cast<float>();  // smallest eigenvalue
+  if (!normal.allFinite() || normal.squaredNorm() == 0.0f) return std::nullopt;
+  return normal.normalized();
+}
+
+}  // namespace
+
 Result<Cloud> EstimateNormals(const Cloud& cloud, float spacing, const NormalParams& params) {
   constexpr std::string_view kStage = "EstimateNormals";
   if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
@@ -279,11 +304,17 @@ Result<Cloud> EstimateNormals(const Cloud& cloud, float spacing, const NormalPar
       tree->nearestKSearch(query, k, indices, sqr_distances);
       if (DistinctCount(sqr_distances) < 3) return std::unexpected(CoincidentNeighbours(kStage, i, "normal"));
     }
-    if (!estimator.computePointNormal(*pcl_cloud, indices, plane, curvature) || !plane.head<3>().allFinite()) {
-      return MakeError(ErrorCode::kInternal,
-                       std::string(kStage) + ": PCL gave no normal for point " + std::to_string(i));
+    if (estimator.computePointNormal(*pcl_cloud, indices, plane, curvature) && plane.head<3>().allFinite() &&
+        plane.head<3>().squaredNorm() > 0.0f) {
+      out.normals[i] = plane.head<3>().normalized();
+    } else if (auto normal = CentredPlaneNormal(cloud, indices)) {
+      // PCL's one-pass float covariance cancels to zero on tight neighbourhoods far from the
+      // origin (a real capture: point 743 of colored_cloud.pcd); centred, in double, it does not.
+      out.normals[i] = *normal;
+    } else {
+      return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": the neighbours of point " +
+                                                           std::to_string(i) + " define no plane");
     }
-    out.normals[i] = plane.head<3>().normalized();
     if (propagate) {
       KeepNearest(
           query, indices, sqr_distances, scratch,

@@ -1,5 +1,6 @@
 // Loads every file of ../shared/data and checks point counts and finiteness.
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <vector>
 
@@ -12,6 +13,9 @@
 
 #include "data/data_dir.h"
 #include "gsh/io.h"
+#include "gsh/pipeline.h"
+#include "support/synthetic_codebook.h"
+#include "support/synthetic_shapes.h"
 
 namespace gsh {
 namespace {
@@ -91,6 +95,25 @@ TEST(SharedData, EveryRealCaptureLoadsWithItsFinitePoints) {
       if (!pcl::isFinite(p)) continue;
       ASSERT_EQ(cloud->points[k], p.getVector3fMap()) << path << " point " << k;
       ++k;
+    }
+  }
+}
+
+// What the server does with a real capture: every descriptor under the default parameters.
+TEST(SharedData, EveryRealCaptureGivesEveryDescriptor) {
+  const auto dir = SharedDataDir() / "real-captures";
+  GSH_REQUIRE_DATA_DIR(dir);
+  auto codebook = test::TrainSyntheticCodebook({test::MakeSphere(1500), test::MakeBoxSurface(1500),
+                                                test::MakeCylinder(1500), test::MakeTorus(1500)});
+  ASSERT_TRUE(codebook) << codebook.error().message;
+  for (const auto& path : FilesUnder(dir)) {
+    auto cloud = LoadCloud(path);
+    ASSERT_TRUE(cloud) << cloud.error().message;
+    for (DescriptorKind kind : {DescriptorKind::kGsh, DescriptorKind::kBow, DescriptorKind::kVfh,
+                                DescriptorKind::kEsf, DescriptorKind::kGfpfh}) {
+      auto d = ComputeDescriptor(*cloud, kind, &*codebook);
+      ASSERT_TRUE(d) << path.filename() << " " << DescriptorKindName(kind) << ": " << d.error().message;
+      for (float v : d->values) ASSERT_TRUE(std::isfinite(v)) << path.filename() << " " << DescriptorKindName(kind);
     }
   }
 }
