@@ -17,13 +17,9 @@ $(BUILD_DIR)/release/build.ninja: | setup
 build: setup $(BUILD_DIR)/release/build.ninja
 	@cmake --build $(BUILD_DIR)/release -j $(JOBS)
 
+# Serves until Ctrl-C / SIGTERM (graceful: in-flight requests finish). More flags: gsh-server --help.
 run: build
 	@if [ ! -f $(MODEL) ]; then echo "make run: no model bundle at $(MODEL) (train one: bash models/train_default.sh)"; exit 2; fi
-	@if [ ! -x $(BUILD_DIR)/release/server/gsh-server ]; then \
-	  echo "make run: the build is complete and $(MODEL) is there, but gsh-server does not exist yet"; \
-	  echo "          (the gRPC service is issue #5). gsh-train and the core library are built."; \
-	  exit 2; \
-	fi
 	$(BUILD_DIR)/release/server/gsh-server --model $(MODEL) --address $(ADDRESS)
 
 test: build

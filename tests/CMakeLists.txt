@@ -43,4 +43,6 @@ target_compile_definitions(cli_test PRIVATE GSH_TRAIN_BINARY="$<TARGET_FILE:gsh-
                                             GSH_EVAL_BINARY="$<TARGET_FILE:gsh-eval>")
 add_dependencies(cli_test gsh-train gsh-eval)
 gsh_add_tests(data data gsh_io gsh_core gsh::pcl_io)
+gsh_add_tests(server server gsh_service)
 add_subdirectory(bench)
+add_subdirectory(e2e)

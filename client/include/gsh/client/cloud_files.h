@@ -1,0 +1,49 @@
+#pragma once
+// Turning a file into a cloud the server accepts: meshes sampled, non-finite points dropped
+// (the server rejects them rather than dropping them), and clouds above the server's point limit
+// reduced instead of rejected.
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+#include "gsh/baselines.h"
+#include "gsh/cloud.h"
+#include "gsh/error.h"
+#include "gsh/v1/gsh.pb.h"
+
+namespace gsh::client {
+
+struct PrepareOptions {
+  std::size_t mesh_points = 2048;  // surface samples of a mesh file
+  std::uint64_t seed = 1;          // surface sampling and reduction: the same file sends the same cloud
+  std::size_t max_points = 0;      // the server's limit (GetModelInfo limits.max_points); 0 = none
+};
+
+struct PreparedCloud {
+  Cloud cloud;
+  std::size_t points_loaded = 0;  // finite points read (or sampled) before any reduction
+  bool reduced = false;           // the cloud was above max_points and was reduced to fit
+};
+
+// LoadCloud (which drops non-finite points and samples meshes), then a voxel-grid reduction to at
+// most max_points when needed: voxel centroids keep the shape, and cost O(n) on a large scan.
+// The loader's errors, each naming the file.
+Result<PreparedCloud> PrepareCloud(const std::filesystem::path& path, const PrepareOptions& options);
+
+// The warning shown when a cloud was reduced; "" when it was not.
+std::string ReductionWarning(const std::filesystem::path& path, const PreparedCloud& prepared,
+                             std::size_t max_points);
+
+v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag = "");
+v1::ComputeDescriptorRequest MakeDescriptorRequest(const Cloud& cloud, v1::DescriptorKind kind);
+
+// "gsh", "bow", "vfh", "esf", "gfpfh" (as in gsh/baselines.h) to the proto enum; kInvalidArgument
+// on any other name.
+Result<v1::DescriptorKind> ParseKind(std::string_view name);
+// The inverse, for output; "unspecified" for DESCRIPTOR_KIND_UNSPECIFIED or an unknown value.
+std::string KindName(v1::DescriptorKind kind);
+
+}  // namespace gsh::client

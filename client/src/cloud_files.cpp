@@ -1,0 +1,68 @@
+#include "gsh/client/cloud_files.h"
+
+#include <utility>
+
+#include "gsh/io.h"
+#include "gsh/preprocess.h"
+#include "gsh/rpc.h"
+
+namespace gsh::client {
+
+Result<PreparedCloud> PrepareCloud(const std::filesystem::path& path, const PrepareOptions& options) {
+  LoadParams load;
+  load.sampling.num_points = options.mesh_points;
+  load.sampling.seed = options.seed;
+  auto cloud = LoadCloud(path, load);
+  if (!cloud) return std::unexpected(cloud.error());
+  PreparedCloud out;
+  out.points_loaded = cloud->size();
+  if (options.max_points == 0 || cloud->size() <= options.max_points) {
+    out.cloud = std::move(*cloud);
+    return out;
+  }
+  BudgetParams budget;
+  budget.max_points = options.max_points;
+  budget.method = BudgetMethod::kVoxelGrid;
+  budget.seed = options.seed;
+  auto reduced = ReduceToBudget(*cloud, budget);
+  if (!reduced) return MakeError(reduced.error().code, path.string() + ": " + reduced.error().message);
+  out.cloud = std::move(*reduced);
+  out.reduced = true;
+  return out;
+}
+
+std::string ReductionWarning(const std::filesystem::path& path, const PreparedCloud& prepared,
+                             std::size_t max_points) {
+  if (!prepared.reduced) return "";
+  return path.string() + ": " + std::to_string(prepared.points_loaded) + " points, above the server's limit of " +
+         std::to_string(max_points) + "; sending " + std::to_string(prepared.cloud.size()) +
+         " voxel-grid centroids instead";
+}
+
+v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag) {
+  v1::ClassifyCloudRequest request;
+  rpc::CloudToProto(cloud, request.mutable_cloud());
+  request.set_top_k(top_k);
+  request.set_client_tag(std::move(client_tag));
+  return request;
+}
+
+v1::ComputeDescriptorRequest MakeDescriptorRequest(const Cloud& cloud, v1::DescriptorKind kind) {
+  v1::ComputeDescriptorRequest request;
+  rpc::CloudToProto(cloud, request.mutable_cloud());
+  request.set_kind(kind);
+  return request;
+}
+
+Result<v1::DescriptorKind> ParseKind(std::string_view name) {
+  auto kind = ParseDescriptorKind(name);
+  if (!kind) return std::unexpected(kind.error());
+  return rpc::KindToProto(*kind);
+}
+
+std::string KindName(v1::DescriptorKind kind) {
+  auto core = rpc::KindFromProto(kind);
+  return core ? std::string(DescriptorKindName(*core)) : "unspecified";
+}
+
+}  // namespace gsh::client

@@ -1,0 +1,180 @@
+#include "gsh/client/commands.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <span>
+#include <utility>
+
+#include "gsh/client/calls.h"
+#include "gsh/client/output.h"
+#include "gsh/evaluation.h"
+
+namespace gsh::client {
+namespace {
+
+int Fail(const Console& console, const grpc::Status& status) {
+  console.err << FormatError(status) << "\n";
+  return 1;
+}
+
+struct Session {
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::Classifier::Stub> stub;
+};
+
+CallResult<Session> Connect(const ConnectionOptions& connection) {
+  auto channel = MakeChannel(connection);
+  if (!channel) return std::unexpected(channel.error());
+  Session session{*channel, v1::Classifier::NewStub(*channel)};
+  return session;
+}
+
+// The file as a request cloud within the server's point limit (which GetModelInfo reports).
+CallResult<PreparedCloud> LoadForServer(const std::string& file, PrepareOptions prepare, std::size_t max_points,
+                                        std::vector<std::string>* warnings) {
+  prepare.max_points = max_points;
+  auto prepared = PrepareCloud(file, prepare);
+  if (!prepared) return std::unexpected(ToStatus(prepared.error(), file));
+  if (std::string w = ReductionWarning(file, *prepared, max_points); !w.empty()) warnings->push_back(std::move(w));
+  return std::move(*prepared);
+}
+
+void PrintWarnings(const Console& console, const std::vector<std::string>& warnings) {
+  for (const std::string& w : warnings) console.err << "warning: " << w << "\n";
+}
+
+bool WriteText(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  out.close();
+  return static_cast<bool>(out);
+}
+
+grpc::Status CannotWrite(const std::string& path) {
+  return grpc::Status(grpc::StatusCode::PERMISSION_DENIED, "cannot write " + path);
+}
+
+}  // namespace
+
+int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, const Console& console) {
+  auto session = Connect(connection);
+  if (!session) return Fail(console, session.error());
+  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
+  if (!info) return Fail(console, info.error());
+
+  std::size_t width = 4;
+  for (const std::string& f : args.files) width = std::max(width, f.size());
+  if (!console.json) console.out << ClassifyHeader(width) << std::flush;
+  std::vector<ClassifyOutcome> outcomes;
+  int status = 0;
+  for (const std::string& file : args.files) {
+    ClassifyOutcome outcome{file, 0, {}, std::unexpected(grpc::Status::OK)};
+    auto prepared = LoadForServer(file, args.prepare, info->limits().max_points(), &outcome.warnings);
+    if (prepared) {
+      outcome.points_sent = prepared->cloud.size();
+      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(prepared->cloud, args.top_k, file),
+                                     connection.timeout_seconds);
+    } else {
+      outcome.result = std::unexpected(prepared.error());
+    }
+    PrintWarnings(console, outcome.warnings);
+    if (!outcome.result) {
+      grpc::Status s = outcome.result.error();
+      const bool named = s.error_message().find(file) != std::string::npos;
+      status = Fail(console, named ? s : grpc::Status(s.error_code(), file + ": " + s.error_message()));
+    }
+    if (!console.json) console.out << ClassifyRow(outcome, width) << std::flush;
+    outcomes.push_back(std::move(outcome));
+  }
+  if (console.json) console.out << ClassifyJson(outcomes);
+  return status;
+}
+
+int RunDescribe(const ConnectionOptions& connection, const DescribeArgs& args, const Console& console) {
+  Result<v1::DescriptorKind> kind = v1::DESCRIPTOR_KIND_UNSPECIFIED;
+  if (!args.kind.empty()) kind = ParseKind(args.kind);
+  if (!kind) return Fail(console, ToStatus(kind.error(), "--kind"));
+  auto session = Connect(connection);
+  if (!session) return Fail(console, session.error());
+  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
+  if (!info) return Fail(console, info.error());
+  std::vector<std::string> warnings;
+  auto prepared = LoadForServer(args.file, args.prepare, info->limits().max_points(), &warnings);
+  PrintWarnings(console, warnings);
+  if (!prepared) return Fail(console, prepared.error());
+  auto descriptor =
+      ComputeDescriptor(*session->stub, MakeDescriptorRequest(prepared->cloud, *kind), connection.timeout_seconds);
+  if (!descriptor) return Fail(console, grpc::Status(descriptor.error().error_code(),
+                                                     args.file + ": " + descriptor.error().error_message()));
+  if (!args.out_path.empty()) {
+    const char separator = std::filesystem::path(args.out_path).extension() == ".csv" ? ',' : ' ';
+    if (!WriteText(args.out_path, DescriptorValues(*descriptor, separator))) return Fail(console, CannotWrite(args.out_path));
+  }
+  if (!args.image_path.empty()) {
+    const std::string title = std::filesystem::path(args.file).filename().string() + " - " + KindName(descriptor->kind());
+    const std::string svg = GshMatrixSvg(descriptor->rows(), descriptor->cols(),
+                                         std::span<const float>(descriptor->values().data(), descriptor->values().size()),
+                                         title);
+    if (!WriteText(args.image_path, svg)) return Fail(console, CannotWrite(args.image_path));
+  }
+  if (console.json) {
+    console.out << MessageJson(*descriptor) << "\n";
+  } else {
+    console.out << DescriptorSummary(*descriptor);
+    if (args.out_path.empty()) console.out << DescriptorValues(*descriptor, ' ');
+  }
+  return 0;
+}
+
+int RunInfo(const ConnectionOptions& connection, const Console& console) {
+  auto session = Connect(connection);
+  if (!session) return Fail(console, session.error());
+  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
+  if (!info) return Fail(console, info.error());
+  console.out << (console.json ? MessageJson(*info) + "\n" : ModelInfoTable(*info));
+  return 0;
+}
+
+int RunHealth(const ConnectionOptions& connection, const std::string& service, const Console& console) {
+  auto channel = MakeChannel(connection);
+  if (!channel) return Fail(console, channel.error());
+  auto status = CheckHealth(*channel, service, connection.timeout_seconds);
+  if (!status) return Fail(console, status.error());
+  const std::string name = ServingStatusName(*status);
+  if (console.json) {
+    console.out << "{\"service\":" << JsonString(service) << ",\"status\":" << JsonString(name) << "}\n";
+  } else {
+    console.out << name << "\n";
+  }
+  return *status == grpc::health::v1::HealthCheckResponse::SERVING ? 0 : 1;
+}
+
+int RunBenchCommand(const ConnectionOptions& connection, const BenchArgs& args, const Console& console) {
+  auto session = Connect(connection);
+  if (!session) return Fail(console, session.error());
+  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
+  if (!info) return Fail(console, info.error());
+  std::vector<std::string> warnings;
+  auto prepared = LoadForServer(args.file, args.prepare, info->limits().max_points(), &warnings);
+  PrintWarnings(console, warnings);
+  if (!prepared) return Fail(console, prepared.error());
+  BenchOptions options = args.bench;
+  options.timeout_seconds = connection.timeout_seconds;
+  auto report = RunBench(session->channel, MakeClassifyRequest(prepared->cloud, args.top_k), options);
+  if (!report) return Fail(console, report.error());
+  console.out << (console.json ? BenchJson(*report) : BenchText(*report));
+  if (args.allow_errors) return 0;
+  int status = 0;
+  for (const auto& [code, errors] : report->errors) {
+    if (code == grpc::StatusCode::RESOURCE_EXHAUSTED) continue;
+    status = Fail(console, grpc::Status(code, std::to_string(errors.count) + " calls failed; first: " +
+                                                  errors.first_message));
+  }
+  if (report->ok == 0 && status == 0) {
+    status = Fail(console, grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, "no call succeeded"));
+  }
+  return status;
+}
+
+}  // namespace gsh::client

@@ -1,0 +1,59 @@
+#pragma once
+// The service's business logic as free functions of plain inputs (the bundle, a parsed request,
+// a stop check), so that it is testable without a network and the gRPC service class only
+// routes calls, queues work and finishes RPCs.
+
+#include <chrono>
+#include <cstddef>
+#include <functional>
+
+#include "gsh/bundle.h"
+#include "gsh/cloud.h"
+#include "gsh/error.h"
+#include "gsh/pipeline.h"
+#include "gsh/v1/gsh.pb.h"
+
+namespace gsh::server {
+
+// What GetModelInfo reports as the server's limits.
+struct ServiceLimits {
+  std::size_t max_points = 1'000'000;
+  std::size_t max_message_bytes = 64u << 20;
+  int workers = 1;
+  int queue_capacity = 2;
+};
+
+// Checked on the gRPC thread before any work is queued.
+struct ClassifyJob {
+  Cloud cloud;
+  int top_k = 0;  // resolved: 1..classes
+  std::string client_tag;
+};
+
+struct DescribeJob {
+  Cloud cloud;
+  DescriptorKind kind = DescriptorKind::kGsh;  // resolved: UNSPECIFIED is the model's first
+};
+
+// top_k in 0..classes (0 = all), the cloud valid and at most max_points points.
+Result<ClassifyJob> PrepareClassify(const ModelBundle& bundle, const v1::ClassifyCloudRequest& request,
+                                    std::size_t max_points);
+// The kind known and computable with this model (GSH, BOW and GFPFH need its codebook).
+Result<DescribeJob> PrepareDescribe(const ModelBundle& bundle, const v1::ComputeDescriptorRequest& request,
+                                    std::size_t max_points);
+Result<DescriptorKind> ResolveDescriptorKind(const ModelBundle& bundle, int proto_kind);
+
+// The pipeline work, run by a worker. `stages` receives the stage timings for metrics.
+Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const StopCheck& stop,
+                   v1::ClassifyCloudResponse* out);
+Status RunDescribe(const ModelBundle& bundle, const DescribeJob& job, const StopCheck& stop,
+                   v1::ComputeDescriptorResponse* out);
+
+void FillModelInfo(const ModelBundle& bundle, const ServiceLimits& limits, v1::GetModelInfoResponse* out);
+
+// A StopCheck for one RPC: kDeadlineExceeded once `deadline` has passed (checked first, so a
+// call that is cancelled because its deadline passed reports the deadline), kCancelled once
+// `cancelled` says so.
+StopCheck MakeStopCheck(std::function<bool()> cancelled, std::chrono::system_clock::time_point deadline);
+
+}  // namespace gsh::server

@@ -1,0 +1,183 @@
+#include "gsh/server/handlers.h"
+
+#include <algorithm>
+#include <string>
+#include <utility>
+
+#include <fmt/format.h>
+
+#include "gsh/classify.h"
+#include "gsh/rpc.h"
+
+namespace gsh::server {
+namespace {
+
+bool NeedsCodebook(DescriptorKind kind) {
+  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
+}
+
+std::string ComputableKinds(const ModelBundle& bundle) {
+  std::string out;
+  for (DescriptorKind kind :
+       {DescriptorKind::kGsh, DescriptorKind::kBow, DescriptorKind::kVfh, DescriptorKind::kEsf, DescriptorKind::kGfpfh}) {
+    if (NeedsCodebook(kind) && !bundle.codebook) continue;
+    if (!out.empty()) out += ", ";
+    out += DescriptorKindName(kind);
+  }
+  return out;
+}
+
+std::string Join(const std::vector<DescriptorKind>& kinds) {
+  std::string out;
+  for (DescriptorKind k : kinds) {
+    if (!out.empty()) out += ",";
+    out += DescriptorKindName(k);
+  }
+  return out;
+}
+
+std::string Join(const std::map<std::string, int>& counts) {
+  std::string out;
+  for (const auto& [name, n] : counts) {
+    if (!out.empty()) out += ",";
+    out += name + "=" + std::to_string(n);
+  }
+  return out;
+}
+
+// Shortest text that reads back as the same double.
+std::string Number(double value) { return fmt::format("{}", value); }
+
+}  // namespace
+
+Result<ClassifyJob> PrepareClassify(const ModelBundle& bundle, const v1::ClassifyCloudRequest& request,
+                                    std::size_t max_points) {
+  const int classes = static_cast<int>(bundle.classes.size());
+  if (request.top_k() < 0 || request.top_k() > classes) {
+    return MakeError(ErrorCode::kInvalidArgument, "top_k is " + std::to_string(request.top_k()) +
+                                                      "; it must be 0 (all classes) up to the model's " +
+                                                      std::to_string(classes) + " classes");
+  }
+  Result<Cloud> cloud = rpc::CloudFromProto(request.cloud(), max_points);
+  if (!cloud) return std::unexpected(cloud.error());
+  return ClassifyJob{std::move(*cloud), request.top_k() == 0 ? classes : request.top_k(), request.client_tag()};
+}
+
+Result<DescriptorKind> ResolveDescriptorKind(const ModelBundle& bundle, int proto_kind) {
+  if (proto_kind == v1::DESCRIPTOR_KIND_UNSPECIFIED) {
+    if (bundle.descriptors.empty()) return MakeError(ErrorCode::kInternal, "the model lists no descriptor");
+    return bundle.descriptors.front();
+  }
+  Result<DescriptorKind> kind = rpc::KindFromProto(proto_kind);
+  if (!kind) return std::unexpected(kind.error());
+  if (NeedsCodebook(*kind) && !bundle.codebook) {
+    return MakeError(ErrorCode::kInvalidArgument, std::string(DescriptorKindName(*kind)) +
+                                                      " needs a surface-type codebook, which model '" +
+                                                      bundle.model_id + "' does not have; it can compute: " +
+                                                      ComputableKinds(bundle));
+  }
+  return *kind;
+}
+
+Result<DescribeJob> PrepareDescribe(const ModelBundle& bundle, const v1::ComputeDescriptorRequest& request,
+                                    std::size_t max_points) {
+  Result<DescriptorKind> kind = ResolveDescriptorKind(bundle, request.kind());
+  if (!kind) return std::unexpected(kind.error());
+  Result<Cloud> cloud = rpc::CloudFromProto(request.cloud(), max_points);
+  if (!cloud) return std::unexpected(cloud.error());
+  return DescribeJob{std::move(*cloud), *kind};
+}
+
+Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const StopCheck& stop,
+                   v1::ClassifyCloudResponse* out) {
+  Result<Classification> c = ClassifyCloud(bundle, job.cloud, stop);
+  if (!c) return std::unexpected(c.error());
+  const std::size_t k = std::min(static_cast<std::size_t>(job.top_k), c->ranking.size());
+  for (std::size_t i = 0; i < k; ++i) {
+    const auto label = static_cast<std::size_t>(c->ranking[i]);
+    v1::LabelScore* score = out->add_labels();
+    score->set_label(bundle.classes[label]);
+    score->set_score(static_cast<float>(c->probabilities[label]));
+  }
+  out->set_model_id(bundle.model_id);
+  out->set_client_tag(job.client_tag);
+  rpc::DiagnosticsToProto(c->diagnostics, out->mutable_diagnostics());
+  return {};
+}
+
+Status RunDescribe(const ModelBundle& bundle, const DescribeJob& job, const StopCheck& stop,
+                   v1::ComputeDescriptorResponse* out) {
+  const Codebook* codebook = bundle.codebook ? &*bundle.codebook : nullptr;
+  Result<Descriptor> d = ComputeDescriptor(job.cloud, job.kind, codebook, bundle.pipeline, stop);
+  if (!d) return MakeError(d.error().code, std::string(DescriptorKindName(job.kind)) + ": " + d.error().message);
+  out->set_kind(rpc::KindToProto(d->kind));
+  out->set_rows(d->rows);
+  out->set_cols(d->cols);
+  out->mutable_values()->Add(d->values.begin(), d->values.end());
+  out->mutable_point_types()->Add(d->labels.begin(), d->labels.end());
+  out->set_model_id(bundle.model_id);
+  rpc::DiagnosticsToProto(d->diagnostics, out->mutable_diagnostics());
+  return {};
+}
+
+void FillModelInfo(const ModelBundle& bundle, const ServiceLimits& limits, v1::GetModelInfoResponse* out) {
+  out->set_model_id(bundle.model_id);
+  for (const std::string& c : bundle.classes) out->add_classes(c);
+  if (!bundle.descriptors.empty()) out->set_descriptor_kind(rpc::KindToProto(bundle.descriptors.front()));
+
+  const PipelineParams& p = bundle.pipeline;
+  auto& params = *out->mutable_parameters();
+  params["descriptors"] = Join(bundle.descriptors);
+  params["num_types"] = std::to_string(bundle.codebook ? bundle.codebook->NumTypes() : 0);
+  params["num_bins"] = std::to_string(p.gsh.num_bins);
+  params["point_budget"] = std::to_string(p.budget.max_points);
+  params["local_feature"] = p.local_feature == LocalFeature::kFpfh ? "fpfh" : "rsd";
+  params["weighted_geodesics"] = p.weighted_geodesics ? "true" : "false";
+  params["spacing_neighbor_rank"] = std::to_string(p.spacing.neighbor_rank);
+  params["normal_radius_factor"] = Number(p.normals.radius_factor);
+  params["fpfh_radius_factor"] = Number(p.fpfh.radius_factor);
+  params["surface_search_radius_factor"] = Number(p.surface.search_radius_factor);
+  params["surface_mu"] = Number(p.surface.mu);
+  params["join_components"] = p.graph.join_components ? "true" : "false";
+  params["geodesic_max_vertices"] = std::to_string(p.geodesic.max_vertices);
+  params["esf_triples"] = std::to_string(p.esf.triples);
+  params["gfpfh_cells_across"] = Number(p.gfpfh.cells_across);
+  params["svm_classes"] = std::to_string(bundle.svm.num_classes);
+  params["svm_dimension"] = std::to_string(bundle.svm.Dimension());
+  params["svm_support_vectors"] = std::to_string(bundle.svm.support_vectors.size());
+
+  v1::Limits* l = out->mutable_limits();
+  l->set_max_points(limits.max_points);
+  l->set_point_budget(p.budget.max_points);
+  l->set_max_message_bytes(limits.max_message_bytes);
+  l->set_workers(limits.workers);
+  l->set_queue_capacity(limits.queue_capacity);
+
+  const TrainingSummary& s = bundle.summary;
+  auto& summary = *out->mutable_training_summary();
+  summary["command_line"] = s.command_line;
+  summary["created_utc"] = s.created_utc;
+  summary["data_dir"] = s.data_dir;
+  summary["views"] = s.views;
+  summary["objects_per_class"] = Join(s.objects_per_class);
+  summary["samples_per_class"] = Join(s.samples_per_class);
+  summary["cv_accuracy"] = Number(s.cv_accuracy);
+  summary["cv_accuracy_std"] = Number(s.cv_accuracy_std);
+  summary["cv_folds"] = std::to_string(s.cv_folds);
+  summary["chosen_c"] = Number(s.chosen_c);
+  summary["chosen_gamma_factor"] = Number(s.chosen_gamma_factor);
+  summary["gsh_version"] = s.gsh_version;
+  for (const auto& [key, value] : s.notes) summary["note." + key] = value;
+}
+
+StopCheck MakeStopCheck(std::function<bool()> cancelled, std::chrono::system_clock::time_point deadline) {
+  return [cancelled = std::move(cancelled), deadline]() -> Status {
+    if (std::chrono::system_clock::now() >= deadline) {
+      return MakeError(ErrorCode::kDeadlineExceeded, "the client's deadline passed; work abandoned");
+    }
+    if (cancelled && cancelled()) return MakeError(ErrorCode::kCancelled, "the client cancelled; work abandoned");
+    return {};
+  };
+}
+
+}  // namespace gsh::server

@@ -1,0 +1,137 @@
+// gsh-server: loads a model bundle and serves gsh.v1.Classifier until SIGTERM or SIGINT.
+// Exit codes: 0 after a graceful shutdown, 2 for a bad bundle, flag or start-up failure.
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <pcl/console/print.h>
+
+#include "gsh/bundle.h"
+#include "gsh/classifier.h"
+#include "gsh/server/server.h"
+
+namespace {
+
+struct Flags {
+  std::string model = "models/default.gshm";
+  std::string address = "localhost:50051";
+  int workers = 0;
+  int queue = -1;
+  std::size_t max_points = 1'000'000;
+  std::size_t max_message_bytes = 64u << 20;
+  double drain_seconds = 10.0;
+  std::string metrics_address = "localhost:9464";
+  std::string log_format = "text";
+  std::string log_level = "info";
+  std::string tls_cert, tls_key, tls_client_ca;
+};
+
+void AddFlags(CLI::App& app, Flags& f) {
+  app.add_option("--model", f.model, "model bundle (.gshm) to serve")->envname("GSH_MODEL")->capture_default_str();
+  app.add_option("--address", f.address, "host:port to listen on (port 0 picks one)")
+      ->envname("GSH_ADDRESS")
+      ->capture_default_str();
+  app.add_option("--workers", f.workers, "pipeline worker threads; 0 = hardware cores")
+      ->envname("GSH_WORKERS")
+      ->check(CLI::Range(0, 4096))
+      ->capture_default_str();
+  app.add_option("--queue", f.queue, "requests that may wait for a worker; -1 = 2 x workers (full: RESOURCE_EXHAUSTED)")
+      ->envname("GSH_QUEUE_CAPACITY")
+      ->check(CLI::Range(-1, 1'000'000))
+      ->capture_default_str();
+  app.add_option("--max-points", f.max_points, "largest cloud accepted, in points (larger: INVALID_ARGUMENT)")
+      ->envname("GSH_MAX_POINTS")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-message-bytes", f.max_message_bytes,
+                 "largest request message, in bytes (larger: RESOURCE_EXHAUSTED from gRPC)")
+      ->envname("GSH_MAX_MESSAGE_BYTES")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{2147483647}))
+      ->capture_default_str();
+  app.add_option("--drain-seconds", f.drain_seconds, "on SIGTERM/SIGINT, time in-flight requests get to finish")
+      ->envname("GSH_DRAIN_SECONDS")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  app.add_option("--metrics-address", f.metrics_address, "host:port of the Prometheus /metrics endpoint; 'off' or '' = none")
+      ->envname("GSH_METRICS_ADDRESS")
+      ->capture_default_str();
+  app.add_option("--log-format", f.log_format, "text or json")
+      ->envname("GSH_LOG_FORMAT")
+      ->check(CLI::IsMember({"text", "json"}))
+      ->capture_default_str();
+  app.add_option("--log-level", f.log_level, "debug, info, warn, error or off")
+      ->envname("GSH_LOG_LEVEL")
+      ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  app.add_option("--tls-cert", f.tls_cert, "server certificate chain (PEM); with --tls-key enables TLS")
+      ->envname("GSH_TLS_CERT");
+  app.add_option("--tls-key", f.tls_key, "server private key (PEM)")->envname("GSH_TLS_KEY");
+  app.add_option("--tls-client-ca", f.tls_client_ca, "CA (PEM) that client certificates must chain to: mutual TLS")
+      ->envname("GSH_TLS_CLIENT_CA");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Blocked here, before any thread exists, so that every thread inherits the mask and only
+  // the sigwait thread below ever receives them (no async-signal-safety concerns).
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  CLI::App app{"gsh-server: 3D object classification with Global Structure Histograms over gRPC (gsh.v1.Classifier)"};
+  Flags flags;
+  AddFlags(app, flags);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+
+  // Third-party noise off once, process-wide (the libraries themselves never do this).
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);
+  gsh::SilenceLibsvmOutput();
+
+  gsh::Result<gsh::ModelBundle> bundle = gsh::ReadBundle(flags.model);
+  if (!bundle) {
+    std::cerr << "gsh-server: cannot load the model: " << bundle.error().message << "\n";
+    return 2;
+  }
+
+  gsh::server::ServerConfig config;
+  config.address = flags.address;
+  config.workers = flags.workers;
+  config.queue_capacity = flags.queue;
+  config.max_points = flags.max_points;
+  config.max_message_bytes = flags.max_message_bytes;
+  // "off" too, because an empty environment variable reads as unset.
+  config.metrics_address = flags.metrics_address == "off" ? "" : flags.metrics_address;
+  config.log_format = *gsh::server::ParseLogFormat(flags.log_format);  // checked by CLI11
+  config.log_level = *gsh::server::ParseLogLevel(flags.log_level);
+  config.tls_cert = flags.tls_cert;
+  config.tls_key = flags.tls_key;
+  config.tls_client_ca = flags.tls_client_ca;
+
+  auto server = gsh::server::Server::Start(std::move(config),
+                                           std::make_shared<const gsh::ModelBundle>(std::move(*bundle)));
+  if (!server) {
+    std::cerr << "gsh-server: " << server.error().message << "\n";
+    return 2;
+  }
+
+  const auto drain = std::chrono::milliseconds(static_cast<long long>(flags.drain_seconds * 1000.0));
+  std::thread stopper([&] {
+    int signal = 0;
+    sigwait(&signals, &signal);
+    (*server)->Shutdown(drain);
+  });
+  (*server)->Wait();
+  stopper.join();
+  return 0;
+}

@@ -1,0 +1,192 @@
+#include "gsh/server/server.h"
+
+#include <algorithm>
+#include <climits>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <prometheus/exposer.h>
+#include <prometheus/registry.h>
+
+#include "service.h"
+
+namespace gsh::server {
+namespace {
+
+constexpr const char* kServiceName = "gsh.v1.Classifier";
+
+Result<std::string> ReadPem(const std::string& path, std::string_view flag) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return MakeError(ErrorCode::kNotFound, "cannot read the " + std::string(flag) + " file '" + path + "'");
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (text.str().find("-----BEGIN") == std::string::npos) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the " + std::string(flag) + " file '" + path + "' is not PEM (no -----BEGIN line)");
+  }
+  return text.str();
+}
+
+// Insecure without a certificate; TLS with one; mutual TLS (client certificates required and
+// verified against the CA) with a client CA as well.
+Result<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerConfig& config) {
+  if (config.tls_cert.empty() && config.tls_key.empty()) {
+    if (!config.tls_client_ca.empty()) {
+      return MakeError(ErrorCode::kInvalidArgument, "--tls-client-ca needs --tls-cert and --tls-key");
+    }
+    return grpc::InsecureServerCredentials();
+  }
+  if (config.tls_cert.empty() || config.tls_key.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument, "TLS needs both --tls-cert and --tls-key");
+  }
+  Result<std::string> cert = ReadPem(config.tls_cert, "--tls-cert");
+  if (!cert) return std::unexpected(cert.error());
+  Result<std::string> key = ReadPem(config.tls_key, "--tls-key");
+  if (!key) return std::unexpected(key.error());
+  grpc::SslServerCredentialsOptions options;
+  options.pem_key_cert_pairs.push_back({*key, *cert});
+  if (!config.tls_client_ca.empty()) {
+    Result<std::string> ca = ReadPem(config.tls_client_ca, "--tls-client-ca");
+    if (!ca) return std::unexpected(ca.error());
+    options.pem_root_certs = *ca;
+    options.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+  }
+  return grpc::SslServerCredentials(options);
+}
+
+// civetweb does not resolve host names; "localhost" is the one a user is likely to write.
+std::string CivetwebAddress(std::string address) {
+  if (address.starts_with("localhost:")) address.replace(0, 9, "127.0.0.1");
+  return address;
+}
+
+}  // namespace
+
+struct Server::Impl {
+  ServerConfig config;
+  std::shared_ptr<const ModelBundle> bundle;
+  EventLog log;
+  Metrics metrics;
+  std::unique_ptr<WorkerPool> pool;
+  std::unique_ptr<ClassifierService> service;
+  std::unique_ptr<grpc::Server> server;
+  std::unique_ptr<prometheus::Exposer> exposer;
+  int port = 0;
+  int metrics_port = 0;
+  std::mutex shutdown_mutex;
+  bool shut_down = false;
+
+  Impl(ServerConfig c, std::shared_ptr<const ModelBundle> b)
+      : config(std::move(c)), bundle(std::move(b)), log(config.log_format, config.log_level, config.log_sink) {}
+
+  void SetServing(bool serving) {
+    grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+    if (health == nullptr) return;
+    health->SetServingStatus(serving);  // "" and every service
+    health->SetServingStatus(kServiceName, serving);
+  }
+};
+
+Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Server::~Server() { Shutdown(std::chrono::milliseconds(0)); }
+
+Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_ptr<const ModelBundle> bundle) {
+  if (!bundle) return MakeError(ErrorCode::kInvalidArgument, "no model bundle");
+  if (Status s = ValidateBundle(*bundle); !s) return std::unexpected(s.error());
+  if (config.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
+  if (config.max_message_bytes == 0 || config.max_message_bytes > static_cast<std::size_t>(INT_MAX)) {
+    return MakeError(ErrorCode::kInvalidArgument, "max message bytes must be 1.." + std::to_string(INT_MAX));
+  }
+  Result<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeCredentials(config);
+  if (!credentials) return std::unexpected(credentials.error());
+
+  const int workers =
+      config.workers > 0 ? config.workers : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int queue = config.queue_capacity >= 0 ? config.queue_capacity : 2 * workers;
+  auto impl = std::make_unique<Impl>(std::move(config), std::move(bundle));
+  const ServerConfig& c = impl->config;
+  impl->pool = std::make_unique<WorkerPool>(workers, static_cast<std::size_t>(queue));
+  impl->service = std::make_unique<ClassifierService>(ServiceContext{
+      impl->bundle, ServiceLimits{c.max_points, c.max_message_bytes, workers, queue}, impl->pool.get(),
+      &impl->metrics, &impl->log, c.test_hooks});
+
+  // Both are process-wide switches read by the next ServerBuilder.
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(c.address, *credentials, &impl->port);
+  // gRPC sets SO_REUSEPORT by default: a second server on the same port would then silently
+  // share its traffic instead of failing to start.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(c.max_message_bytes));
+  builder.RegisterService(impl->service.get());
+  impl->server = builder.BuildAndStart();
+  if (!impl->server || impl->port == 0) {
+    return MakeError(ErrorCode::kInvalidArgument, "cannot listen on '" + c.address +
+                                                      "' (address in use, or not a host:port this machine has)");
+  }
+  impl->SetServing(false);  // the default health service starts SERVING; not before metrics are up
+
+  if (!c.metrics_address.empty()) {
+    try {
+      impl->exposer = std::make_unique<prometheus::Exposer>(CivetwebAddress(c.metrics_address));
+    } catch (const std::exception& e) {  // civetweb reports a failed bind by throwing
+      impl->server->Shutdown();
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "cannot serve metrics on '" + c.metrics_address + "': " + e.what());
+    }
+    impl->exposer->RegisterCollectable(impl->metrics.registry());
+    const std::vector<int> ports = impl->exposer->GetListeningPorts();
+    impl->metrics_port = ports.empty() ? 0 : ports.front();
+  }
+
+  impl->SetServing(true);
+  impl->log.Info("started", {{"model_id", impl->bundle->model_id},
+                             {"address", c.address},
+                             {"port", impl->port},
+                             {"workers", workers},
+                             {"queue_capacity", queue},
+                             {"tls", c.tls_cert.empty() ? "off" : (c.tls_client_ca.empty() ? "on" : "mutual")},
+                             {"metrics", c.metrics_address.empty() ? "off" : c.metrics_address},
+                             {"classes", impl->bundle->classes.size()}});
+  return std::unique_ptr<Server>(new Server(std::move(impl)));
+}
+
+int Server::port() const { return impl_->port; }
+int Server::metrics_port() const { return impl_->metrics_port; }
+int Server::workers() const { return impl_->pool->threads(); }
+int Server::queue_capacity() const { return static_cast<int>(impl_->pool->queue_capacity()); }
+
+void Server::MarkNotServing() {
+  std::lock_guard lock(impl_->shutdown_mutex);
+  if (!impl_->shut_down) impl_->SetServing(false);
+}
+
+void Server::Shutdown(std::chrono::milliseconds drain) {
+  std::lock_guard lock(impl_->shutdown_mutex);
+  if (impl_->shut_down) return;
+  impl_->shut_down = true;
+  impl_->log.Info("shutting_down", {{"drain_ms", static_cast<long long>(drain.count())}});
+  impl_->SetServing(false);
+  // New calls are refused at once; calls in flight have until the deadline, then are cancelled
+  // (their stop checks then end the pipeline work). Returns when every call has finished.
+  impl_->server->Shutdown(std::chrono::system_clock::now() + drain);
+  impl_->pool->Stop();
+  impl_->exposer.reset();
+  impl_->log.Info("stopped", {});
+  impl_->log.Flush();
+}
+
+void Server::Wait() { impl_->server->Wait(); }
+
+std::string Server::MetricsText() const { return impl_->metrics.Text(); }
+
+}  // namespace gsh::server

@@ -1,0 +1,155 @@
+// The service's business logic without a network: request checks, kind resolution, the stop
+// check, model info, log formatting and request ids.
+#include "gsh/server/handlers.h"
+
+#include <gtest/gtest.h>
+
+#include "gsh/server/logging.h"
+#include "server/test_server.h"
+
+namespace gsh::server {
+namespace {
+
+v1::ClassifyCloudRequest ClassifyRequest(int top_k) {
+  v1::ClassifyCloudRequest r;
+  *r.mutable_cloud() = test::ToProto(test::QuerySphere());
+  r.set_top_k(top_k);
+  r.set_client_tag("tag");
+  return r;
+}
+
+TEST(Handlers, TopKIsCheckedBeforeTheCloud) {
+  const auto bundle = test::TestBundle();
+  for (int bad : {-1, 4, 1000}) {
+    auto job = PrepareClassify(*bundle, ClassifyRequest(bad), 1000);
+    ASSERT_FALSE(job) << bad;
+    EXPECT_EQ(job.error().code, ErrorCode::kInvalidArgument);
+    EXPECT_NE(job.error().message.find("top_k is " + std::to_string(bad)), std::string::npos) << job.error().message;
+    EXPECT_NE(job.error().message.find("3 classes"), std::string::npos) << job.error().message;
+  }
+  auto all = PrepareClassify(*bundle, ClassifyRequest(0), 1000);
+  ASSERT_TRUE(all) << all.error().message;
+  EXPECT_EQ(all->top_k, 3);
+  EXPECT_EQ(all->client_tag, "tag");
+  EXPECT_EQ(all->cloud.size(), 320u);
+  EXPECT_EQ(PrepareClassify(*bundle, ClassifyRequest(2), 1000)->top_k, 2);
+}
+
+TEST(Handlers, MaxPointsIsEnforced) {
+  auto job = PrepareClassify(*test::TestBundle(), ClassifyRequest(0), 319);
+  ASSERT_FALSE(job);
+  EXPECT_NE(job.error().message.find("at most 319"), std::string::npos) << job.error().message;
+}
+
+TEST(Handlers, UnspecifiedKindIsTheModelsFirstDescriptor) {
+  const auto bundle = test::TestBundle();
+  EXPECT_EQ(*ResolveDescriptorKind(*bundle, v1::DESCRIPTOR_KIND_UNSPECIFIED), DescriptorKind::kGsh);
+  EXPECT_EQ(*ResolveDescriptorKind(*bundle, v1::DESCRIPTOR_KIND_VFH), DescriptorKind::kVfh);
+  auto unknown = ResolveDescriptorKind(*bundle, 42);
+  ASSERT_FALSE(unknown);
+  EXPECT_EQ(unknown.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(unknown.error().message.find("unknown descriptor kind 42"), std::string::npos);
+}
+
+TEST(Handlers, CodebookKindsOnAModelWithoutCodebookListWhatItCanCompute) {
+  ModelBundle no_codebook = *test::TestBundle();
+  no_codebook.codebook.reset();
+  no_codebook.descriptors = {DescriptorKind::kEsf};
+  for (int kind : {v1::DESCRIPTOR_KIND_GSH, v1::DESCRIPTOR_KIND_BOW, v1::DESCRIPTOR_KIND_GFPFH}) {
+    auto r = ResolveDescriptorKind(no_codebook, kind);
+    ASSERT_FALSE(r) << kind;
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidArgument);
+    EXPECT_NE(r.error().message.find("needs a surface-type codebook"), std::string::npos) << r.error().message;
+    EXPECT_NE(r.error().message.find("it can compute: vfh, esf"), std::string::npos) << r.error().message;
+  }
+  EXPECT_EQ(*ResolveDescriptorKind(no_codebook, v1::DESCRIPTOR_KIND_UNSPECIFIED), DescriptorKind::kEsf);
+}
+
+TEST(Handlers, StopCheckReportsDeadlineFirstThenCancellation) {
+  const auto past = std::chrono::system_clock::now() - std::chrono::seconds(1);
+  const auto future = std::chrono::system_clock::now() + std::chrono::hours(1);
+  EXPECT_EQ(MakeStopCheck([] { return true; }, past)().error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_EQ(MakeStopCheck([] { return true; }, future)().error().code, ErrorCode::kCancelled);
+  EXPECT_TRUE(MakeStopCheck([] { return false; }, future)());
+  EXPECT_TRUE(MakeStopCheck([] { return false; }, std::chrono::system_clock::time_point::max())());
+}
+
+TEST(Handlers, AFailingStopCheckStopsThePipelineBetweenStages) {
+  const auto bundle = test::TestBundle();
+  auto job = PrepareClassify(*bundle, ClassifyRequest(0), 1000);
+  ASSERT_TRUE(job);
+  int calls = 0;
+  const StopCheck stop_at_third = [&]() -> Status {
+    if (++calls >= 3) return MakeError(ErrorCode::kDeadlineExceeded, "deadline");
+    return {};
+  };
+  v1::ClassifyCloudResponse response;
+  const Status s = RunClassify(*bundle, *job, stop_at_third, &response);
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_EQ(calls, 3);  // nothing ran after the check that failed
+  EXPECT_EQ(response.labels_size(), 0);
+}
+
+TEST(Handlers, ClassifyFillsLabelsBestFirst) {
+  const auto bundle = test::TestBundle();
+  auto job = PrepareClassify(*bundle, ClassifyRequest(2), 1000);
+  ASSERT_TRUE(job);
+  v1::ClassifyCloudResponse response;
+  ASSERT_TRUE(RunClassify(*bundle, *job, {}, &response));
+  ASSERT_EQ(response.labels_size(), 2);
+  EXPECT_GE(response.labels(0).score(), response.labels(1).score());
+  EXPECT_EQ(response.model_id(), "server-test-model");
+  EXPECT_EQ(response.client_tag(), "tag");
+  EXPECT_EQ(response.diagnostics().points_received(), 320u);
+  EXPECT_EQ(response.diagnostics().points_used(), 300u);
+}
+
+TEST(Handlers, ModelInfoHasParametersLimitsAndSummary) {
+  v1::GetModelInfoResponse info;
+  FillModelInfo(*test::TestBundle(), ServiceLimits{5000, 1 << 20, 3, 6}, &info);
+  EXPECT_EQ(info.model_id(), "server-test-model");
+  ASSERT_EQ(info.classes_size(), 3);
+  EXPECT_EQ(info.classes(0), "sphere");
+  EXPECT_EQ(info.descriptor_kind(), v1::DESCRIPTOR_KIND_GSH);
+  EXPECT_EQ(info.parameters().at("num_types"), "4");
+  EXPECT_EQ(info.parameters().at("num_bins"), "6");
+  EXPECT_EQ(info.parameters().at("point_budget"), "300");
+  EXPECT_EQ(info.parameters().at("local_feature"), "fpfh");
+  EXPECT_EQ(info.parameters().at("weighted_geodesics"), "false");
+  EXPECT_EQ(info.parameters().at("descriptors"), "gsh,esf");
+  EXPECT_EQ(info.limits().max_points(), 5000u);
+  EXPECT_EQ(info.limits().point_budget(), 300u);
+  EXPECT_EQ(info.limits().max_message_bytes(), 1u << 20);
+  EXPECT_EQ(info.limits().workers(), 3);
+  EXPECT_EQ(info.limits().queue_capacity(), 6);
+  EXPECT_EQ(info.training_summary().at("cv_accuracy"), "0.875");
+  EXPECT_EQ(info.training_summary().at("cv_folds"), "3");
+  EXPECT_EQ(info.training_summary().at("command_line"), "test_server.h MakeTestBundle()");
+  EXPECT_EQ(info.training_summary().at("samples_per_class"), "box=3,cylinder=3,sphere=3");
+  EXPECT_EQ(info.training_summary().at("note.purpose"), "tests");
+}
+
+TEST(Logging, TextAndJsonLines) {
+  EXPECT_EQ(FormatEvent(LogFormat::kText, "request", {{"method", "ClassifyCloud"}, {"points", 12}, {"ms", 1.5}}),
+            "request method=ClassifyCloud points=12 ms=1.500");
+  EXPECT_EQ(FormatEvent(LogFormat::kText, "request", {{"message", "two words"}, {"empty", ""}}),
+            "request message=\"two words\" empty=\"\"");
+  EXPECT_EQ(FormatEvent(LogFormat::kJson, "request", {{"message", "a \"q\"\n\x01"}, {"points", 12}}),
+            R"("event":"request","message":"a \"q\"\n\u0001","points":12)");
+  EXPECT_FALSE(ParseLogFormat("xml"));
+  EXPECT_EQ(*ParseLogFormat("json"), LogFormat::kJson);
+  EXPECT_FALSE(ParseLogLevel("loud"));
+  EXPECT_EQ(*ParseLogLevel("warn"), LogLevel::kWarn);
+}
+
+TEST(Logging, RequestIdsAreKeptWhenSaneAndMadeOtherwise) {
+  EXPECT_EQ(RequestIdOrNew("abc-123"), "abc-123");
+  EXPECT_EQ(RequestIdOrNew("").size(), 16u);
+  EXPECT_EQ(RequestIdOrNew("has space").size(), 16u);
+  EXPECT_EQ(RequestIdOrNew(std::string(129, 'a')).size(), 16u);
+  EXPECT_NE(NewRequestId(), NewRequestId());
+}
+
+}  // namespace
+}  // namespace gsh::server
