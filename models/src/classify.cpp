@@ -7,30 +7,40 @@
 
 namespace gsh {
 
+Result<std::vector<float>> FeatureVector(const PreparedCloud& prepared, std::span<const DescriptorKind> kinds,
+                                         const Codebook* codebook, const PipelineParams& params,
+                                         const StopCheck& stop, PipelineDiagnostics* diagnostics) {
+  std::vector<float> features;
+  for (DescriptorKind kind : kinds) {
+    Result<Descriptor> d = DescribePrepared(prepared, kind, codebook, params, stop);
+    if (!d) return MakeError(d.error().code, std::string(DescriptorKindName(kind)) + ": " + d.error().message);
+    if (diagnostics != nullptr) {
+      diagnostics->stages.insert(diagnostics->stages.end(), d->diagnostics.stages.begin(), d->diagnostics.stages.end());
+      if (kind == DescriptorKind::kGsh) {
+        diagnostics->max_geodesic_hops = d->diagnostics.max_geodesic_hops;
+        diagnostics->max_geodesic_length = d->diagnostics.max_geodesic_length;
+      }
+    }
+    features.insert(features.end(), d->values.begin(), d->values.end());
+  }
+  return features;
+}
+
 Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop) {
   Classification out;
-  std::vector<float> features;
   const Codebook* codebook = bundle.codebook ? &*bundle.codebook : nullptr;
   // One preparation (budget, normals, local features, surface) serves every descriptor.
   Result<PreparedCloud> prepared = PrepareCloud(cloud, bundle.descriptors, bundle.pipeline, stop);
   if (!prepared) return std::unexpected(prepared.error());
   out.diagnostics = prepared->diagnostics;
-  for (DescriptorKind kind : bundle.descriptors) {
-    Result<Descriptor> d = DescribePrepared(*prepared, kind, codebook, bundle.pipeline, stop);
-    if (!d) return MakeError(d.error().code, std::string(DescriptorKindName(kind)) + ": " + d.error().message);
-    PipelineDiagnostics& diag = out.diagnostics;
-    diag.stages.insert(diag.stages.end(), d->diagnostics.stages.begin(), d->diagnostics.stages.end());
-    if (kind == DescriptorKind::kGsh) {
-      diag.max_geodesic_hops = d->diagnostics.max_geodesic_hops;
-      diag.max_geodesic_length = d->diagnostics.max_geodesic_length;
-    }
-    features.insert(features.end(), d->values.begin(), d->values.end());
-  }
+  Result<std::vector<float>> features =
+      FeatureVector(*prepared, bundle.descriptors, codebook, bundle.pipeline, stop, &out.diagnostics);
+  if (!features) return std::unexpected(features.error());
   if (stop) {
     if (Status s = stop(); !s) return std::unexpected(s.error());
   }
   const auto start = std::chrono::steady_clock::now();
-  Result<std::vector<double>> probabilities = PredictProbabilities(bundle.svm, features);
+  Result<std::vector<double>> probabilities = PredictProbabilities(bundle.svm, *features);
   if (!probabilities) return MakeError(probabilities.error().code, "svm: " + probabilities.error().message);
   const std::chrono::duration<double, std::milli> elapsed = std::chrono::steady_clock::now() - start;
   out.diagnostics.stages.push_back({"svm", elapsed.count()});

@@ -569,13 +569,8 @@ std::vector<std::optional<std::vector<float>>> Describe(const std::vector<Sample
   std::vector<std::optional<std::vector<float>>> out(samples.size());
   models_detail::ParallelFor(samples.size(), threads, "describe", {}, [&](std::size_t i) {
     if (samples[i].prepared == nullptr) return;
-    std::vector<float> values;
-    for (DescriptorKind kind : set) {
-      Result<Descriptor> d = DescribePrepared(*samples[i].prepared, kind, codebook, params);
-      if (!d) return;
-      values.insert(values.end(), d->values.begin(), d->values.end());
-    }
-    out[i] = std::move(values);
+    Result<std::vector<float>> values = FeatureVector(*samples[i].prepared, set, codebook, params);
+    if (values) out[i] = std::move(*values);
   });
   return out;
 }

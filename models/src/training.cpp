@@ -11,6 +11,7 @@
 #include <optional>
 #include <thread>
 
+#include "gsh/classify.h"
 #include "gsh/feature_cache.h"
 #include "gsh/io.h"
 
@@ -163,30 +164,18 @@ ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const Tr
       continue;
     }
     const Slot& slot = samples[j];
-    std::optional<std::vector<float>> features;
-    Error error;
     Result<PreparedCloud> prepared = slot.cloud ? PrepareCloud(*slot.cloud, options.descriptors, options.pipeline)
                                                 : Result<PreparedCloud>(std::unexpected(slot.cloud.error()));
-    if (prepared) {
-      features.emplace();
-      for (DescriptorKind kind : options.descriptors) {
-        Result<Descriptor> d = DescribePrepared(*prepared, kind, codebook, options.pipeline);
-        if (!d) {
-          error = d.error();
-          features.reset();
-          break;
-        }
-        features->insert(features->end(), d->values.begin(), d->values.end());
-      }
-    } else {
-      error = prepared.error();
+    Result<std::vector<float>> features =
+        prepared ? FeatureVector(*prepared, options.descriptors, codebook, options.pipeline)
+                 : Result<std::vector<float>>(std::unexpected(prepared.error()));
+    if (!features) {
+      if (result.first_error.empty()) result.first_error = item.path.string() + ": " + features.error().message;
+      result.features.emplace_back();
+      continue;
     }
-    if (features) {
-      cache.Put(keys[j], Eigen::Map<const DescriptorMatrix>(features->data(), 1, static_cast<Eigen::Index>(features->size())));
-    } else if (result.first_error.empty()) {
-      result.first_error = item.path.string() + ": " + error.message;
-    }
-    result.features.push_back(std::move(features));
+    cache.Put(keys[j], Eigen::Map<const DescriptorMatrix>(features->data(), 1, static_cast<Eigen::Index>(features->size())));
+    result.features.emplace_back(std::move(*features));
   }
   return result;
 }

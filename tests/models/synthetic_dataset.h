@@ -15,10 +15,26 @@
 #include <Eigen/Geometry>
 
 #include "gsh/cloud.h"
+#include "gsh/training.h"
 
 namespace gsh::test {
 
 namespace fs = std::filesystem;
+
+// Training options small enough for unit tests: complete clouds of 600 points, n_C = 5, B = 6,
+// a 3 x 3 grid and 2 folds.
+inline TrainOptions SmallOptions() {
+  TrainOptions options;
+  options.views = ViewMode::kComplete;
+  options.num_points = 600;
+  options.codebook.num_types = 5;
+  options.pipeline.gsh.num_bins = 6;
+  options.svm.c_grid = {1.0, 10.0, 100.0};
+  options.svm.gamma_factor_grid = {0.5, 1.0, 2.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  return options;
+}
 
 inline const std::vector<std::string> kClasses = {"box", "cylinder", "sphere"};
 

@@ -22,19 +22,6 @@ namespace {
 namespace fs = std::filesystem;
 using namespace gsh::test;
 
-TrainOptions SmallOptions() {
-  TrainOptions options;
-  options.views = ViewMode::kComplete;
-  options.num_points = 600;
-  options.codebook.num_types = 5;
-  options.pipeline.gsh.num_bins = 6;
-  options.svm.c_grid = {1.0, 10.0, 100.0};
-  options.svm.gamma_factor_grid = {0.5, 1.0, 2.0};
-  options.svm.folds = 2;
-  options.threads = 2;
-  return options;
-}
-
 std::vector<float> Features(const ModelBundle& bundle, const Cloud& cloud) {
   std::vector<float> features;
   for (DescriptorKind kind : bundle.descriptors) {

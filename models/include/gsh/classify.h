@@ -2,6 +2,7 @@
 // Classifying one cloud with a model bundle: the bundle's descriptors, concatenated, then its
 // SVM. The one path the server, the evaluator and the tests share.
 
+#include <span>
 #include <vector>
 
 #include "gsh/bundle.h"
@@ -16,6 +17,13 @@ struct Classification {
   std::vector<int> ranking;           // class indices by descending probability (ties: lower index)
   PipelineDiagnostics diagnostics;    // every descriptor's stages, then "svm"
 };
+
+// The feature vector a bundle's SVM takes: each kind's DescribePrepared values, concatenated in
+// order. Errors are prefixed with the kind's name. When `diagnostics` is given, each kind's stages
+// are appended to it (and GSH's geodesic diameter recorded).
+Result<std::vector<float>> FeatureVector(const PreparedCloud& prepared, std::span<const DescriptorKind> kinds,
+                                         const Codebook* codebook, const PipelineParams& params,
+                                         const StopCheck& stop = {}, PipelineDiagnostics* diagnostics = nullptr);
 
 // Errors are the pipeline's (kInvalidArgument for a bad cloud, kFailedPrecondition for a
 // degenerate one, the stop check's own status), each message prefixed with the descriptor's name.
