@@ -27,4 +27,14 @@ add_subdirectory(proto)
 add_subdirectory(models)
 add_subdirectory(server)
 add_subdirectory(client)
-add_subdirectory(tests)
+
+# Tests and benchmarks need GoogleTest and Google Benchmark; an image build turns them off.
+option(GSH_BUILD_TESTS "Build the tests and benchmarks" ON)
+# libFuzzer targets (tests/fuzz): needs clang (Debian's clang-19 for <expected>).
+option(GSH_FUZZ "Build the libFuzzer targets" OFF)
+if(GSH_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(GSH_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

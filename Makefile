@@ -6,7 +6,7 @@ CTEST     := ctest --output-on-failure -j $(JOBS)
 MODEL     ?= models/default.gshm
 ADDRESS   ?= localhost:50051
 
-.PHONY: setup build run test test-asan test-tsan bench clean
+.PHONY: setup build run test test-asan test-tsan fuzz image soak bench clean
 
 setup:
 	@bash scripts/setup.sh
@@ -31,11 +31,30 @@ test-asan: setup
 	@cmake --build $(BUILD_DIR)/asan -j $(JOBS)
 	@cd $(BUILD_DIR)/asan && $(CTEST)
 
-# Concurrency tests (label "concurrency") under ThreadSanitizer.
+# Concurrency tests (tests/*/*concurrency_test.cpp, label "<folder>_concurrency") under
+# ThreadSanitizer; only their executables are built.
+# The options reach gtest_discover_tests' listing run too, not only the tests (CMake's ENVIRONMENT).
+TSAN_OPTIONS := second_deadlock_stack=1:halt_on_error=1:suppressions=$(CURDIR)/tests/tsan.supp
+TSAN_TESTS := $(basename $(notdir $(wildcard tests/*/*concurrency_test.cpp)))
 test-tsan: setup
 	@$(CMAKE) -S . -B $(BUILD_DIR)/tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGSH_SANITIZE=thread >/dev/null
-	@cmake --build $(BUILD_DIR)/tsan -j $(JOBS)
-	@cd $(BUILD_DIR)/tsan && $(CTEST) -L concurrency
+	@cmake --build $(BUILD_DIR)/tsan -j $(JOBS) --target $(TSAN_TESTS)
+	@cd $(BUILD_DIR)/tsan && TSAN_OPTIONS=$(TSAN_OPTIONS) $(CTEST) -L concurrency
+
+# Every libFuzzer target (clang-19, address+undefined) for FUZZ_SECONDS each, on its seed corpus.
+FUZZ_SECONDS ?= 60
+fuzz:
+	@bash scripts/setup.sh fuzz
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) BUILD_DIR=$(BUILD_DIR)/fuzz bash tests/fuzz/run.sh
+
+# Builds docker/Dockerfile with podman and smoke-tests the image (no Docker engine needed).
+image:
+	@bash scripts/setup.sh image
+	@bash docker/test-image.sh
+
+# Load and soak on loopback (5 min at concurrency 32, then 30 s of overload): tests/reliability/soak.sh.
+soak: build
+	@bash tests/reliability/soak.sh $(BUILD_DIR)/release
 
 bench: build
 	@$(BUILD_DIR)/release/bench/gsh_bench

@@ -1,16 +1,31 @@
 #!/usr/bin/env bash
-# Installs every missing build and test dependency from Debian's archive.
+# Installs every missing dependency of one profile from Debian's archive.
+#   bash scripts/setup.sh [test]   build + test (default; what `make run` and `make test` use)
+#   bash scripts/setup.sh build    what compiling gsh-server, gsh-client, gsh-train needs (image build)
+#   bash scripts/setup.sh fuzz     test + clang-19 with libFuzzer (`make fuzz`)
+#   bash scripts/setup.sh image    test + podman, debootstrap, nginx (docker/test-image.sh)
 # Idempotent: prints nothing and touches nothing when all is present.
 set -euo pipefail
 
-packages=(
+profile="${1:-test}"
+build=(
   build-essential cmake ninja-build pkg-config git
   libpcl-dev libeigen3-dev libassimp-dev
-  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc grpc-proto
+  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libsvm-dev libspdlog-dev libcli11-dev prometheus-cpp-dev
+)
+test=(
+  "${build[@]}" grpc-proto
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-protobuf openssl
 )
+case "$profile" in
+  build) packages=("${build[@]}") ;;
+  test)  packages=("${test[@]}") ;;
+  fuzz)  packages=("${test[@]}" clang-19 libclang-rt-19-dev llvm-19) ;;
+  image) packages=("${test[@]}" podman debootstrap nginx-light) ;;
+  *) echo "setup: unknown profile '$profile' (build, test, fuzz or image)" >&2; exit 2 ;;
+esac
 
 missing=()
 for p in "${packages[@]}"; do

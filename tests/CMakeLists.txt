@@ -13,7 +13,7 @@ set(GSH_TEST_ENV "")
 if(GSH_SANITIZE STREQUAL "address")
   set(GSH_TEST_ENV "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer.supp")
 elseif(GSH_SANITIZE STREQUAL "thread")
-  set(GSH_TEST_ENV "TSAN_OPTIONS=second_deadlock_stack=1")
+  set(GSH_TEST_ENV "TSAN_OPTIONS=second_deadlock_stack=1:halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
 endif()
 
 # One executable per *_test.cpp file, so a change rebuilds one test only.

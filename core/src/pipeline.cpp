@@ -1,10 +1,12 @@
 #include "gsh/pipeline.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <numeric>
 #include <string>
+#include <string_view>
 
 namespace gsh {
 namespace {
@@ -24,7 +26,15 @@ class StageRunner {
     const std::chrono::duration<double, std::milli> elapsed = std::chrono::steady_clock::now() - start;
     diagnostics_.stages.push_back({stage, elapsed.count()});
     if (!result) {
-      return std::unexpected(Error{result.error().code, std::string(stage) + ": " + result.error().message});
+      // "esf: ESF: ..." says the same thing twice: a message that already names the stage keeps
+      // its own wording.
+      const std::string& message = result.error().message;
+      const std::string_view name(stage);
+      const bool named = message.size() > name.size() && message[name.size()] == ':' &&
+                         std::equal(name.begin(), name.end(), message.begin(), [](char a, char b) {
+                           return std::tolower(static_cast<unsigned char>(a)) == std::tolower(static_cast<unsigned char>(b));
+                         });
+      return std::unexpected(Error{result.error().code, named ? message : std::string(stage) + ": " + message});
     }
     return result;
   }

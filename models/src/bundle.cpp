@@ -1,5 +1,6 @@
 #include "gsh/bundle.h"
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <fstream>
@@ -311,11 +312,14 @@ std::string EncodeBundle(const ModelBundle& bundle) {
 Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source) {
   const std::string where = "model bundle '" + std::string(source) + "'";
   const auto data_loss = [&](const std::string& what) { return MakeError(ErrorCode::kDataLoss, where + ": " + what); };
+  // A file that does not start like a bundle is named as such, however short it is.
+  if (bytes.substr(0, kMagic.size()) != kMagic.substr(0, std::min(bytes.size(), kMagic.size()))) {
+    return data_loss("not a gsh model bundle (bad magic number)");
+  }
   if (bytes.size() < kHeaderSize) {
     return data_loss("truncated: " + std::to_string(bytes.size()) + " bytes, the header alone needs " +
                      std::to_string(kHeaderSize));
   }
-  if (bytes.substr(0, kMagic.size()) != kMagic) return data_loss("not a gsh model bundle (bad magic number)");
   const auto version = GetLittleEndian<std::uint32_t>(bytes, 8);
   if (version != kBundleFormatVersion) {
     return MakeError(ErrorCode::kFailedPrecondition, where + ": format version " + std::to_string(version) +

@@ -109,7 +109,7 @@ Status RunDescribe(const ModelBundle& bundle, const DescribeJob& job, const Stop
                    v1::ComputeDescriptorResponse* out) {
   const Codebook* codebook = bundle.codebook ? &*bundle.codebook : nullptr;
   Result<Descriptor> d = ComputeDescriptor(job.cloud, job.kind, codebook, bundle.pipeline, stop);
-  if (!d) return MakeError(d.error().code, std::string(DescriptorKindName(job.kind)) + ": " + d.error().message);
+  if (!d) return std::unexpected(d.error());  // one kind was asked for: its name adds nothing
   out->set_kind(rpc::KindToProto(d->kind));
   out->set_rows(d->rows);
   out->set_cols(d->cols);

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
@@ -150,8 +151,11 @@ class ServerProcess {
                 client::ConnectionOptions probe = {})
       : port_(FreePort()), address_("127.0.0.1:" + std::to_string(port_)) {
     probe.address = address_;
-    std::vector<std::string> argv = {binary, "--model", model, "--address", address_, "--metrics-address", "",
-                                     "--log-level", "warn"};
+    std::vector<std::string> argv = {binary, "--model", model, "--address", address_, "--log-level", "warn"};
+    // No metrics endpoint unless a test asks for one (`--metrics-address` in extra_flags).
+    if (std::find(extra_flags.begin(), extra_flags.end(), "--metrics-address") == extra_flags.end()) {
+      argv.insert(argv.end(), {"--metrics-address", ""});
+    }
     argv.insert(argv.end(), extra_flags.begin(), extra_flags.end());
     pid_ = Spawn(argv, log_dir_ / "stdout", log_dir_ / "stderr");
     WaitServing(probe);
@@ -168,13 +172,22 @@ class ServerProcess {
 
   const std::string& address() const { return address_; }
   int port() const { return port_; }
+  pid_t pid() const { return pid_; }
   std::string Log() const { return ReadFile(log_dir_ / "stderr") + ReadFile(log_dir_ / "stdout"); }
 
   // SIGTERM, then the exit status once the server has drained (0 for a graceful shutdown).
   int Terminate() {
+    Signal(SIGTERM);
+    return WaitForExit(kHangGuard);
+  }
+  void Signal(int signal) {
     if (pid_ <= 0) throw std::runtime_error("the server is not running");
-    kill(pid_, SIGTERM);
-    const int code = WaitExit(pid_, kHangGuard, "gsh-server after SIGTERM");
+    kill(pid_, signal);
+  }
+  // The exit status; throws (after SIGKILL) when the server is still running after `guard`.
+  int WaitForExit(std::chrono::seconds guard) {
+    if (pid_ <= 0) throw std::runtime_error("the server is not running");
+    const int code = WaitExit(pid_, guard, "gsh-server");
     pid_ = -1;
     return code;
   }

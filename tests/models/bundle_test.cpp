@@ -107,6 +107,8 @@ TEST(Bundle, WrongMagicAndWrongVersion) {
   std::string magic = bytes;
   magic[0] = 'X';
   EXPECT_NE(DecodeBundle(magic).error().message.find("not a gsh model bundle"), std::string::npos);
+  // Short files too: a 5-byte text file is not "a truncated bundle".
+  EXPECT_NE(DecodeBundle("hello").error().message.find("not a gsh model bundle"), std::string::npos);
   std::string version = bytes;
   version[8] = 2;
   auto r = DecodeBundle(version);

@@ -130,7 +130,9 @@ TEST(ServerDeadline, WorkWhoseDeadlinePassedInTheQueueIsDropped) {
     test::Eventually([&] { return std::chrono::system_clock::now() > deadline; });
   });
   ASSERT_TRUE(held.server);
-  auto call = ClassifyAsync(held.server->port(), SphereRequest(), std::chrono::milliseconds(300));
+  // Long enough for the call to reach a worker on a loaded machine under ThreadSanitizer (300 ms
+  // was not); the hold then waits it out.
+  auto call = ClassifyAsync(held.server->port(), SphereRequest(), std::chrono::seconds(5));
   ASSERT_TRUE(held.gate.WaitEntered());
   held.gate.Release();
   EXPECT_EQ(call.get().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);

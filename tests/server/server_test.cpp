@@ -2,10 +2,6 @@
 // needs no concurrency (those are in server_concurrency_test.cpp).
 #include "gsh/server/server.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
@@ -15,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "server/test_server.h"
+#include "support/http_get.h"
 
 namespace gsh::server {
 namespace {
@@ -456,26 +453,7 @@ TEST_F(ServerTest, MetricsCountRequestsStagesAndCodes) {
   }
 }
 
-std::string HttpGet(int port, const std::string& path) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return "";
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_port = htons(static_cast<std::uint16_t>(port));
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  std::string out;
-  timeval timeout{10, 0};  // hang guard
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0) {
-    const std::string request = "GET " + path + " HTTP/1.0\r\nHost: localhost\r\n\r\n";
-    if (::send(fd, request.data(), request.size(), 0) == static_cast<ssize_t>(request.size())) {
-      char buffer[4096];
-      for (ssize_t n; (n = ::recv(fd, buffer, sizeof buffer, 0)) > 0;) out.append(buffer, static_cast<std::size_t>(n));
-    }
-  }
-  ::close(fd);
-  return out;
-}
+using test::HttpGet;
 
 TEST(ServerMetrics, ServedOverHttp) {
   ServerConfig config = test::TestConfig();

@@ -1,0 +1,264 @@
+// Faults against the real gsh-server binary: SIGTERM under load, a client deadline far shorter
+// than the work, bad model bundles at start-up, the bundle file replaced while serving. Also that
+// no request message can name a file for the server to open.
+
+#include <signal.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <google/protobuf/descriptor.h>
+#include <gtest/gtest.h>
+
+#include "e2e/e2e_env.h"
+#include "e2e/hostile_cases.h"
+#include "support/http_get.h"
+
+namespace gsh::e2e {
+namespace {
+
+namespace fs = std::filesystem;
+using std::chrono::seconds;
+
+// A GSH descriptor of a 2048-point cloud (the server's point budget): the slowest request the
+// default model answers, a few hundred milliseconds of pipeline work in a Release build.
+v1::ComputeDescriptorRequest SlowRequest() {
+  v1::ComputeDescriptorRequest request;
+  *request.mutable_cloud() = SphereCloud(20000);
+  request.set_kind(v1::DESCRIPTOR_KIND_GSH);
+  return request;
+}
+
+std::vector<std::string> WithMetrics(std::vector<std::string> flags, int metrics_port) {
+  flags.insert(flags.end(), {"--metrics-address", "127.0.0.1:" + std::to_string(metrics_port)});
+  return flags;
+}
+
+// Polls the metrics page until `done` holds for it; false after `guard`.
+template <typename Done>
+bool WaitForMetrics(int metrics_port, Done done, seconds guard = seconds(120)) {
+  const auto end = std::chrono::steady_clock::now() + guard;
+  while (std::chrono::steady_clock::now() < end) {
+    if (done(test::HttpGet(metrics_port, "/metrics"))) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+// Requests accepted by the server: running on a worker or waiting in its queue.
+double Accepted(const std::string& page) {
+  return test::MetricValue(page, "gsh_requests_in_flight") + test::MetricValue(page, "gsh_queue_depth");
+}
+
+// ComputeDescriptor calls the server has taken: accepted, or already answered OK.
+double Taken(const std::string& page) {
+  const double ok = test::MetricValue(page, R"(gsh_requests_total{code="OK",method="ComputeDescriptor"})");
+  return Accepted(page) + std::max(ok, 0.0);
+}
+
+// Waits until the server no longer answers SERVING (NOT_SERVING, or no answer at all).
+void WaitNotServing(const std::string& address) {
+  auto channel = client::MakeChannel(ConnectionTo(address));
+  ASSERT_TRUE(channel);
+  const auto end = std::chrono::steady_clock::now() + seconds(120);
+  while (std::chrono::steady_clock::now() < end) {
+    auto health = client::CheckHealth(*channel, "", 2.0);
+    if (!health || *health != grpc::health::v1::HealthCheckResponse::SERVING) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  FAIL() << "still SERVING 120 s after SIGTERM";
+}
+
+// One thread per entry of `codes`, each making one ComputeDescriptor call on its own channel
+// and writing its status code there when it returns.
+std::vector<std::thread> StartCalls(const std::string& address, const v1::ComputeDescriptorRequest& request,
+                                    std::vector<grpc::StatusCode>& codes) {
+  std::vector<std::thread> callers;
+  for (std::size_t i = 0; i < codes.size(); ++i) {
+    callers.emplace_back([&address, &request, &codes, i] {
+      auto result = client::ComputeDescriptor(*MakeStub(address), request, 600.0);
+      codes[i] = result ? grpc::StatusCode::OK : result.error().error_code();
+    });
+  }
+  return callers;
+}
+
+TEST(FaultsE2e, SigtermUnderLoadFinishesEveryAcceptedRequestRefusesNewOnesAndExitsZero) {
+  constexpr int kCalls = 6;  // 2 running, 4 queued
+  const int metrics_port = FreePort();
+  ServerProcess server(kServerBinary, kDefaultModel,
+                       WithMetrics({"--workers", "2", "--queue", "8", "--drain-seconds", "300"}, metrics_port));
+  const v1::ComputeDescriptorRequest request = SlowRequest();
+  std::vector<grpc::StatusCode> codes(kCalls, grpc::StatusCode::UNKNOWN);
+  std::vector<std::thread> callers = StartCalls(server.address(), request, codes);
+  const bool all_taken = WaitForMetrics(metrics_port, [](const std::string& page) { return Taken(page) == kCalls; });
+  EXPECT_TRUE(all_taken) << "the server never took all " << kCalls << " calls";
+
+  server.Signal(SIGTERM);
+  WaitNotServing(server.address());
+  auto late = client::ComputeDescriptor(*MakeStub(server.address()), request, 60.0);
+  ASSERT_FALSE(late) << "a call made after SIGTERM was served";
+  EXPECT_EQ(late.error().error_code(), grpc::StatusCode::UNAVAILABLE) << client::FormatError(late.error());
+
+  for (std::thread& t : callers) t.join();
+  for (int i = 0; i < kCalls; ++i) EXPECT_EQ(codes[i], grpc::StatusCode::OK) << "call " << i;
+  EXPECT_EQ(server.WaitForExit(seconds(300)), 0) << server.Log();
+}
+
+TEST(FaultsE2e, SigtermWithAShortDrainCancelsWhatIsLeftAndExitsZero) {
+  constexpr int kCalls = 6;
+  const int metrics_port = FreePort();
+  ServerProcess server(kServerBinary, kDefaultModel,
+                       WithMetrics({"--workers", "1", "--queue", "8", "--drain-seconds", "0.05"}, metrics_port));
+  const v1::ComputeDescriptorRequest request = SlowRequest();
+  std::vector<grpc::StatusCode> codes(kCalls, grpc::StatusCode::UNKNOWN);
+  std::vector<std::thread> callers = StartCalls(server.address(), request, codes);
+  // One running and at least two waiting: more work than a 50 ms drain allows.
+  EXPECT_TRUE(WaitForMetrics(metrics_port, [](const std::string& page) { return Accepted(page) >= 3; }));
+  server.Signal(SIGTERM);
+  // The drain is 50 ms; the queue holds several seconds of work. The server must not wait for it.
+  EXPECT_EQ(server.WaitForExit(seconds(120)), 0) << server.Log();
+  for (std::thread& t : callers) t.join();
+  const auto unfinished = std::count_if(codes.begin(), codes.end(), [](grpc::StatusCode c) {
+    return c == grpc::StatusCode::CANCELLED || c == grpc::StatusCode::UNAVAILABLE;
+  });
+  EXPECT_GT(unfinished, 0) << "every call finished inside a 50 ms drain";
+  for (grpc::StatusCode c : codes) {
+    EXPECT_TRUE(c == grpc::StatusCode::OK || c == grpc::StatusCode::CANCELLED || c == grpc::StatusCode::UNAVAILABLE)
+        << client::StatusCodeName(c);
+  }
+}
+
+TEST(FaultsE2e, TenMillisecondDeadlineIsDeadlineExceededAndTheServerDropsTheWork) {
+  const int metrics_port = FreePort();
+  ServerProcess server(kServerBinary, kDefaultModel, WithMetrics({"--workers", "1"}, metrics_port));
+  v1::ComputeDescriptorRequest request;
+  *request.mutable_cloud() = SphereCloud(2000);  // small enough to arrive in 10 ms, slow to describe
+  request.set_kind(v1::DESCRIPTOR_KIND_GSH);
+  auto stub = MakeStub(server.address());
+  const std::string abandoned = R"(gsh_abandoned_total{reason="deadline"})";
+  // A call whose deadline passes before the server even reads it is dropped by gRPC, not by us:
+  // retry until one reaches the service (the first does on any but a very loaded machine).
+  bool seen = false;
+  for (int attempt = 0; attempt < 10 && !seen; ++attempt) {
+    auto result = client::ComputeDescriptor(*stub, request, 0.010);
+    ASSERT_FALSE(result) << "a GSH descriptor in under 10 ms";
+    EXPECT_EQ(result.error().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << client::FormatError(result.error());
+    seen = WaitForMetrics(
+        metrics_port, [&](const std::string& page) { return test::MetricValue(page, abandoned) >= 1.0; }, seconds(30));
+  }
+  EXPECT_TRUE(seen) << "gsh_abandoned_total{reason=\"deadline\"} never rose";
+  // The worker is free again: nothing left running, and a call with time to spare succeeds.
+  EXPECT_TRUE(WaitForMetrics(metrics_port, [](const std::string& page) { return Accepted(page) == 0; }));
+  auto ok = client::ComputeDescriptor(*stub, request, 300.0);
+  EXPECT_TRUE(ok) << client::FormatError(ok.error());
+  EXPECT_EQ(server.Terminate(), 0);
+}
+
+struct BadBundle {
+  std::string name;
+  std::string bytes;            // written as the bundle file (ignored when `path` is set)
+  std::string path;             // a path to pass instead of a written file
+  std::string message_has;
+};
+
+TEST(FaultsE2e, ABadBundleStopsTheServerAtStartWithExitTwoAndAClearMessage) {
+  const std::string good = ReadFile(kDefaultModel);
+  ASSERT_GT(good.size(), 1000u);
+  std::string corrupted = good;
+  corrupted[good.size() / 2] = static_cast<char>(corrupted[good.size() / 2] ^ 0x5a);
+  std::string wrong_version = good;
+  wrong_version[8] = 99;  // the little-endian format version follows the 8-byte magic
+  TempDir dir;
+  const std::vector<BadBundle> bundles = {
+      {"truncated", good.substr(0, good.size() / 2), "", "truncated"},
+      {"header only", good.substr(0, 10), "", "truncated"},
+      {"corrupted", corrupted, "", "checksum"},
+      {"wrong version", wrong_version, "", "format version 99"},
+      {"empty", "", "", "truncated"},
+      {"not a bundle", "solid cube\nendsolid\n", "", "not a gsh model bundle"},
+      {"missing", "", (dir / "nowhere.gshm").string(), "nowhere.gshm"},
+      {"a directory", "", dir.path().string(), dir.path().string()},
+  };
+  for (const BadBundle& b : bundles) {
+    std::string path = b.path;
+    if (path.empty()) {
+      path = (dir / "bundle.gshm").string();
+      std::ofstream(path, std::ios::binary) << b.bytes;
+    }
+    const ProcessResult run = RunProcess({kServerBinary, "--model", path, "--address",
+                                          "127.0.0.1:" + std::to_string(FreePort()), "--metrics-address", ""});
+    EXPECT_EQ(run.exit_code, 2) << b.name << ":\n" << run.err;
+    EXPECT_NE(run.err.find(b.message_has), std::string::npos) << b.name << ": '" << b.message_has << "' not in:\n"
+                                                              << run.err;
+  }
+}
+
+TEST(FaultsE2e, ReplacingTheBundleFileWhileServingChangesNothingUntilRestart) {
+  TempDir dir;
+  const fs::path model = dir / "model.gshm";
+  fs::copy_file(kDefaultModel, model);
+  ServerProcess server(kServerBinary, model.string(), {"--workers", "1"});
+  auto stub = MakeStub(server.address());
+  v1::ClassifyCloudRequest request;
+  *request.mutable_cloud() = SphereCloud(1500);
+  auto before = client::ClassifyCloud(*stub, request, 300.0);
+  ASSERT_TRUE(before) << client::FormatError(before.error());
+
+  // Overwritten in place with garbage, then replaced by a rename (how deployments swap files).
+  std::ofstream(model, std::ios::binary | std::ios::trunc) << "garbage";
+  const fs::path other = dir / "other.gshm";
+  std::ofstream(other, std::ios::binary) << std::string(4096, 'x');
+  fs::rename(other, model);
+
+  auto after = client::ClassifyCloud(*stub, request, 300.0);
+  ASSERT_TRUE(after) << client::FormatError(after.error());
+  EXPECT_EQ(after->response.model_id(), before->response.model_id());
+  ASSERT_EQ(after->response.labels_size(), before->response.labels_size());
+  for (int i = 0; i < after->response.labels_size(); ++i) {
+    EXPECT_EQ(after->response.labels(i).label(), before->response.labels(i).label());
+    EXPECT_FLOAT_EQ(after->response.labels(i).score(), before->response.labels(i).score());
+  }
+  EXPECT_EQ(server.Terminate(), 0);
+  // A restart reads the file again, and refuses the garbage.
+  const ProcessResult restart = RunProcess({kServerBinary, "--model", model.string(), "--address",
+                                            "127.0.0.1:" + std::to_string(FreePort()), "--metrics-address", ""});
+  EXPECT_EQ(restart.exit_code, 2) << restart.err;
+}
+
+// The server opens exactly one file, the bundle named on its command line. A request cannot
+// name another: no request message has a string or bytes field but the echoed client tag.
+TEST(FaultsE2e, NoRequestFieldCanNameAFile) {
+  const google::protobuf::ServiceDescriptor* service =
+      google::protobuf::DescriptorPool::generated_pool()->FindServiceByName("gsh.v1.Classifier");
+  ASSERT_NE(service, nullptr);
+  std::set<std::string> text_fields;
+  std::set<const google::protobuf::Descriptor*> seen;
+  std::vector<const google::protobuf::Descriptor*> pending;
+  for (int m = 0; m < service->method_count(); ++m) pending.push_back(service->method(m)->input_type());
+  while (!pending.empty()) {
+    const google::protobuf::Descriptor* message = pending.back();
+    pending.pop_back();
+    if (!seen.insert(message).second) continue;
+    for (int f = 0; f < message->field_count(); ++f) {
+      const google::protobuf::FieldDescriptor* field = message->field(f);
+      if (field->type() == google::protobuf::FieldDescriptor::TYPE_MESSAGE) pending.push_back(field->message_type());
+      if (field->type() == google::protobuf::FieldDescriptor::TYPE_STRING ||
+          field->type() == google::protobuf::FieldDescriptor::TYPE_BYTES) {
+        text_fields.insert(field->full_name());
+      }
+    }
+  }
+  EXPECT_EQ(text_fields, (std::set<std::string>{"gsh.v1.ClassifyCloudRequest.client_tag"}));
+}
+
+}  // namespace
+}  // namespace gsh::e2e
