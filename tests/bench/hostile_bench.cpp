@@ -4,7 +4,8 @@
 // 100 ms; each row also reports its time as a ratio to a valid 1200-point classification.
 //
 //   BM_Valid                  ClassifyCloud on a valid 1200-point sphere (the reference)
-//   BM_Hostile/<case>         one row of the table; fails if the status code is not the table's
+//   BM_Hostile/<case>         one row of the table; fails if the status code is not the table's;
+//                             the label is the status code and message
 
 #include <benchmark/benchmark.h>
 
@@ -64,14 +65,17 @@ BENCHMARK(BM_Valid)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
 
 void BM_Hostile(benchmark::State& state, const e2e::HostileCase& c) {
   auto stub = Stub();
+  grpc::Status last;
   const double ms = TimeCalls(state, [&]() -> std::string {
     const grpc::Status status = e2e::SendHostile(*stub, c, 60.0);
+    last = status;
     if (status.error_code() == c.code) return "";
     return "expected " + std::string(client::StatusCodeName(c.code)) + ", got " + client::FormatError(status);
   });
   if (ms < 0) return;
   state.counters["ms_per_call"] = ms;
   if (valid_ms > 0.0) state.counters["vs_valid"] = ms / valid_ms;
+  state.SetLabel(std::string(client::StatusCodeName(last.error_code())) + ": " + last.error_message());
 }
 
 }  // namespace

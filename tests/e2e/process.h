@@ -194,8 +194,6 @@ class ServerProcess {
 
  private:
   void WaitServing(const client::ConnectionOptions& probe) {
-    auto channel = client::MakeChannel(probe);
-    if (!channel) throw std::runtime_error(client::FormatError(channel.error()));
     const auto end = std::chrono::steady_clock::now() + kHangGuard;
     std::string last = "no answer yet";
     while (std::chrono::steady_clock::now() < end) {
@@ -204,6 +202,10 @@ class ServerProcess {
         pid_ = -1;
         throw std::runtime_error("gsh-server exited during start-up:\n" + Log());
       }
+      // A fresh channel per probe: one that failed to connect before the server listened would
+      // wait out gRPC's reconnect backoff (1 s, then 1.6 s, ...) before trying again.
+      auto channel = client::MakeChannel(probe);
+      if (!channel) throw std::runtime_error(client::FormatError(channel.error()));
       auto health = client::CheckHealth(*channel, "", 2.0);
       if (health && *health == grpc::health::v1::HealthCheckResponse::SERVING) return;
       last = health ? client::ServingStatusName(*health) : client::FormatError(health.error());
