@@ -477,7 +477,10 @@ std::string_view ProtocolDescription(Protocol protocol) {
 
 std::string DescriptorSetName(const DescriptorSet& set) {
   std::string out;
-  for (DescriptorKind kind : set) out += (out.empty() ? "" : "+") + std::string(DescriptorKindName(kind));
+  for (DescriptorKind kind : set) {
+    if (!out.empty()) out += '+';
+    out += DescriptorKindName(kind);
+  }
   return out;
 }
 
