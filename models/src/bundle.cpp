@@ -301,6 +301,10 @@ std::string EncodeBundle(const ModelBundle& bundle) {
     coded.SetSerializationDeterministic(true);
     message.SerializeToCodedStream(&coded);
   }
+  return FrameBundlePayload(payload);
+}
+
+std::string FrameBundlePayload(std::string_view payload) {
   std::string out(kMagic);
   PutLittleEndian<std::uint32_t>(out, kBundleFormatVersion);
   PutLittleEndian<std::uint32_t>(out, Crc32(payload));

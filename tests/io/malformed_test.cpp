@@ -127,6 +127,45 @@ TEST(Malformed, OffHeaderClaimsMoreFacesThanItHolds) {
   ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss);
 }
 
+// Found by tests/fuzz: counts that PCL and assimp trust enough to allocate 12 GB for a tiny file,
+// a negative face index (PCL's index type is signed) and a vertex list property (PCL asserts).
+TEST(Malformed, HugeDeclaredCountsAreRefusedBeforeAnyAllocation) {
+  TempDir dir;
+  const auto ply = dir.Write("huge.ply",
+                             "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\n"
+                             "property float y\nproperty float z\nend_header\n0 0 0\n");
+  ExpectError(LoadCloud(ply), ply, ErrorCode::kDataLoss, "declares 1000000000 vertex elements");
+  const auto binary = dir.Write("huge_binary.ply",
+                                "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                                "property float y\nproperty float z\nelement face 400000000\n"
+                                "property list uchar int vertex_indices\nend_header\n" +
+                                    std::string(36 + 13, '\0'));
+  ExpectError(LoadCloud(binary), binary, ErrorCode::kDataLoss, "400000000 face");
+  // PCL's readHeader allocates COUNT x SIZE x POINTS bytes itself, before reading any data.
+  const auto pcd = dir.Write("huge.pcd",
+                             "VERSION 0.7\nFIELDS x y z i\nSIZE 8 8 8 1\nTYPE F F F U\n"
+                             "COUNT 1 1 444444444444444444444 1\nWIDTH 6\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+                             "POINTS 6\nDATA binary\n" + std::string(200, '\0'));
+  ExpectError(LoadCloud(pcd), pcd, ErrorCode::kDataLoss, "bad PCD header");
+  const auto off = dir.Write("huge.off", "OFF\n999999999 1 0\n0 0 0\n3 0 0 0\n");
+  ExpectError(LoadCloud(off), off, ErrorCode::kDataLoss, "declares 999999999 vertices");
+  EXPECT_FALSE(LoadMesh(off));
+}
+
+TEST(Malformed, PlyNegativeFaceIndexAndVertexListProperty) {
+  TempDir dir;
+  const auto negative = dir.Write("negative.ply",
+                                  "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                  "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                  "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -2\n");
+  ExpectError(LoadCloud(negative), negative, ErrorCode::kDataLoss, "vertex -2");
+  const auto list = dir.Write("vertex_list.ply",
+                              "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                              "property float z\nproperty list uchar int extra\nend_header\n"
+                              "0 0 0 1 7\n1 0 0 3 7 7 7\n");
+  ExpectError(LoadCloud(list), list, ErrorCode::kDataLoss, "list property 'extra'");
+}
+
 TEST(Malformed, ObjFaceIndexOutOfRange) {
   TempDir dir;
   const auto path = dir.Write("bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");

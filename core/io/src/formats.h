@@ -19,6 +19,11 @@ struct Geometry {
   std::vector<std::array<int, 3>> triangles;
 };
 
+// The counts of a PCD, PLY or OFF header against the bytes that follow it (declared_counts.cpp).
+Status CheckPcdCounts(const std::filesystem::path& path);
+Status CheckPlyCounts(const std::filesystem::path& path);
+Status CheckOffCounts(const std::filesystem::path& path);
+
 Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals);
 Result<Cloud> ReadPcd(const std::filesystem::path& path);                // PCL
 Result<Geometry> ReadPly(const std::filesystem::path& path);             // PCL

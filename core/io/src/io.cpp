@@ -140,7 +140,11 @@ Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals) {
 namespace {
 
 Result<io_detail::Geometry> ReadGeometry(const std::filesystem::path& path, FileKind kind) {
-  return kind == FileKind::kPly ? io_detail::ReadPly(path) : io_detail::ReadMeshAssimp(path);
+  if (kind == FileKind::kPly) return io_detail::ReadPly(path);
+  if (kind == FileKind::kOff) {
+    if (auto counts = io_detail::CheckOffCounts(path); !counts) return std::unexpected(counts.error());
+  }
+  return io_detail::ReadMeshAssimp(path);
 }
 
 bool IsMeshKind(FileKind kind) {

@@ -165,6 +165,8 @@ Status CheckPcdHeader(const std::filesystem::path& path, pcl::PCDReader& reader)
 Result<Cloud> ReadPcd(const std::filesystem::path& path) {
   pcl::PCLPointCloud2 blob;
   pcl::PCDReader reader;
+  // Our own reading of the counts first: PCL's readHeader already allocates what they declare.
+  if (auto counts = CheckPcdCounts(path); !counts) return std::unexpected(counts.error());
   if (auto ok = CheckPcdHeader(path, reader); !ok) return std::unexpected(ok.error());
   int status = -1;
   try {
@@ -184,6 +186,7 @@ Result<Cloud> ReadPcd(const std::filesystem::path& path) {
 }
 
 Result<Geometry> ReadPly(const std::filesystem::path& path) {
+  if (auto counts = CheckPlyCounts(path); !counts) return std::unexpected(counts.error());
   pcl::PolygonMesh mesh;
   pcl::PLYReader reader;
   int status = -1;
@@ -204,7 +207,7 @@ Result<Geometry> ReadPly(const std::filesystem::path& path) {
   for (const auto& polygon : mesh.polygons) {
     const auto& v = polygon.vertices;
     for (auto index : v) {
-      if (static_cast<std::int64_t>(index) >= n) {
+      if (static_cast<std::int64_t>(index) < 0 || static_cast<std::int64_t>(index) >= n) {  // index_t is signed
         return MakeError(ErrorCode::kDataLoss, Describe(path) + ": a face refers to vertex " +
                                                    std::to_string(index) + " of " + std::to_string(n));
       }

@@ -58,6 +58,9 @@ Result<int> DescriptorLength(DescriptorKind kind, const PipelineParams& params, 
 Status ValidateBundle(const ModelBundle& bundle);
 
 std::string EncodeBundle(const ModelBundle& bundle);
+// The header (magic, format version, CRC-32, length) + `payload`: the frame EncodeBundle puts
+// around the serialised message. Public for the bundle fuzzer, which mutates payloads.
+std::string FrameBundlePayload(std::string_view payload);
 // Bytes that differ whenever any pipeline parameter differs (the bundle's own encoding of them).
 std::string PipelineFingerprint(const PipelineParams& params);
 // `source` names the bytes' origin in error messages (a path).

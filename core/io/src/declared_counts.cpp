@@ -1,0 +1,264 @@
+// PLY and OFF headers declare element counts that PCL and assimp trust: "element vertex
+// 1000000000" in a 100-byte file makes them allocate 12 GB before reading a single vertex. The
+// counts are checked here against the bytes that follow the header, each element needing at least
+// its smallest encoding. Found by tests/fuzz (fuzz_ply, fuzz_off).
+#include <algorithm>
+#include <charconv>
+#include <cstdint>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "formats.h"
+
+namespace gsh::io_detail {
+namespace {
+
+constexpr std::size_t kMaxHeaderBytes = 1 << 20;
+
+// The leading decimal digits of `token` (as the libraries' parsers read them: "1\"0" is 1);
+// ok is false when there are none. A count too large for 64 bits saturates.
+std::uint64_t ParseCount(const std::string& token, bool& ok) {
+  std::uint64_t value = 0;
+  const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
+  ok = end != token.data();
+  if (ec == std::errc::result_out_of_range) return UINT64_MAX;
+  return value;
+}
+
+// A count as PCL's PCD header parser takes it: anything unreadable or over 32 bits may become
+// UINT32_MAX (istream extraction saturates), so it is counted as that.
+std::uint64_t PcdNumber(const std::string& token) {
+  bool ok = false;
+  const std::uint64_t value = ParseCount(token, ok);
+  return ok && value <= UINT32_MAX ? value : UINT32_MAX;
+}
+
+// Bytes of one PLY scalar type; 0 for an unknown name.
+std::uint64_t PlyTypeSize(const std::string& type) {
+  if (type == "char" || type == "uchar" || type == "int8" || type == "uint8") return 1;
+  if (type == "short" || type == "ushort" || type == "int16" || type == "uint16") return 2;
+  if (type == "int" || type == "uint" || type == "float" || type == "int32" || type == "uint32" || type == "float32") {
+    return 4;
+  }
+  if (type == "double" || type == "float64") return 8;
+  return 0;
+}
+
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::uint64_t scalar_bytes = 0;  // binary: fixed-size properties plus each list's count
+  std::uint64_t properties = 0;
+  std::string list_property;  // the first list property's name, if any
+};
+
+}  // namespace
+
+Status CheckPlyCounts(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
+  const auto bad = [&](const std::string& what) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PLY header: " + what);
+  };
+  std::vector<PlyElement> elements;
+  bool ascii = true;
+  std::size_t header_bytes = 0;
+  bool ended = false;
+  for (std::string line; header_bytes < kMaxHeaderBytes && std::getline(in, line);) {
+    header_bytes += line.size() + 1;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "end_header") {
+      ended = true;
+      break;
+    }
+    if (keyword == "format") {
+      std::string format;
+      words >> format;
+      ascii = format == "ascii";
+    } else if (keyword == "element") {
+      PlyElement element;
+      std::string count;
+      words >> element.name >> count;
+      bool ok = false;
+      element.count = ParseCount(count, ok);
+      if (!ok) return bad("element '" + element.name + "' has count '" + count + "'");
+      elements.push_back(element);
+    } else if (keyword == "property") {
+      if (elements.empty()) return bad("a property before any element");
+      PlyElement& element = elements.back();
+      std::string type;
+      words >> type;
+      ++element.properties;
+      if (type == "list") {
+        std::string count_type;
+        words >> count_type;
+        element.scalar_bytes += PlyTypeSize(count_type);
+        if (element.list_property.empty()) {
+          std::string item_type;
+          words >> item_type >> element.list_property;
+        }
+      } else {
+        element.scalar_bytes += PlyTypeSize(type);
+      }
+    }
+  }
+  if (!ended) return bad("no end_header line in the first " + std::to_string(kMaxHeaderBytes) + " bytes");
+
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be read: " + ec.message());
+  const std::uint64_t body = size > header_bytes ? size - header_bytes : 0;
+  std::uint64_t needed = 0;
+  for (const PlyElement& e : elements) {
+    // PCL's reader asserts (aborting the process) on a vertex list property whose length varies.
+    if (e.name == "vertex" && !e.list_property.empty()) {
+      return bad("list property '" + e.list_property + "' in the vertex element is not supported");
+    }
+    // ascii: one character and one separator per value at least; binary: the fixed-size part.
+    const std::uint64_t per = std::max<std::uint64_t>(1, ascii ? 2 * e.properties : e.scalar_bytes);
+    if (e.count > body / per) {
+      return bad("declares " + std::to_string(e.count) + " " + e.name + " elements, but only " +
+                 std::to_string(body) + " bytes follow the header");
+    }
+    needed += e.count * per;
+    if (needed > body) {
+      return bad("its element counts need at least " + std::to_string(needed) + " bytes, but only " +
+                 std::to_string(body) + " follow the header");
+    }
+  }
+  return {};
+}
+
+Status CheckPcdCounts(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
+  std::vector<std::uint64_t> sizes;
+  std::vector<std::uint64_t> counts;
+  std::uint64_t points = 0;
+  std::uint64_t width = 0;
+  std::uint64_t height = 0;
+  std::string data;
+  bool has_data = false;
+  std::size_t header_bytes = 0;
+  // Every repeated line counts with its largest values: PCL may use any of them.
+  const auto take_max = [](std::vector<std::uint64_t>& into, std::istringstream& words) {
+    std::size_t i = 0;
+    for (std::string word; words >> word; ++i) {
+      const std::uint64_t value = PcdNumber(word);
+      if (i < into.size()) {
+        into[i] = std::max(into[i], value);
+      } else {
+        into.push_back(value);
+      }
+    }
+  };
+  for (std::string line; !has_data && header_bytes < kMaxHeaderBytes && std::getline(in, line);) {
+    header_bytes += line.size() + 1;
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    std::string value;
+    if (keyword == "SIZE") {
+      take_max(sizes, words);
+    } else if (keyword == "COUNT") {
+      take_max(counts, words);
+    } else if (keyword == "POINTS" && words >> value) {
+      points = std::max(points, PcdNumber(value));
+    } else if (keyword == "WIDTH" && words >> value) {
+      width = std::max(width, PcdNumber(value));
+    } else if (keyword == "HEIGHT" && words >> value) {
+      height = std::max(height, PcdNumber(value));
+    } else if (keyword == "DATA") {
+      words >> data;
+      has_data = true;
+    }
+  }
+  if (!has_data) return {};  // PCL's own header check names what is missing
+  constexpr std::uint64_t kMaxPointBytes = 1 << 20;
+  const auto capped = [](std::uint64_t v) { return std::min(v, kMaxPointBytes + 1); };  // no overflow
+  std::uint64_t step = 0;
+  std::uint64_t values = 0;
+  for (std::size_t i = 0; i < std::max(sizes.size(), counts.size()); ++i) {
+    const std::uint64_t count = i < counts.size() ? counts[i] : 1;
+    const std::uint64_t bytes = i < sizes.size() ? sizes[i] : 1;
+    step += capped(capped(bytes) * capped(count));
+    values += capped(count);
+  }
+  const auto bad = [&](const std::string& what) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD header: " + what);
+  };
+  if (step > kMaxPointBytes || values > kMaxPointBytes) {
+    return bad("a point of " + std::to_string(step) + " bytes (" + std::to_string(values) + " values)");
+  }
+  points = std::max(points, width * height);  // both at most 2^32: no overflow
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be read: " + ec.message());
+  const std::uint64_t body = size > header_bytes ? size - header_bytes : 0;
+  // binary: every byte is there; ascii: a character and a separator per value; compressed: LZF
+  // expands at most about 100-fold, so 1000-fold is a safe bound.
+  std::uint64_t per_point = step;
+  std::uint64_t budget = body;
+  if (data == "ascii") {
+    per_point = 2 * std::max<std::uint64_t>(values, 1);
+  } else if (data == "binary_compressed") {
+    budget = 1000 * body + kMaxPointBytes;
+  }
+  if (per_point > 0 && points > budget / per_point) {
+    return bad("declares " + std::to_string(points) + " points of " + std::to_string(step) + " bytes, but only " +
+               std::to_string(body) + " bytes follow the header");
+  }
+  return {};
+}
+
+Status CheckOffCounts(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
+  // The first three numbers after the optional [ST][C][N][4][n]OFF keyword, skipping comments.
+  std::vector<std::string> tokens;
+  std::size_t consumed = 0;
+  bool binary = false;
+  bool keyword_seen = false;
+  for (std::string line; tokens.size() < 3 && consumed < kMaxHeaderBytes && std::getline(in, line);) {
+    consumed += line.size() + 1;
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    std::istringstream words(line);
+    for (std::string word; tokens.size() < 3 && words >> word;) {
+      // The keyword, possibly with the first count glued to it ("OFF8"), as assimp reads it.
+      if (const auto off = word.find("OFF"); tokens.empty() && !keyword_seen && off != std::string::npos) {
+        keyword_seen = true;
+        word.erase(0, off + 3);
+        if (word.empty()) continue;
+      }
+      if (tokens.empty() && word == "BINARY") {
+        binary = true;
+        continue;
+      }
+      tokens.push_back(word);
+    }
+  }
+  if (binary || tokens.size() < 2) return {};  // assimp reports what it cannot read
+  bool vertices_ok = false;
+  bool faces_ok = false;
+  const std::uint64_t vertices = ParseCount(tokens[0], vertices_ok);
+  const std::uint64_t faces = ParseCount(tokens[1], faces_ok);
+  if (!vertices_ok || !faces_ok) return {};
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be read: " + ec.message());
+  const std::uint64_t body = size > consumed ? size - consumed : 0;
+  // A vertex is at least "0 0 0\n" (6 bytes), a face at least "0\n" (2 bytes).
+  if (vertices > body / 6 || faces > body / 2 || vertices * 6 + faces * 2 > body) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad OFF header: declares " + std::to_string(vertices) +
+                                               " vertices and " + std::to_string(faces) + " faces, but only " +
+                                               std::to_string(body) + " bytes follow the counts");
+  }
+  return {};
+}
+
+}  // namespace gsh::io_detail
