@@ -23,11 +23,15 @@ namespace fs = std::filesystem;
   std::abort();
 }
 
-// /dev/shm/gsh_fuzz_<pid> (the system temp directory without /dev/shm), removed at exit.
+// <base>/gsh_fuzz_<pid>, removed at exit; base is $GSH_FUZZ_SCRATCH (run.sh's own folder, which
+// it removes even after a crash skipped the exit handler), else /dev/shm, else the temp directory.
 inline const fs::path& ScratchDir() {
   static const fs::path dir = [] {
     std::error_code ec;
-    const fs::path base = fs::is_directory("/dev/shm", ec) ? fs::path("/dev/shm") : fs::temp_directory_path();
+    const char* scratch = std::getenv("GSH_FUZZ_SCRATCH");
+    const fs::path base = scratch != nullptr                 ? fs::path(scratch)
+                          : fs::is_directory("/dev/shm", ec) ? fs::path("/dev/shm")
+                                                             : fs::temp_directory_path();
     fs::path d = base / ("gsh_fuzz_" + std::to_string(::getpid()));
     fs::create_directories(d);
     std::atexit([] { std::error_code ignored; fs::remove_all(ScratchDir(), ignored); });

@@ -41,8 +41,13 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 
 out="$build/fuzz-out"  # logs and artifacts, kept after the run
 rm -rf "$out" && mkdir -p "$out"
-scratch="$(mktemp -d "${TMPDIR:-/tmp}/gsh-fuzz.XXXXXX")"  # the corpus copies
+# The corpus copies and the targets' scratch files (GSH_FUZZ_SCRATCH), in memory when possible.
+tmp_base="${TMPDIR:-/tmp}"
+[ -d /dev/shm ] && [ -w /dev/shm ] && tmp_base=/dev/shm
+scratch="$(mktemp -d "$tmp_base/gsh-fuzz.XXXXXX")"
 trap 'rm -rf "$scratch"' EXIT
+export GSH_FUZZ_SCRATCH="$scratch/files"
+mkdir -p "$GSH_FUZZ_SCRATCH"
 
 max_len() {
   case "$1" in

@@ -141,12 +141,12 @@ TEST(Malformed, HugeDeclaredCountsAreRefusedBeforeAnyAllocation) {
                                 "property list uchar int vertex_indices\nend_header\n" +
                                     std::string(36 + 13, '\0'));
   ExpectError(LoadCloud(binary), binary, ErrorCode::kDataLoss, "400000000 face");
-  // PCL's readHeader allocates COUNT x SIZE x POINTS bytes itself, before reading any data.
+  // PCL's readHeader allocated COUNT x SIZE x POINTS bytes before reading any data.
   const auto pcd = dir.Write("huge.pcd",
                              "VERSION 0.7\nFIELDS x y z i\nSIZE 8 8 8 1\nTYPE F F F U\n"
                              "COUNT 1 1 444444444444444444444 1\nWIDTH 6\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
                              "POINTS 6\nDATA binary\n" + std::string(200, '\0'));
-  ExpectError(LoadCloud(pcd), pcd, ErrorCode::kDataLoss, "bad PCD header");
+  ExpectError(LoadCloud(pcd), pcd, ErrorCode::kDataLoss, "bad COUNT");
   const auto off = dir.Write("huge.off", "OFF\n999999999 1 0\n0 0 0\n3 0 0 0\n");
   ExpectError(LoadCloud(off), off, ErrorCode::kDataLoss, "declares 999999999 vertices");
   EXPECT_FALSE(LoadMesh(off));

@@ -27,14 +27,6 @@ std::uint64_t ParseCount(const std::string& token, bool& ok) {
   return value;
 }
 
-// A count as PCL's PCD header parser takes it: anything unreadable or over 32 bits may become
-// UINT32_MAX (istream extraction saturates), so it is counted as that.
-std::uint64_t PcdNumber(const std::string& token) {
-  bool ok = false;
-  const std::uint64_t value = ParseCount(token, ok);
-  return ok && value <= UINT32_MAX ? value : UINT32_MAX;
-}
-
 // Bytes of one PLY scalar type; 0 for an unknown name.
 std::uint64_t PlyTypeSize(const std::string& type) {
   if (type == "char" || type == "uchar" || type == "int8" || type == "uint8") return 1;
@@ -130,88 +122,6 @@ Status CheckPlyCounts(const std::filesystem::path& path) {
       return bad("its element counts need at least " + std::to_string(needed) + " bytes, but only " +
                  std::to_string(body) + " follow the header");
     }
-  }
-  return {};
-}
-
-Status CheckPcdCounts(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
-  std::vector<std::uint64_t> sizes;
-  std::vector<std::uint64_t> counts;
-  std::uint64_t points = 0;
-  std::uint64_t width = 0;
-  std::uint64_t height = 0;
-  std::string data;
-  bool has_data = false;
-  std::size_t header_bytes = 0;
-  // Every repeated line counts with its largest values: PCL may use any of them.
-  const auto take_max = [](std::vector<std::uint64_t>& into, std::istringstream& words) {
-    std::size_t i = 0;
-    for (std::string word; words >> word; ++i) {
-      const std::uint64_t value = PcdNumber(word);
-      if (i < into.size()) {
-        into[i] = std::max(into[i], value);
-      } else {
-        into.push_back(value);
-      }
-    }
-  };
-  for (std::string line; !has_data && header_bytes < kMaxHeaderBytes && std::getline(in, line);) {
-    header_bytes += line.size() + 1;
-    std::istringstream words(line);
-    std::string keyword;
-    words >> keyword;
-    std::string value;
-    if (keyword == "SIZE") {
-      take_max(sizes, words);
-    } else if (keyword == "COUNT") {
-      take_max(counts, words);
-    } else if (keyword == "POINTS" && words >> value) {
-      points = std::max(points, PcdNumber(value));
-    } else if (keyword == "WIDTH" && words >> value) {
-      width = std::max(width, PcdNumber(value));
-    } else if (keyword == "HEIGHT" && words >> value) {
-      height = std::max(height, PcdNumber(value));
-    } else if (keyword == "DATA") {
-      words >> data;
-      has_data = true;
-    }
-  }
-  if (!has_data) return {};  // PCL's own header check names what is missing
-  constexpr std::uint64_t kMaxPointBytes = 1 << 20;
-  const auto capped = [](std::uint64_t v) { return std::min(v, kMaxPointBytes + 1); };  // no overflow
-  std::uint64_t step = 0;
-  std::uint64_t values = 0;
-  for (std::size_t i = 0; i < std::max(sizes.size(), counts.size()); ++i) {
-    const std::uint64_t count = i < counts.size() ? counts[i] : 1;
-    const std::uint64_t bytes = i < sizes.size() ? sizes[i] : 1;
-    step += capped(capped(bytes) * capped(count));
-    values += capped(count);
-  }
-  const auto bad = [&](const std::string& what) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD header: " + what);
-  };
-  if (step > kMaxPointBytes || values > kMaxPointBytes) {
-    return bad("a point of " + std::to_string(step) + " bytes (" + std::to_string(values) + " values)");
-  }
-  points = std::max(points, width * height);  // both at most 2^32: no overflow
-  std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  if (ec) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be read: " + ec.message());
-  const std::uint64_t body = size > header_bytes ? size - header_bytes : 0;
-  // binary: every byte is there; ascii: a character and a separator per value; compressed: LZF
-  // expands at most about 100-fold, so 1000-fold is a safe bound.
-  std::uint64_t per_point = step;
-  std::uint64_t budget = body;
-  if (data == "ascii") {
-    per_point = 2 * std::max<std::uint64_t>(values, 1);
-  } else if (data == "binary_compressed") {
-    budget = 1000 * body + kMaxPointBytes;
-  }
-  if (per_point > 0 && points > budget / per_point) {
-    return bad("declares " + std::to_string(points) + " points of " + std::to_string(step) + " bytes, but only " +
-               std::to_string(body) + " bytes follow the header");
   }
   return {};
 }

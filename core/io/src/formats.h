@@ -19,13 +19,12 @@ struct Geometry {
   std::vector<std::array<int, 3>> triangles;
 };
 
-// The counts of a PCD, PLY or OFF header against the bytes that follow it (declared_counts.cpp).
-Status CheckPcdCounts(const std::filesystem::path& path);
+// The counts of a PLY or OFF header against the bytes that follow it (declared_counts.cpp).
 Status CheckPlyCounts(const std::filesystem::path& path);
 Status CheckOffCounts(const std::filesystem::path& path);
 
 Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals);
-Result<Cloud> ReadPcd(const std::filesystem::path& path);                // PCL
+Result<Cloud> ReadPcd(const std::filesystem::path& path);                // own reader, PCL blob
 Result<Geometry> ReadPly(const std::filesystem::path& path);             // PCL
 Result<Geometry> ReadMeshAssimp(const std::filesystem::path& path);      // assimp: OBJ, OFF, STL
 

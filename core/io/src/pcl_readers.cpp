@@ -1,12 +1,21 @@
-// PCD and PLY through PCL's io module. PCL reports many problems only on stderr or by returning
-// partial data, so every result is checked here against its own header.
+// PCD (read here, into PCL's blob type) and PLY (through PCL's io module). PCL reports many problems
+// only on stderr or by returning partial data, so every result is checked against its header.
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <optional>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/PolygonMesh.h>
-#include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
 
 #include "formats.h"
@@ -105,84 +114,237 @@ Result<Cloud> FromBlob(const std::filesystem::path& path, const pcl::PCLPointClo
   return cloud;
 }
 
-// PCL's PCDReader::read trusts the header and crashes on some garbage, so the header is read
-// first and checked against the file's size before the body is read.
-Status CheckPcdHeader(const std::filesystem::path& path, pcl::PCDReader& reader) {
-  pcl::PCLPointCloud2 header;
-  Eigen::Vector4f origin;
-  Eigen::Quaternionf orientation;
-  int version = 0;
-  int data_type = -1;
-  unsigned int data_index = 0;
-  int status = -1;
-  try {
-    status = reader.readHeader(path.string(), header, origin, orientation, version, data_type, data_index);
-  } catch (const std::exception& e) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD header (" + e.what() + ")");
+// PCD is read here, not by PCL's PCDReader: fuzzing showed that its header parser allocates what
+// a garbage COUNT or SIZE declares (12 GB for a 100-byte file) and that its binary reader reads
+// past its buffer on some consistent-looking headers. This reader checks every count against the
+// bytes present before allocating, and fills the same PCLPointCloud2 that FromBlob converts.
+constexpr std::uint64_t kMaxPcdValuesPerPoint = 1 << 16;
+
+// The PCLPointField datatype of a PCD TYPE/SIZE pair; 0 when the pair is not valid.
+std::uint8_t PcdDatatype(char type, std::uint64_t size) {
+  switch (type) {
+    case 'F': return size == 4 ? pcl::PCLPointField::FLOAT32 : size == 8 ? pcl::PCLPointField::FLOAT64 : 0;
+    case 'I':
+      return size == 1 ? pcl::PCLPointField::INT8 : size == 2 ? pcl::PCLPointField::INT16
+             : size == 4 ? pcl::PCLPointField::INT32 : 0;
+    case 'U':
+      return size == 1 ? pcl::PCLPointField::UINT8 : size == 2 ? pcl::PCLPointField::UINT16
+             : size == 4 ? pcl::PCLPointField::UINT32 : 0;
+    default: return 0;
   }
-  const auto bad = [&](const std::string& what) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD header: " + what);
-  };
-  if (status < 0) return bad("not a PCD header, or its fields do not agree");
-  if (header.fields.empty() || header.point_step == 0) return bad("no fields");
-  for (const auto& field : header.fields) {
-    const std::size_t size = DatatypeSize(field.datatype);
-    if (size == 0 || field.count == 0) return bad("field '" + field.name + "' has no valid TYPE/SIZE/COUNT");
-    if (field.offset + size * field.count > header.point_step) return bad("field sizes exceed the point size");
+}
+
+bool ParsePositive(const std::string& word, std::uint64_t& out) {
+  const auto [end, ec] = std::from_chars(word.data(), word.data() + word.size(), out);
+  return ec == std::errc() && end == word.data() + word.size() && out > 0;
+}
+
+template <typename T>
+void Store(std::uint8_t* p, double value) {
+  const T v = static_cast<T>(value);
+  std::memcpy(p, &v, sizeof(T));
+}
+
+// Writes an ascii value into the record as its field's type; false when it does not fit it.
+bool StoreAs(std::uint8_t* p, std::uint8_t datatype, double v) {
+  const auto in = [&](double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  switch (datatype) {
+    case pcl::PCLPointField::FLOAT32: Store<float>(p, v); return true;
+    case pcl::PCLPointField::FLOAT64: Store<double>(p, v); return true;
+    case pcl::PCLPointField::INT8: if (!in(-128, 127)) return false; Store<std::int8_t>(p, v); return true;
+    case pcl::PCLPointField::UINT8: if (!in(0, 255)) return false; Store<std::uint8_t>(p, v); return true;
+    case pcl::PCLPointField::INT16: if (!in(-32768, 32767)) return false; Store<std::int16_t>(p, v); return true;
+    case pcl::PCLPointField::UINT16: if (!in(0, 65535)) return false; Store<std::uint16_t>(p, v); return true;
+    case pcl::PCLPointField::INT32: if (!in(-2147483648.0, 2147483647.0)) return false; Store<std::int32_t>(p, v); return true;
+    case pcl::PCLPointField::UINT32: if (!in(0, 4294967295.0)) return false; Store<std::uint32_t>(p, v); return true;
+    default: return false;
   }
-  const std::uint64_t points = static_cast<std::uint64_t>(header.width) * header.height;
-  std::error_code ec;
-  const std::uint64_t file_size = std::filesystem::file_size(path, ec);
-  if (ec || data_index > file_size) return bad("no data section");
-  const std::uint64_t body = file_size - data_index;
-  if (points == 0) return bad("declares no points");
-  switch (data_type) {
-    case 0:  // ascii: at least two bytes ("0\n") per point
-      if (body < points * 2) return bad("declares " + std::to_string(points) + " points, the data holds fewer");
-      break;
-    case 1:  // binary
-      if (body < points * header.point_step) {
-        return bad("declares " + std::to_string(points) + " points, the data holds " +
-                   std::to_string(body / header.point_step));
+}
+
+// LZF (liblzf's format, as PCL writes binary_compressed); false on any reference or length
+// outside the buffers, or an output of another size than expected.
+bool LzfDecompress(const std::uint8_t* in, std::size_t in_size, std::uint8_t* out, std::size_t out_size) {
+  const std::uint8_t* ip = in;
+  const std::uint8_t* const in_end = in + in_size;
+  std::uint8_t* op = out;
+  std::uint8_t* const out_end = out + out_size;
+  while (ip < in_end) {
+    std::size_t ctrl = *ip++;
+    if (ctrl < 32) {  // a literal run of ctrl + 1 bytes
+      const std::size_t len = ctrl + 1;
+      if (static_cast<std::size_t>(in_end - ip) < len || static_cast<std::size_t>(out_end - op) < len) return false;
+      std::memcpy(op, ip, len);
+      op += len;
+      ip += len;
+    } else {  // a back reference
+      std::size_t len = ctrl >> 5;
+      std::size_t back = (ctrl & 0x1f) << 8;
+      if (len == 7) {
+        if (ip >= in_end) return false;
+        len += *ip++;
       }
-      break;
-    case 2: {  // binary_compressed: two uint32 sizes, then the LZF block
-      std::ifstream in(path, std::ios::binary);
-      std::uint32_t sizes[2] = {0, 0};
-      in.seekg(static_cast<std::streamoff>(data_index));
-      if (body < 8 || !in.read(reinterpret_cast<char*>(sizes), sizeof(sizes))) return bad("truncated compressed data");
-      if (sizes[0] > body - 8) return bad("the compressed block is longer than the file");
-      if (sizes[1] != points * header.point_step) return bad("the compressed block does not match the point count");
-      break;
+      if (ip >= in_end) return false;
+      back += *ip++;
+      len += 2;
+      if (static_cast<std::size_t>(op - out) < back + 1 || static_cast<std::size_t>(out_end - op) < len) return false;
+      const std::uint8_t* ref = op - back - 1;
+      for (std::size_t k = 0; k < len; ++k) *op++ = *ref++;  // may overlap: byte by byte
     }
-    default: return bad("unknown DATA type");
   }
-  return {};
+  return op == out_end;
+}
+
+Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const auto bad = [&](const std::string& what) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD file: " + what);
+  };
+  std::vector<std::string> fields, sizes, types, counts;
+  std::uint64_t width = 0, height = 1, points = 0;
+  bool has_width = false, has_points = false;
+  std::string data;
+  std::size_t at = 0;
+  std::set<std::string> seen;
+  while (data.empty()) {
+    if (at >= bytes.size()) return bad("no DATA line");
+    std::size_t eol = bytes.find('\n', at);
+    if (eol == std::string::npos) eol = bytes.size();
+    std::istringstream line(bytes.substr(at, eol - at));
+    at = eol + 1;
+    std::string keyword;
+    if (!(line >> keyword) || keyword[0] == '#') continue;
+    if (!seen.insert(keyword).second) return bad(keyword + " is given twice");
+    std::vector<std::string> words;
+    for (std::string w; line >> w;) words.push_back(w);
+    const auto one = [&](std::uint64_t& out) {
+      return words.size() == 1 && ParsePositive(words[0], out);
+    };
+    if (keyword == "VERSION" || keyword == "VIEWPOINT") continue;
+    if (keyword == "FIELDS") {
+      fields = words;
+    } else if (keyword == "SIZE") {
+      sizes = words;
+    } else if (keyword == "TYPE") {
+      types = words;
+    } else if (keyword == "COUNT") {
+      counts = words;
+    } else if (keyword == "WIDTH") {
+      if (!one(width)) return bad("WIDTH is not one positive integer");
+      has_width = true;
+    } else if (keyword == "HEIGHT") {
+      if (!one(height)) return bad("HEIGHT is not one positive integer");
+    } else if (keyword == "POINTS") {
+      if (!one(points)) return bad("POINTS is not one positive integer");
+      has_points = true;
+    } else if (keyword == "DATA") {
+      if (words.size() != 1 || (words[0] != "ascii" && words[0] != "binary" && words[0] != "binary_compressed")) {
+        return bad("DATA is not ascii, binary or binary_compressed");
+      }
+      data = words[0];
+    } else {
+      return bad("unknown header line '" + keyword + "'");
+    }
+  }
+  if (fields.empty() || !has_width) return bad("no FIELDS or no WIDTH");
+  if (sizes.size() != fields.size() || types.size() != fields.size() ||
+      (!counts.empty() && counts.size() != fields.size())) {
+    return bad("FIELDS, SIZE, TYPE and COUNT do not list the same number of fields");
+  }
+  if (width > UINT32_MAX || height > UINT32_MAX || width * height > UINT32_MAX) return bad("too many points");
+  if (has_points && points != width * height) return bad("POINTS is not WIDTH x HEIGHT");
+  points = width * height;
+
+  pcl::PCLPointCloud2 blob;
+  std::uint64_t step = 0, values = 0;
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    std::uint64_t size = 0, count = 1;
+    if (!ParsePositive(sizes[i], size) || types[i].size() != 1) return bad("field '" + fields[i] + "': bad SIZE or TYPE");
+    if (!counts.empty() && !ParsePositive(counts[i], count)) return bad("field '" + fields[i] + "': bad COUNT");
+    const std::uint8_t datatype = PcdDatatype(types[i][0], size);
+    if (datatype == 0) return bad("field '" + fields[i] + "': TYPE " + types[i] + " with SIZE " + sizes[i]);
+    if (count > kMaxPcdValuesPerPoint || values + count > kMaxPcdValuesPerPoint) return bad("too many values per point");
+    pcl::PCLPointField field;
+    field.name = fields[i];
+    field.offset = static_cast<std::uint32_t>(step);
+    field.datatype = datatype;
+    field.count = static_cast<std::uint32_t>(count);
+    blob.fields.push_back(field);
+    step += size * count;
+    values += count;
+  }
+  const std::uint64_t body = bytes.size() > at ? bytes.size() - at : 0;
+  const auto* p = reinterpret_cast<const std::uint8_t*>(bytes.data()) + std::min(at, bytes.size());
+  // Every encoding needs at least a byte per point and value: bound the allocation by the file.
+  const std::uint64_t least = data == "binary" ? step : data == "ascii" ? 2 * values : 0;
+  if (least > 0 && points > body / least) {
+    return bad("declares " + std::to_string(points) + " points, the data holds fewer (" + std::to_string(body) +
+               " bytes)");
+  }
+  if (data == "binary_compressed") {
+    std::uint32_t compressed = 0, raw = 0;
+    if (body < 8) return bad("truncated compressed data");
+    std::memcpy(&compressed, p, 4);
+    std::memcpy(&raw, p + 4, 4);
+    if (compressed > body - 8) return bad("the compressed block is longer than the file");
+    if (raw != points * step) return bad("the compressed block does not hold WIDTH x HEIGHT points");
+    // LZF expands at most ~100-fold: a larger claim is garbage, refused before allocating.
+    if (raw > 1000 * std::uint64_t{compressed} + 1024) return bad("the compressed block claims too much data");
+  }
+  blob.width = static_cast<std::uint32_t>(width);
+  blob.height = static_cast<std::uint32_t>(height);
+  blob.point_step = static_cast<std::uint32_t>(step);
+  blob.row_step = static_cast<std::uint32_t>(step * width);
+  blob.is_dense = false;
+  blob.data.resize(points * step);
+
+  if (data == "binary") {
+    std::memcpy(blob.data.data(), p, blob.data.size());
+  } else if (data == "binary_compressed") {
+    std::uint32_t compressed = 0;
+    std::memcpy(&compressed, p, 4);
+    std::vector<std::uint8_t> fieldwise(blob.data.size());
+    if (!LzfDecompress(p + 8, compressed, fieldwise.data(), fieldwise.size())) return bad("corrupt compressed data");
+    // Stored field by field (all points' x, then all y, ...): interleave into records.
+    std::size_t from = 0;
+    for (const auto& field : blob.fields) {
+      const std::size_t bytes_per = DatatypeSize(field.datatype) * field.count;
+      for (std::uint64_t i = 0; i < points; ++i, from += bytes_per) {
+        std::memcpy(blob.data.data() + i * step + field.offset, fieldwise.data() + from, bytes_per);
+      }
+    }
+  } else {
+    const char* c = bytes.data() + std::min(at, bytes.size());
+    const char* const end = bytes.data() + bytes.size();
+    for (std::uint64_t i = 0; i < points; ++i) {
+      for (const auto& field : blob.fields) {
+        const std::size_t size = DatatypeSize(field.datatype);
+        for (std::uint32_t k = 0; k < field.count; ++k) {
+          while (c < end && std::isspace(static_cast<unsigned char>(*c))) ++c;
+          const char* token = c;
+          while (c < end && !std::isspace(static_cast<unsigned char>(*c))) ++c;
+          if (token == c) return bad("the data holds fewer values than WIDTH x HEIGHT points need");
+          const std::string text(token, c);
+          char* parsed = nullptr;
+          const double v = std::strtod(text.c_str(), &parsed);
+          std::uint8_t* dst = blob.data.data() + i * step + field.offset + k * size;
+          if (parsed != text.c_str() + text.size() || !StoreAs(dst, field.datatype, v)) {
+            return bad("point " + std::to_string(i) + ": '" + text + "' is not a valid " + field.name + " value");
+          }
+        }
+      }
+    }
+  }
+  return blob;
 }
 
 }  // namespace
 
 Result<Cloud> ReadPcd(const std::filesystem::path& path) {
-  pcl::PCLPointCloud2 blob;
-  pcl::PCDReader reader;
-  // Our own reading of the counts first: PCL's readHeader already allocates what they declare.
-  if (auto counts = CheckPcdCounts(path); !counts) return std::unexpected(counts.error());
-  if (auto ok = CheckPcdHeader(path, reader); !ok) return std::unexpected(ok.error());
-  int status = -1;
-  try {
-    Eigen::Vector4f origin;
-    Eigen::Quaternionf orientation;
-    int version = 0;
-    status = reader.read(path.string(), blob, origin, orientation, version);
-  } catch (const std::exception& e) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": not a valid PCD file (" + e.what() + ")");
-  }
-  if (status < 0) {
-    return MakeError(ErrorCode::kDataLoss,
-                     Describe(path) + ": not a valid PCD file (PCL reader error " + std::to_string(status) +
-                         "; truncated, garbage or a header whose counts do not match the data)");
-  }
-  return FromBlob(path, blob);
+  auto blob = ParsePcd(path);
+  if (!blob) return std::unexpected(blob.error());
+  return FromBlob(path, *blob);
 }
 
 Result<Geometry> ReadPly(const std::filesystem::path& path) {
