@@ -3,6 +3,7 @@
 // counts are checked here against the bytes that follow the header, each element needing at least
 // its smallest encoding. Found by tests/fuzz (fuzz_ply, fuzz_off).
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cstdint>
 #include <fstream>
@@ -144,6 +145,12 @@ Status CheckOffCounts(const std::filesystem::path& path) {
         keyword_seen = true;
         word.erase(0, off + 3);
         if (word.empty()) continue;
+      } else if (tokens.empty() && !keyword_seen && !word.empty() && !std::isdigit(static_cast<unsigned char>(word[0]))) {
+        // Any other keyword ("N333": assimp takes the digits after it as the first count).
+        keyword_seen = true;
+        const auto digit = word.find_first_of("0123456789");
+        if (digit == std::string::npos) continue;
+        word.erase(0, digit);
       }
       if (tokens.empty() && word == "BINARY") {
         binary = true;
