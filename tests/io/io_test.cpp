@@ -1,7 +1,10 @@
 // Reading every supported format from small committed fixtures.
 #include "gsh/io.h"
 
+#include <array>
 #include <cmath>
+#include <string>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -11,6 +14,7 @@ namespace gsh {
 namespace {
 
 using testing::FixturePath;
+using testing::TempDir;
 
 bool AllFinite(const Cloud& cloud) {
   for (const auto& p : cloud.points) {
@@ -58,6 +62,55 @@ TEST(LoadMesh, OffAsciiStlBinaryStlPlyMesh) {
     ASSERT_TRUE(mesh) << name << ": " << mesh.error().message;
     EXPECT_EQ(mesh->triangles.size(), 4u) << name;
   }
+}
+
+// One tetrahedron in each of the OFF dialects the reader accepts: every one gives the same mesh.
+TEST(LoadMesh, OffKeywordVariantsAllReadTheSameTetrahedron) {
+  const std::string faces = "3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+  const std::string plain = "0 0 0\n1 0 0\n0 1 0\n0 0 1\n";
+  const std::pair<const char*, std::string> variants[] = {
+      {"plain", "OFF\n4 4 6\n" + plain + faces},
+      {"no keyword", "4 4 6\n" + plain + faces},
+      {"counts on the keyword line", "OFF 4 4 6\n" + plain + faces},
+      {"count glued to the keyword", "OFF4 4\n" + plain + faces},
+      {"comments, blank lines, CRLF", "# made by hand\r\nOFF\r\n\r\n4 4 6 # counts\r\n" + plain + "# faces\n" + faces},
+      {"COFF, vertex and face colours", "COFF\n4 4 6\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 255\n"
+                                        "0 0 1 9 9 9 255\n3 0 2 1 1 0 0\n3 0 1 3 0.5 0.5 0.5 1\n3 0 3 2\n3 1 2 3 7\n"},
+      {"NOFF", "NOFF\n4 4 6\n0 0 0 0 0 -1\n1 0 0 1 0 0\n0 1 0 0 1 0\n0 0 1 0 0 1\n" + faces},
+      {"4OFF, homogeneous", "4OFF\n4 4 6\n0 0 0 1\n2 0 0 2\n0 0.5 0 0.5\n0 0 -3 -3\n" + faces},
+      {"nOFF of dimension 3", "nOFF\n3\n4 4 6\n" + plain + faces},
+      {"STCNOFF", "STCNOFF\n4 4 6\n0 0 0 0 0 -1 1 0 0 0 0\n1 0 0 1 0 0 1 0 0 1 0\n0 1 0 0 1 0 1 0 0 0 1\n"
+                  "0 0 1 0 0 1 1 0 0 1 1\n" + faces},
+  };
+  TempDir dir;
+  for (const auto& [name, text] : variants) {
+    const auto path = dir.Write("tetra.off", text);
+    auto mesh = LoadMesh(path);
+    ASSERT_TRUE(mesh) << name << ": " << mesh.error().message;
+    ASSERT_EQ(mesh->vertices.size(), 4u) << name;
+    EXPECT_EQ(mesh->vertices[1], Eigen::Vector3f(1, 0, 0)) << name;
+    EXPECT_EQ(mesh->vertices[2], Eigen::Vector3f(0, 1, 0)) << name;
+    EXPECT_EQ(mesh->vertices[3], Eigen::Vector3f(0, 0, 1)) << name;
+    ASSERT_EQ(mesh->triangles.size(), 4u) << name;
+    EXPECT_EQ(mesh->triangles[1], (std::array<int, 3>{0, 1, 3})) << name;
+  }
+}
+
+TEST(LoadMesh, OffPolygonsBecomeFansAndPointsOrEdgesAddNoSurface) {
+  TempDir dir;
+  const auto path = dir.Write("pentagon.off",
+                              "OFF\n5 3 0\n0 0 0\n2 0 0\n3 1 0\n1 2 0\n-1 1 0\n5 0 1 2 3 4\n2 0 1\n1 4\n");
+  auto mesh = LoadMesh(path);
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  ASSERT_EQ(mesh->triangles.size(), 3u);
+  EXPECT_EQ(mesh->triangles[0], (std::array<int, 3>{0, 1, 2}));
+  EXPECT_EQ(mesh->triangles[2], (std::array<int, 3>{0, 3, 4}));
+  // A file of bare vertices is a cloud, not a mesh.
+  const auto points = dir.Write("points.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n");
+  EXPECT_FALSE(LoadMesh(points));
+  auto cloud = LoadCloud(points);
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  EXPECT_EQ(cloud->size(), 3u);
 }
 
 TEST(LoadMesh, RejectsPointFormatsAndFacelessPly) {

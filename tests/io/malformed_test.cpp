@@ -127,7 +127,42 @@ TEST(Malformed, OffHeaderClaimsMoreFacesThanItHolds) {
   ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss);
 }
 
-// Found by tests/fuzz: counts that PCL and assimp trust enough to allocate 12 GB for a tiny file,
+// Each broken OFF file is refused with a message that says what and where (line numbers count
+// every line, comments and blanks included).
+TEST(Malformed, OffEveryRefusalSaysWhatAndWhere) {
+  const std::string tri = "0 0 0\n1 0 0\n0 1 0\n";
+  const std::pair<std::string, std::string> cases[] = {
+      // assimp read the digits after any unknown first word as a count and asked for 5.3 GB.
+      {"N333 1 0\n" + tri, "line 1: not an OFF file: the first word is 'N333'"},
+      {"OFF BINARY\n" + std::string(40, '\0'), "binary OFF is not supported"},
+      {"OFF\n", "the header ends before the vertex and face counts"},
+      {"OFF\n3 x 0\n" + tri, "line 2: header token 2 is not a number"},
+      {"OFF\n-3 1 0\n" + tri + "3 0 1 2\n", "not a non-negative integer"},
+      {"nOFF\n2\n3 1 0\n" + tri + "3 0 1 2\n", "vertices of dimension 2 are not supported"},
+      {"OFF\n0 0 0\n", "holds no vertices"},
+      {"# nothing but a comment\n\n", "holds no OFF data"},
+      {"OFF\n3 1 0\n0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "line 3: vertex 0 has 2 numbers, needs 3"},
+      {"OFF\n3 1 0\n0 0 0\n# a comment\n1 0 0nan0\n0 1 0\n3 0 1 2\n", "line 5: vertex 1: token 3 is not a number"},
+      {"4OFF\n3 1 0\n0 0 0 1\n1 0 0 0\n0 1 0 1\n3 0 1 2\n", "vertex 1 has w = 0"},
+      {"OFF\n3 1 0\n" + tri + "3 0 1 3\n", "line 6: face 0 refers to vertex 3 of 3"},
+      {"OFF\n3 1 0\n" + tri + "3 0 1 -1\n", "refers to vertex -1 of 3"},
+      {"OFF\n3 1 0\n" + tri + "3 0 1.5 2\n", "refers to vertex 1.5 of 3"},
+      {"OFF\n3 1 0\n" + tri + "5 0 1 2\n", "face 0 declares 5 vertices but lists 3"},
+      {"OFF\n3 1 0\n" + tri + "three 0 1 2\n", "face 0: token 1 is not a number"},
+      {"OFF\n3 2 0\n" + tri + "3 0 1 2\n", "declares 3 vertices and 2 faces, but only 4 lines follow"},
+  };
+  TempDir dir;
+  for (const auto& [text, fragment] : cases) {
+    const auto path = dir.Write("bad.off", text);
+    ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss, fragment);
+  }
+  // The file on which valgrind saw assimp read past a buffer (a fuzz_off seed).
+  const auto overread = FixturePath("../../fuzz/corpus/fuzz_off/regression_off_assimp_overread.off");
+  ASSERT_TRUE(std::filesystem::exists(overread)) << overread;
+  ExpectError(LoadCloud(overread), overread, ErrorCode::kDataLoss);
+}
+
+// Found by tests/fuzz: counts that PCL (and, for OFF, assimp) trusted enough to allocate 12 GB for a tiny file,
 // a negative face index (PCL's index type is signed) and a vertex list property (PCL asserts).
 TEST(Malformed, HugeDeclaredCountsAreRefusedBeforeAnyAllocation) {
   TempDir dir;

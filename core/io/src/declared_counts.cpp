@@ -1,7 +1,7 @@
-// PLY and OFF headers declare element counts that PCL and assimp trust: "element vertex
-// 1000000000" in a 100-byte file makes them allocate 12 GB before reading a single vertex. The
-// counts are checked here against the bytes that follow the header, each element needing at least
-// its smallest encoding. Found by tests/fuzz (fuzz_ply, fuzz_off).
+// PLY headers declare element counts that PCL trusts: "element vertex 1000000000" in a 100-byte
+// file makes it allocate 12 GB before reading a single vertex. The counts are checked here against
+// the bytes that follow the header, each element needing at least its smallest encoding. Found by
+// tests/fuzz (fuzz_ply). OFF, where assimp had the same flaw, now has its own reader.
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -123,57 +123,6 @@ Status CheckPlyCounts(const std::filesystem::path& path) {
       return bad("its element counts need at least " + std::to_string(needed) + " bytes, but only " +
                  std::to_string(body) + " follow the header");
     }
-  }
-  return {};
-}
-
-Status CheckOffCounts(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
-  // The first three numbers after the optional [ST][C][N][4][n]OFF keyword, skipping comments.
-  std::vector<std::string> tokens;
-  std::size_t consumed = 0;
-  bool binary = false;
-  bool keyword_seen = false;
-  for (std::string line; tokens.size() < 3 && consumed < kMaxHeaderBytes && std::getline(in, line);) {
-    consumed += line.size() + 1;
-    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
-    std::istringstream words(line);
-    for (std::string word; tokens.size() < 3 && words >> word;) {
-      // The keyword, possibly with the first count glued to it ("OFF8"), as assimp reads it.
-      if (const auto off = word.find("OFF"); tokens.empty() && !keyword_seen && off != std::string::npos) {
-        keyword_seen = true;
-        word.erase(0, off + 3);
-        if (word.empty()) continue;
-      } else if (tokens.empty() && !keyword_seen && !word.empty() && !std::isdigit(static_cast<unsigned char>(word[0]))) {
-        // Any other keyword ("N333": assimp takes the digits after it as the first count).
-        keyword_seen = true;
-        const auto digit = word.find_first_of("0123456789");
-        if (digit == std::string::npos) continue;
-        word.erase(0, digit);
-      }
-      if (tokens.empty() && word == "BINARY") {
-        binary = true;
-        continue;
-      }
-      tokens.push_back(word);
-    }
-  }
-  if (binary || tokens.size() < 2) return {};  // assimp reports what it cannot read
-  bool vertices_ok = false;
-  bool faces_ok = false;
-  const std::uint64_t vertices = ParseCount(tokens[0], vertices_ok);
-  const std::uint64_t faces = ParseCount(tokens[1], faces_ok);
-  if (!vertices_ok || !faces_ok) return {};
-  std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  if (ec) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be read: " + ec.message());
-  const std::uint64_t body = size > consumed ? size - consumed : 0;
-  // A vertex is at least "0 0 0\n" (6 bytes), a face at least "0\n" (2 bytes).
-  if (vertices > body / 6 || faces > body / 2 || vertices * 6 + faces * 2 > body) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad OFF header: declares " + std::to_string(vertices) +
-                                               " vertices and " + std::to_string(faces) + " faces, but only " +
-                                               std::to_string(body) + " bytes follow the counts");
   }
   return {};
 }

@@ -3,6 +3,8 @@
 
 #include <filesystem>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "gsh/cloud.h"
 #include "gsh/error.h"
@@ -19,13 +21,17 @@ struct Geometry {
   std::vector<std::array<int, 3>> triangles;
 };
 
-// The counts of a PLY or OFF header against the bytes that follow it (declared_counts.cpp).
+// Splits a line into numbers (separated by blanks, commas or semicolons); returns the index of
+// the first token that is not a number, or -1.
+int ParseNumbers(std::string_view line, std::vector<double>& out);
+
+// The counts of a PLY header against the bytes that follow it (declared_counts.cpp).
 Status CheckPlyCounts(const std::filesystem::path& path);
-Status CheckOffCounts(const std::filesystem::path& path);
 
 Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals);
 Result<Cloud> ReadPcd(const std::filesystem::path& path);                // own reader, PCL blob
+Result<Geometry> ReadOff(const std::filesystem::path& path);             // own reader (off_reader.cpp)
 Result<Geometry> ReadPly(const std::filesystem::path& path);             // PCL
-Result<Geometry> ReadMeshAssimp(const std::filesystem::path& path);      // assimp: OBJ, OFF, STL
+Result<Geometry> ReadMeshAssimp(const std::filesystem::path& path);      // assimp: OBJ, STL
 
 }  // namespace gsh::io_detail

@@ -1,4 +1,4 @@
-// Format dispatch and the plain-text XYZ reader; PCL and assimp readers live beside it.
+// Format dispatch and the plain-text XYZ reader; the OFF, PCD, PLY and assimp readers live beside it.
 #include "gsh/io.h"
 
 #include <algorithm>
@@ -25,32 +25,6 @@ std::string LowerExtension(const std::filesystem::path& path) {
   return ext;
 }
 
-bool IsSeparator(char c) {
-  return c == ' ' || c == '\t' || c == ',' || c == ';' || c == '\r';
-}
-
-// Splits a line into numbers; returns the index of the first bad token, or -1.
-int ParseNumbers(std::string_view line, std::vector<double>& out) {
-  out.clear();
-  std::size_t i = 0;
-  int token = 0;
-  while (i < line.size()) {
-    while (i < line.size() && IsSeparator(line[i])) ++i;
-    if (i >= line.size()) break;
-    std::size_t end = i;
-    while (end < line.size() && !IsSeparator(line[end])) ++end;
-    double value = 0.0;
-    const char* first = line.data() + i;
-    if (*first == '+') ++first;  // from_chars rejects a leading '+'
-    const auto [ptr, ec] = std::from_chars(first, line.data() + end, value);
-    if (ec != std::errc() || ptr != line.data() + end) return token;
-    out.push_back(value);
-    i = end;
-    ++token;
-  }
-  return -1;
-}
-
 }  // namespace
 
 FileKind FileKindFromPath(const std::filesystem::path& path) {
@@ -72,6 +46,34 @@ bool IsSupportedFile(const std::filesystem::path& path) {
 std::span<const std::string_view> SupportedExtensions() { return kExtensions; }
 
 namespace io_detail {
+namespace {
+
+bool IsSeparator(char c) {
+  return c == ' ' || c == '\t' || c == ',' || c == ';' || c == '\r';
+}
+
+}  // namespace
+
+int ParseNumbers(std::string_view line, std::vector<double>& out) {
+  out.clear();
+  std::size_t i = 0;
+  int token = 0;
+  while (i < line.size()) {
+    while (i < line.size() && IsSeparator(line[i])) ++i;
+    if (i >= line.size()) break;
+    std::size_t end = i;
+    while (end < line.size() && !IsSeparator(line[end])) ++end;
+    double value = 0.0;
+    const char* first = line.data() + i;
+    if (*first == '+') ++first;  // from_chars rejects a leading '+'
+    const auto [ptr, ec] = std::from_chars(first, line.data() + end, value);
+    if (ec != std::errc() || ptr != line.data() + end) return token;
+    out.push_back(value);
+    i = end;
+    ++token;
+  }
+  return -1;
+}
 
 std::string Describe(const std::filesystem::path& path) { return "file '" + path.string() + "'"; }
 
@@ -141,9 +143,7 @@ namespace {
 
 Result<io_detail::Geometry> ReadGeometry(const std::filesystem::path& path, FileKind kind) {
   if (kind == FileKind::kPly) return io_detail::ReadPly(path);
-  if (kind == FileKind::kOff) {
-    if (auto counts = io_detail::CheckOffCounts(path); !counts) return std::unexpected(counts.error());
-  }
+  if (kind == FileKind::kOff) return io_detail::ReadOff(path);
   return io_detail::ReadMeshAssimp(path);
 }
 

@@ -2,9 +2,10 @@
 // Reading clouds and meshes from files. Every error names the file and what is wrong.
 //
 // Formats, chosen by extension (case-insensitive):
-//   .pcd                     PCL (ascii, binary, binary_compressed; organised clouds lose NaN points)
+//   .pcd                     own reader (ascii, binary, binary_compressed; organised clouds lose NaN points)
 //   .ply                     PCL (points or mesh, ascii or binary)
-//   .obj .off .stl           assimp (triangles and polygons; OBJ `f a//a`, `f a/b/c`, negative indices)
+//   .off                     own reader (ascii; [ST][C][N][4][n]OFF; polygons as triangle fans)
+//   .obj .stl                assimp (triangles and polygons; OBJ `f a//a`, `f a/b/c`, negative indices)
 //   .xyz .txt .pts .asc      plain text, one point per line: x y z, extra columns ignored
 //   .xyzn                    plain text: x y z nx ny nz
 // Meshes become clouds by area-weighted uniform surface sampling (SampleSurface).

@@ -1,0 +1,228 @@
+// OFF (Geomview's Object File Format, ascii), read here rather than by assimp: fuzzing showed that
+// assimp's OFF parser takes the digits after any unknown first word ("N333") as a vertex count and
+// allocates gigabytes for it, and valgrind showed it reading past a buffer while post-processing.
+//
+// What is read:  [ST][C][N][4][n]OFF keyword (optional), then NVertices NFaces [NEdges], then one
+// vertex per line (x y z, or x y z w for 4OFF; for nOFF the dimension comes first and must be 3;
+// normals after the coordinates for N; anything after that, such as colour or texture, ignored),
+// then one face per line (k i1 .. ik, colour ignored). Comments start with '#'; blank lines are
+// skipped. Polygons are split into a fan of triangles; faces of fewer than 3 vertices carry no
+// surface and are dropped. Every count is checked against the lines present before anything is
+// allocated, and every index against the vertex count.
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "formats.h"
+
+namespace gsh::io_detail {
+namespace {
+
+// The content lines of a file: comments cut, '\r' dropped, blank lines skipped; each remembers its
+// 1-based line number for messages.
+struct Line {
+  std::string_view text;
+  std::size_t number = 0;
+};
+
+std::vector<Line> ContentLines(std::string_view bytes) {
+  std::vector<Line> lines;
+  std::size_t number = 0;
+  for (std::size_t start = 0; start < bytes.size();) {
+    std::size_t end = bytes.find('\n', start);
+    if (end == std::string_view::npos) end = bytes.size();
+    ++number;
+    std::string_view text = bytes.substr(start, end - start);
+    if (const auto hash = text.find('#'); hash != std::string_view::npos) text = text.substr(0, hash);
+    const auto first = text.find_first_not_of(" \t\r\f\v");
+    if (first != std::string_view::npos) {
+      const auto last = text.find_last_not_of(" \t\r\f\v");
+      lines.push_back({text.substr(first, last - first + 1), number});
+    }
+    start = end + 1;
+  }
+  return lines;
+}
+
+// The prefix letters of the keyword, in the order Geomview defines them.
+struct OffFlags {
+  bool texture = false;      // ST
+  bool colour = false;       // C
+  bool normals = false;      // N
+  bool homogeneous = false;  // 4
+  bool dimension = false;    // n
+};
+
+// Parses "[ST][C][N][4][n]" (what precedes "OFF"); false on anything else.
+bool ParseKeywordPrefix(std::string_view prefix, OffFlags& flags) {
+  const auto take = [&](std::string_view letters, bool& flag) {
+    if (prefix.substr(0, letters.size()) == letters) {
+      flag = true;
+      prefix.remove_prefix(letters.size());
+    }
+  };
+  take("ST", flags.texture);
+  take("C", flags.colour);
+  take("N", flags.normals);
+  take("4", flags.homogeneous);
+  take("n", flags.dimension);
+  return prefix.empty();
+}
+
+bool IsInteger(double v) { return std::isfinite(v) && v == std::floor(v); }
+
+// A number from the file as it would be written there ("9", "1.5", "nan").
+std::string Format(double v) {
+  if (IsInteger(v) && std::abs(v) < 1e18) return std::to_string(static_cast<long long>(v));
+  char buffer[32];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v);
+  return ec == std::errc() ? std::string(buffer, end) : std::string("?");
+}
+
+}  // namespace
+
+Result<Geometry> ReadOff(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  if (in.bad()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": read error");
+  const std::vector<Line> lines = ContentLines(bytes);
+  const auto bad = [&](std::size_t line, const std::string& what) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ", line " + std::to_string(line) + ": " + what);
+  };
+  if (lines.empty()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no OFF data");
+
+  // The keyword, which may share its line with the counts ("OFF 8 6 0") or have the first count
+  // glued to it ("OFF8 6 0").
+  OffFlags flags;
+  std::size_t next = 0;  // the content line being read
+  std::string_view rest = lines[0].text;
+  const std::size_t word_end = std::min(rest.find_first_of(" \t"), rest.size());
+  const std::string_view word = rest.substr(0, word_end);
+  // A keyword holds "OFF" ("4OFF" starts with a digit); a first word without it must be a count.
+  const auto off = word.find("OFF");
+  const bool keyword = off != std::string_view::npos || word.find_first_not_of("0123456789+-.") == 0;
+  if (keyword) {
+    if (off == std::string_view::npos || !ParseKeywordPrefix(word.substr(0, off), flags)) {
+      return bad(lines[0].number, "not an OFF file: the first word is '" + std::string(word.substr(0, 40)) +
+                                      "', not [ST][C][N][4][n]OFF");
+    }
+    rest = rest.substr(off + 3);
+    const auto more = rest.find_first_not_of(" \t");
+    rest = more == std::string_view::npos ? std::string_view{} : rest.substr(more);
+    if (rest.substr(0, 6) == "BINARY") {
+      return bad(lines[0].number, "binary OFF is not supported (write it as ascii OFF, PLY or STL)");
+    }
+  }
+
+  // The header numbers: [Ndim] NVertices NFaces [NEdges]. They may run over several lines; the
+  // header ends with the line that holds NFaces.
+  const std::size_t wanted = flags.dimension ? 3 : 2;
+  std::vector<double> header;
+  std::vector<double> values;
+  std::size_t header_line = lines[0].number;
+  while (header.size() < wanted) {
+    if (rest.empty()) {
+      if (++next >= lines.size()) return bad(header_line, "the header ends before the vertex and face counts");
+      rest = lines[next].text;
+      header_line = lines[next].number;
+    }
+    if (const int token = ParseNumbers(rest, values); token >= 0) {
+      return bad(header_line, "header token " + std::to_string(token + 1) + " is not a number");
+    }
+    for (double v : values) {
+      if (!IsInteger(v) || v < 0) return bad(header_line, "a header count is not a non-negative integer");
+      header.push_back(v);
+    }
+    rest = {};
+  }
+  ++next;  // past the line that held NFaces (NEdges, if there, is ignored)
+
+  if (flags.dimension && header[0] != 3) {
+    return bad(header_line, "vertices of dimension " + Format(header[0]) +
+                                " are not supported (only 3)");
+  }
+  const double vertex_count = header[wanted - 2];
+  const double face_count = header[wanted - 1];
+  const std::size_t available = lines.size() - next;
+  // Every vertex and every face takes a line: counts beyond the lines present are a lie, caught
+  // here before anything is allocated.
+  if (vertex_count + face_count > static_cast<double>(available) ||
+      vertex_count > static_cast<double>(std::numeric_limits<int>::max())) {
+    return MakeError(ErrorCode::kDataLoss,
+                     Describe(path) + ": bad OFF header: declares " +
+                         Format(vertex_count) +
+                         " vertices and " +
+                         Format(face_count) +
+                         " faces, but only " + std::to_string(available) + " lines follow the counts");
+  }
+  const auto vertices = static_cast<std::size_t>(vertex_count);
+  const auto faces = static_cast<std::size_t>(face_count);
+  if (vertices == 0) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no vertices");
+
+  const std::size_t coordinates = flags.homogeneous ? 4 : 3;
+  const std::size_t needed = coordinates + (flags.normals ? 3 : 0);
+  Geometry out;
+  out.vertices.points.reserve(vertices);
+  if (flags.normals) out.vertices.normals.reserve(vertices);
+  for (std::size_t v = 0; v < vertices; ++v, ++next) {
+    const Line& line = lines[next];
+    if (const int token = ParseNumbers(line.text, values); token >= 0) {
+      return bad(line.number, "vertex " + std::to_string(v) + ": token " + std::to_string(token + 1) +
+                                  " is not a number");
+    }
+    if (values.size() < needed) {
+      return bad(line.number, "vertex " + std::to_string(v) + " has " + std::to_string(values.size()) +
+                                  " numbers, needs " + std::to_string(needed));
+    }
+    double scale = 1.0;
+    if (flags.homogeneous) {
+      if (values[3] == 0.0) return bad(line.number, "vertex " + std::to_string(v) + " has w = 0");
+      scale = 1.0 / values[3];
+    }
+    out.vertices.points.emplace_back(static_cast<float>(values[0] * scale), static_cast<float>(values[1] * scale),
+                                     static_cast<float>(values[2] * scale));
+    if (flags.normals) {
+      out.vertices.normals.emplace_back(static_cast<float>(values[coordinates]),
+                                        static_cast<float>(values[coordinates + 1]),
+                                        static_cast<float>(values[coordinates + 2]));
+    }
+  }
+
+  const auto vertex_limit = static_cast<double>(vertices);
+  for (std::size_t f = 0; f < faces; ++f, ++next) {
+    const Line& line = lines[next];
+    if (const int token = ParseNumbers(line.text, values); token >= 0) {
+      return bad(line.number, "face " + std::to_string(f) + ": token " + std::to_string(token + 1) +
+                                  " is not a number");
+    }
+    if (values.empty() || !IsInteger(values[0]) || values[0] < 0) {
+      return bad(line.number, "face " + std::to_string(f) + " does not start with its vertex count");
+    }
+    if (values[0] > static_cast<double>(values.size() - 1)) {
+      return bad(line.number, "face " + std::to_string(f) + " declares " +
+                                  Format(values[0]) + " vertices but lists " +
+                                  std::to_string(values.size() - 1));
+    }
+    const auto corners = static_cast<std::size_t>(values[0]);
+    for (std::size_t k = 1; k <= corners; ++k) {
+      if (!IsInteger(values[k]) || values[k] < 0 || values[k] >= vertex_limit) {
+        return bad(line.number, "face " + std::to_string(f) + " refers to vertex " + Format(values[k]) +
+                                    " of " + std::to_string(vertices));
+      }
+    }
+    for (std::size_t k = 2; k < corners; ++k) {  // a fan: (1, k, k+1); fewer than 3 corners adds nothing
+      out.triangles.push_back({static_cast<int>(values[1]), static_cast<int>(values[k]),
+                               static_cast<int>(values[k + 1])});
+    }
+  }
+  return out;
+}
+
+}  // namespace gsh::io_detail
