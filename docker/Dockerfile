@@ -27,7 +27,7 @@ LABEL org.opencontainers.image.title="gsh" \
 RUN apt-get update -qq \
  && apt-get install -y -qq --no-install-recommends \
       libpcl-common1.13 libpcl-features1.13 libpcl-io1.13 libpcl-octree1.13 libpcl-search1.13 \
-      libpcl-surface1.13 libassimp5 libsvm3 libprotobuf32 libgrpc++1.51 libgrpc29 \
+      libpcl-surface1.13 libsvm3 libprotobuf32 libgrpc++1.51 libgrpc29 \
       libabsl20220623 libspdlog1.10 libfmt9 libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 \
       >/dev/null \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/* /var/log/apt /var/log/dpkg.log \

@@ -10,7 +10,7 @@ set -euo pipefail
 profile="${1:-test}"
 build=(
   build-essential cmake ninja-build pkg-config git
-  libpcl-dev libeigen3-dev libassimp-dev
+  libpcl-dev libeigen3-dev
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc grpc-proto
   libsvm-dev libspdlog-dev libcli11-dev prometheus-cpp-dev
 )

@@ -15,16 +15,6 @@
 
 namespace {
 
-// Whether to read each input three times (LoadCloud, LoadMesh, IsMeshFile) to check that they
-// agree. Not for OBJ: assimp's OBJ importer fills two fresh 16 MB buffers per file, which under
-// ASan costs ~0.3 s a read on its own, so OBJ inputs get LoadCloud only.
-constexpr bool kAllLoaders =
-#if defined(GSH_FUZZ_FORMAT_obj)
-    false;
-#else
-    true;
-#endif
-
 #if defined(GSH_FUZZ_FORMAT_pcd)
 constexpr std::array<std::string_view, 1> kExtensions = {".pcd"};
 #elif defined(GSH_FUZZ_FORMAT_ply)
@@ -62,7 +52,7 @@ void FuzzOne(const gsh::fuzz::fs::path& path) {
                           : cloud.error().message);
   if (cloud) gsh::fuzz::CheckCloud(*cloud, "LoadCloud");
   const gsh::FileKind kind = gsh::FileKindFromPath(path);
-  if (!kAllLoaders || kind == gsh::FileKind::kXyz || kind == gsh::FileKind::kXyzn || kind == gsh::FileKind::kPcd) {
+  if (kind == gsh::FileKind::kXyz || kind == gsh::FileKind::kXyzn || kind == gsh::FileKind::kPcd) {
     return;
   }
   auto mesh = gsh::LoadMesh(path);

@@ -69,7 +69,7 @@ run_target() {
     { echo "== fuzz"; "$bin" "${common[@]}" -max_total_time="$seconds" -print_final_stats=1 "$corpus"; } \
       >>"$log" 2>&1 || status=$?
   fi
-  # A crash inside PCL or assimp (uninstrumented) may come from an earlier input's damage: keep
+  # A crash inside PCL (uninstrumented) may come from an earlier input's damage: keep
   # the corpus that led to it.
   [ "$status" -eq 0 ] || mv "$corpus" "$out/$t-corpus"
   local execs rate cov

@@ -14,6 +14,7 @@ namespace gsh {
 namespace {
 
 using testing::FixturePath;
+using testing::ReadBytes;
 using testing::TempDir;
 
 bool AllFinite(const Cloud& cloud) {
@@ -111,6 +112,48 @@ TEST(LoadMesh, OffPolygonsBecomeFansAndPointsOrEdgesAddNoSurface) {
   auto cloud = LoadCloud(points);
   ASSERT_TRUE(cloud) << cloud.error().message;
   EXPECT_EQ(cloud->size(), 3u);
+}
+
+TEST(LoadMesh, ObjForwardReferencesContinuationsAndIgnoredStatements) {
+  TempDir dir;
+  const auto path = dir.Write("square.obj",
+                              "mtllib m.mtl\no square\ng side\nusemtl red\ns 1\nvn 0 0 1\nvt 0 0\n"
+                              "f 1//1 2//1 \\\n  3//1 4//1\n"  // refers to vertices defined below
+                              "v 0 0 0\nv 1 0 0 0.5 0.5 0.5\nv 1 1 0\nv +0 1 0\nl 1 2\np 3\n");
+  auto mesh = LoadMesh(path);
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  ASSERT_EQ(mesh->vertices.size(), 4u);
+  EXPECT_EQ(mesh->vertices[3], Eigen::Vector3f(0, 1, 0));
+  ASSERT_EQ(mesh->triangles.size(), 2u);
+  EXPECT_EQ(mesh->triangles[1], (std::array<int, 3>{0, 2, 3}));
+  // Only vertices: a cloud.
+  const auto points = dir.Write("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+  EXPECT_FALSE(LoadMesh(points));
+  auto cloud = LoadCloud(points);
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  EXPECT_EQ(cloud->size(), 3u);
+}
+
+TEST(LoadMesh, StlBinaryUnderASolidHeaderAndAsciiPolygonFacets) {
+  TempDir dir;
+  // Some exporters begin binary files with "solid": the size, matching the count, decides.
+  std::string binary = ReadBytes(FixturePath("tetra_binary.stl"));
+  binary.replace(0, 5, "solid");
+  auto mesh = LoadMesh(dir.Write("solid_binary.stl", binary));
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  EXPECT_EQ(mesh->triangles.size(), 4u);
+  auto ascii = LoadMesh(FixturePath("tetra_ascii.stl"));
+  ASSERT_TRUE(ascii) << ascii.error().message;
+  ASSERT_EQ(ascii->vertices.size(), mesh->vertices.size());
+  for (std::size_t i = 0; i < ascii->vertices.size(); ++i) {
+    EXPECT_TRUE(ascii->vertices[i].isApprox(mesh->vertices[i], 1e-6f)) << i;
+  }
+  const auto quad = dir.Write("quad.stl",
+                              "solid q\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 1 1 0\n"
+                              "vertex 0 1 0\nendloop\nendfacet\nendsolid q\n");
+  auto fan = LoadMesh(quad);
+  ASSERT_TRUE(fan) << fan.error().message;
+  EXPECT_EQ(fan->triangles.size(), 2u);
 }
 
 TEST(LoadMesh, RejectsPointFormatsAndFacelessPly) {

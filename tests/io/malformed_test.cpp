@@ -162,6 +162,43 @@ TEST(Malformed, OffEveryRefusalSaysWhatAndWhere) {
   ExpectError(LoadCloud(overread), overread, ErrorCode::kDataLoss);
 }
 
+TEST(Malformed, ObjAndStlEveryRefusalSaysWhatAndWhere) {
+  const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  const std::string facet = " facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n   vertex 0 1 0\n"
+                            "  endloop\n endfacet\n";
+  const std::pair<std::string, std::string> obj_cases[] = {
+      {"# only comments\nvt 0 0\n", "holds no vertices"},
+      {"v 0 0\n", "line 1: a vertex needs x y z, found 2 numbers"},
+      {"v 0 0 zero\n", "line 1: vertex coordinate 'zero' is not a number"},
+      {tri + "f 1 2\n", "line 4: a face needs at least 3 corners, has 2"},
+      {tri + "f 1 0 2\n", "face corner '0' is not a vertex index"},
+      {tri + "f 1 x/1 2\n", "face corner 'x/1' is not a vertex index"},
+      {tri + "f -1 -2 -4\n", "face corner '-4' refers back past the first vertex (3 defined so far)"},
+      {tri + "f 1 2 \\\n 9\n", "line 4: a face refers to vertex 9 of 3"},
+  };
+  const std::pair<std::string, std::string> stl_cases[] = {
+      {"solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n  endloop\n endfacet\n",
+       "line 7: a facet has 2 vertices, needs 3"},
+      {"solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 nope\n", "line 4: vertex coordinate 'nope'"},
+      {"solid x\n" + facet.substr(0, facet.size() - 10), "the file ends inside a facet"},
+      {"solid x\n   vertex 0 0 0\n", "line 2: 'vertex' outside a facet"},
+      {"solid x\n" + facet + " bogus\nendsolid x\n", "line 9: unknown ascii STL statement 'bogus'"},
+      {"solid x\nendsolid x\n", "holds no facets"},
+      {"vertex 0 0 0\n", "line 1: an ascii STL file starts with 'solid', not 'vertex'"},
+      {std::string(80, 'h') + std::string("\x05\0\0\0", 4) + std::string(50, '\0'),
+       "binary STL header declares 5 triangles (334 bytes), but the file has 134 bytes"},
+  };
+  TempDir dir;
+  for (const auto& [text, fragment] : obj_cases) {
+    const auto path = dir.Write("bad.obj", text);
+    ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss, fragment);
+  }
+  for (const auto& [text, fragment] : stl_cases) {
+    const auto path = dir.Write("bad.stl", text);
+    ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss, fragment);
+  }
+}
+
 // Found by tests/fuzz: counts that PCL (and, for OFF, assimp) trusted enough to allocate 12 GB for a tiny file,
 // a negative face index (PCL's index type is signed) and a vertex list property (PCL asserts).
 TEST(Malformed, HugeDeclaredCountsAreRefusedBeforeAnyAllocation) {

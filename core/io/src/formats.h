@@ -13,6 +13,10 @@ namespace gsh::io_detail {
 
 std::string Describe(const std::filesystem::path& path);
 Status CheckReadable(const std::filesystem::path& path);
+// The whole file (readers that parse from memory); kNotFound or kDataLoss with the file named.
+Result<std::string> ReadFileBytes(const std::filesystem::path& path);
+// A kDataLoss error naming the file and the 1-based line.
+Error LineError(const std::filesystem::path& path, std::size_t line, const std::string& what);
 
 // What a mesh-capable format holds: vertices (with normals when the file has them) and triangles,
 // possibly none (a file of bare points).
@@ -32,6 +36,7 @@ Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals);
 Result<Cloud> ReadPcd(const std::filesystem::path& path);                // own reader, PCL blob
 Result<Geometry> ReadOff(const std::filesystem::path& path);             // own reader (off_reader.cpp)
 Result<Geometry> ReadPly(const std::filesystem::path& path);             // PCL
-Result<Geometry> ReadMeshAssimp(const std::filesystem::path& path);      // assimp: OBJ, STL
+Result<Geometry> ReadObj(const std::filesystem::path& path);             // own reader (obj_stl_readers.cpp)
+Result<Geometry> ReadStl(const std::filesystem::path& path);             // own reader, ascii or binary
 
 }  // namespace gsh::io_detail

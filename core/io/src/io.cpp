@@ -1,4 +1,4 @@
-// Format dispatch and the plain-text XYZ reader; the OFF, PCD, PLY and assimp readers live beside it.
+// Format dispatch and the plain-text XYZ reader; the OFF, OBJ, STL, PCD and PLY readers live beside it.
 #include "gsh/io.h"
 
 #include <algorithm>
@@ -6,6 +6,7 @@
 #include <cctype>
 #include <charconv>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
 
@@ -94,6 +95,18 @@ Status CheckReadable(const std::filesystem::path& path) {
   return {};
 }
 
+Result<std::string> ReadFileBytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
+  std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  if (in.bad()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": read error");
+  return bytes;
+}
+
+Error LineError(const std::filesystem::path& path, std::size_t line, const std::string& what) {
+  return Error{ErrorCode::kDataLoss, Describe(path) + ", line " + std::to_string(line) + ": " + what};
+}
+
 Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
@@ -109,21 +122,19 @@ Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals) {
     if (start == std::string_view::npos) continue;
     if (view[start] == '#' || view.substr(start, 2) == "//") continue;
     const int bad = ParseNumbers(view, values);
-    const std::string where = Describe(path) + ", line " + std::to_string(line_number);
     if (bad >= 0) {
-      return MakeError(ErrorCode::kDataLoss,
-                       where + ": token " + std::to_string(bad + 1) + " is not a number");
+      return std::unexpected(LineError(path, line_number, "token " + std::to_string(bad + 1) + " is not a number"));
     }
     if (columns == 0) {
       columns = values.size();
       if (columns < needed) {
-        return MakeError(ErrorCode::kDataLoss, where + ": " + std::to_string(columns) +
-                                                   " columns, need at least " + std::to_string(needed));
+        return std::unexpected(LineError(path, line_number, std::to_string(columns) + " columns, need at least " +
+                                                                  std::to_string(needed)));
       }
     } else if (values.size() != columns) {
-      return MakeError(ErrorCode::kDataLoss, where + ": " + std::to_string(values.size()) +
-                                                 " columns where earlier lines have " +
-                                                 std::to_string(columns));
+      return std::unexpected(LineError(path, line_number, std::to_string(values.size()) +
+                                                              " columns where earlier lines have " +
+                                                              std::to_string(columns)));
     }
     cloud.points.emplace_back(static_cast<float>(values[0]), static_cast<float>(values[1]),
                               static_cast<float>(values[2]));
@@ -144,7 +155,8 @@ namespace {
 Result<io_detail::Geometry> ReadGeometry(const std::filesystem::path& path, FileKind kind) {
   if (kind == FileKind::kPly) return io_detail::ReadPly(path);
   if (kind == FileKind::kOff) return io_detail::ReadOff(path);
-  return io_detail::ReadMeshAssimp(path);
+  if (kind == FileKind::kStl) return io_detail::ReadStl(path);
+  return io_detail::ReadObj(path);
 }
 
 bool IsMeshKind(FileKind kind) {

@@ -12,8 +12,6 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <fstream>
-#include <iterator>
 #include <limits>
 #include <string>
 #include <string_view>
@@ -88,13 +86,11 @@ std::string Format(double v) {
 }  // namespace
 
 Result<Geometry> ReadOff(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
-  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  if (in.bad()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": read error");
-  const std::vector<Line> lines = ContentLines(bytes);
+  auto bytes = ReadFileBytes(path);
+  if (!bytes) return std::unexpected(bytes.error());
+  const std::vector<Line> lines = ContentLines(*bytes);
   const auto bad = [&](std::size_t line, const std::string& what) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ", line " + std::to_string(line) + ": " + what);
+    return std::unexpected(LineError(path, line, what));
   };
   if (lines.empty()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no OFF data");
 

@@ -195,9 +195,9 @@ bool LzfDecompress(const std::uint8_t* in, std::size_t in_size, std::uint8_t* ou
 }
 
 Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return MakeError(ErrorCode::kNotFound, Describe(path) + ": cannot be opened");
-  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  auto read = ReadFileBytes(path);
+  if (!read) return std::unexpected(read.error());
+  const std::string& bytes = *read;
   const auto bad = [&](const std::string& what) {
     return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD file: " + what);
   };

@@ -5,7 +5,8 @@
 //   .pcd                     own reader (ascii, binary, binary_compressed; organised clouds lose NaN points)
 //   .ply                     PCL (points or mesh, ascii or binary)
 //   .off                     own reader (ascii; [ST][C][N][4][n]OFF; polygons as triangle fans)
-//   .obj .stl                assimp (triangles and polygons; OBJ `f a//a`, `f a/b/c`, negative indices)
+//   .obj                     own reader (`f a`, `a/b`, `a//c`, `a/b/c`, negative indices; polygons as fans)
+//   .stl                     own reader (ascii or binary)
 //   .xyz .txt .pts .asc      plain text, one point per line: x y z, extra columns ignored
 //   .xyzn                    plain text: x y z nx ny nz
 // Meshes become clouds by area-weighted uniform surface sampling (SampleSurface).
