@@ -12,8 +12,17 @@ Result<PreparedCloud> PrepareCloud(const std::filesystem::path& path, const Prep
   LoadParams load;
   load.sampling.num_points = options.mesh_points;
   load.sampling.seed = options.seed;
+  if (!options.viewpoint.empty() && options.viewpoint.size() != 3) {
+    return MakeError(ErrorCode::kInvalidArgument, "--viewpoint takes x y z, not " +
+                                                      std::to_string(options.viewpoint.size()) + " values");
+  }
   auto cloud = LoadCloud(path, load);
   if (!cloud) return std::unexpected(cloud.error());
+  if (options.viewpoint.size() == 3) {
+    const Eigen::Vector3f viewpoint(options.viewpoint[0], options.viewpoint[1], options.viewpoint[2]);
+    if (!viewpoint.allFinite()) return MakeError(ErrorCode::kInvalidArgument, "--viewpoint is not finite");
+    for (Eigen::Vector3f& p : cloud->points) p -= viewpoint;
+  }
   PreparedCloud out;
   out.points_loaded = cloud->size();
   if (options.max_points == 0 || cloud->size() <= options.max_points) {

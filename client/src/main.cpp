@@ -37,6 +37,8 @@ void AddPrepareOptions(CLI::App& command, PrepareOptions& p) {
   command.add_option("--mesh-points", p.mesh_points, "surface samples taken from a mesh file")->capture_default_str();
   command.add_option("--seed", p.seed, "seed of mesh sampling and of the reduction of oversized clouds")
       ->capture_default_str();
+  command.add_option("--viewpoint", p.viewpoint, "X Y Z: the sensor's position in the file's frame (VFH; default the origin)")
+      ->expected(3);
 }
 
 }  // namespace

@@ -240,7 +240,11 @@ Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoin
   if (!camera) return std::unexpected(camera.error());
   auto visible = HiddenPointRemoval(complete, *camera, params.hpr);
   if (!visible) return std::unexpected(visible.error());
-  return Subset(complete, *visible);
+  Cloud view = Subset(complete, *visible);
+  if (params.sensor_frame) {
+    for (Eigen::Vector3f& p : view.points) p -= *camera;
+  }
+  return view;
 }
 
 Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewParams& params) {

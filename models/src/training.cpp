@@ -80,6 +80,7 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   key.Add(static_cast<std::uint64_t>(options.num_points)).Add(static_cast<std::uint64_t>(kDenseViewSamples));
   const ViewParams& view = options.view_params;
   key.Add(view.distance_factor).Add(view.up.x()).Add(view.up.y()).Add(view.up.z()).Add(view.hpr.radius_exponent);
+  key.Add(static_cast<std::uint64_t>(view.sensor_frame));
   key.Add(options.seed + 2 * static_cast<std::uint64_t>(index));
   key.Add(PipelineFingerprint(options.pipeline));
   return key;

@@ -63,10 +63,24 @@ Result<Cloud> CloudFromProto(const v1::Cloud& cloud, std::size_t max_points) {
                                                       " values; it must be empty or as long as cloud.xyz (" +
                                                       std::to_string(floats) + ")");
   }
+  if (cloud.viewpoint_size() != 0 && cloud.viewpoint_size() != 3) {
+    return MakeError(ErrorCode::kInvalidArgument, "cloud.viewpoint has " + std::to_string(cloud.viewpoint_size()) +
+                                                      " values; it must be empty (the origin) or x y z");
+  }
   if (Status s = CheckFinite(cloud.xyz(), "xyz"); !s) return std::unexpected(s.error());
   if (Status s = CheckFinite(cloud.normals(), "normals"); !s) return std::unexpected(s.error());
+  if (Status s = CheckFinite(cloud.viewpoint(), "viewpoint"); !s) return std::unexpected(s.error());
   Cloud out;
   out.points = Unpack(cloud.xyz());
+  if (cloud.viewpoint_size() == 3) {  // into the sensor frame, where VFH's viewpoint is the origin
+    const Eigen::Vector3f viewpoint(cloud.viewpoint(0), cloud.viewpoint(1), cloud.viewpoint(2));
+    for (Eigen::Vector3f& p : out.points) {
+      p -= viewpoint;
+      if (!p.allFinite()) {
+        return MakeError(ErrorCode::kInvalidArgument, "cloud.viewpoint is so far from the points that their offsets overflow");
+      }
+    }
+  }
   if (normals != 0) out.normals = Unpack(cloud.normals());
   return out;
 }

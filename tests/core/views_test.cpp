@@ -271,6 +271,22 @@ TEST(RenderPartialView, KeepsTheVisiblePointsWithTheirNormals) {
   EXPECT_TRUE(bare_view->normals.empty());
 }
 
+TEST(RenderPartialView, InTheSensorFrameTheCameraIsTheOrigin) {
+  const Cloud torus = test::MakeTorus(2000);
+  const Viewpoint viewpoint{60.0f, 180.0f};
+  ViewParams sensor;
+  sensor.sensor_frame = true;
+  auto world = RenderPartialView(torus, viewpoint);
+  auto local = RenderPartialView(torus, viewpoint, sensor);
+  ASSERT_TRUE(world && local);
+  const Eigen::Vector3f camera = Camera(torus, viewpoint);
+  ASSERT_EQ(local->size(), world->size());
+  for (std::size_t k = 0; k < world->size(); ++k) {
+    EXPECT_EQ(local->points[k], (world->points[k] - camera).eval()) << k;
+    EXPECT_EQ(local->normals[k], world->normals[k]) << k;
+  }
+}
+
 TEST(RenderPaperViews, SamplesAMeshOnceAndViewsIt) {
   Mesh cube;
   for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1 ? 1.0f : 0.0f, i & 2 ? 1.0f : 0.0f, i & 4 ? 1.0f : 0.0f);

@@ -102,6 +102,23 @@ TEST(PrepareCloud, SamplesMeshesWithTheGivenCount) {
   EXPECT_EQ(missing.error().code, ErrorCode::kNotFound);
 }
 
+TEST(PrepareCloud, ViewpointMovesTheCloudIntoTheSensorFrame) {
+  e2e::TempDir dir;
+  WriteSphere(dir / "s.xyz", 200, false);
+  auto plain = PrepareCloud(dir / "s.xyz", {});
+  ASSERT_TRUE(plain) << plain.error().message;
+  PrepareOptions options;
+  options.viewpoint = {1.0f, -2.0f, 0.5f};
+  auto local = PrepareCloud(dir / "s.xyz", options);
+  ASSERT_TRUE(local) << local.error().message;
+  ASSERT_EQ(local->cloud.size(), plain->cloud.size());
+  EXPECT_EQ(local->cloud.points[7], (plain->cloud.points[7] - Eigen::Vector3f(1.0f, -2.0f, 0.5f)).eval());
+  options.viewpoint = {1.0f, 2.0f};
+  auto bad = PrepareCloud(dir / "s.xyz", options);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("--viewpoint takes x y z"), std::string::npos) << bad.error().message;
+}
+
 TEST(Kinds, ParseAndName) {
   for (const char* name : {"gsh", "bow", "vfh", "esf", "gfpfh"}) {
     auto kind = ParseKind(name);

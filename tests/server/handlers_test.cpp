@@ -2,6 +2,11 @@
 // check, model info, log formatting and request ids.
 #include "gsh/server/handlers.h"
 
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "gsh/server/logging.h"
@@ -63,6 +68,57 @@ TEST(Handlers, CodebookKindsOnAModelWithoutCodebookListWhatItCanCompute) {
     EXPECT_NE(r.error().message.find("it can compute: vfh, esf"), std::string::npos) << r.error().message;
   }
   EXPECT_EQ(*ResolveDescriptorKind(no_codebook, v1::DESCRIPTOR_KIND_UNSPECIFIED), DescriptorKind::kEsf);
+}
+
+// Cloud.viewpoint: the server works in the sensor frame, so VFH of (cloud, viewpoint) is VFH of
+// cloud - viewpoint (VFH's own viewpoint is the origin).
+TEST(Handlers, ViewpointPutsTheCloudInTheSensorFrame) {
+  const auto bundle = test::TestBundle();
+  const Cloud sphere = test::QuerySphere();
+  const auto describe = [&](const v1::Cloud& cloud) -> Result<std::vector<float>> {
+    v1::ComputeDescriptorRequest request;
+    *request.mutable_cloud() = cloud;
+    request.set_kind(v1::DESCRIPTOR_KIND_VFH);
+    auto job = PrepareDescribe(*bundle, request, 1000);
+    if (!job) return std::unexpected(job.error());
+    v1::ComputeDescriptorResponse response;
+    if (Status s = RunDescribe(*bundle, *job, {}, &response); !s) return std::unexpected(s.error());
+    return std::vector<float>(response.values().begin(), response.values().end());
+  };
+  const Eigen::Vector3f sensor(0.5f, -2.0f, 9.0f);
+  v1::Cloud with_viewpoint = test::ToProto(sphere);
+  with_viewpoint.mutable_viewpoint()->Add(sensor.data(), sensor.data() + 3);
+  Cloud shifted = sphere;
+  for (Eigen::Vector3f& p : shifted.points) p -= sensor;
+  auto given = describe(with_viewpoint);
+  auto reference = describe(test::ToProto(shifted));
+  ASSERT_TRUE(given) << given.error().message;
+  ASSERT_TRUE(reference) << reference.error().message;
+  EXPECT_EQ(*given, *reference);
+  // Another sensor position sees the same sphere from elsewhere: a different VFH.
+  v1::Cloud other = test::ToProto(sphere);
+  for (float v : {9.0f, 0.0f, 0.0f}) other.add_viewpoint(v);
+  auto elsewhere = describe(other);
+  ASSERT_TRUE(elsewhere) << elsewhere.error().message;
+  EXPECT_NE(*elsewhere, *given);
+
+  const std::pair<std::vector<float>, std::string> bad[] = {
+      {{1.0f, 2.0f}, "cloud.viewpoint has 2 values; it must be empty (the origin) or x y z"},
+      {{1.0f, 2.0f, 3.0f, 4.0f}, "cloud.viewpoint has 4 values"},
+      {{1.0f, std::numeric_limits<float>::quiet_NaN(), 3.0f}, "cloud.viewpoint[1] is not finite"},
+      {{-3e38f, 0.0f, 0.0f}, "cloud.viewpoint is so far from the points that their offsets overflow"},
+  };
+  for (const auto& [values, message] : bad) {
+    v1::Cloud cloud = test::ToProto(sphere);
+    if (values[0] < -1e38f) {  // a point far out on the other side
+      cloud.set_xyz(0, 3e38f);
+    }
+    cloud.mutable_viewpoint()->Add(values.begin(), values.end());
+    auto r = describe(cloud);
+    ASSERT_FALSE(r) << message;
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidArgument) << r.error().message;
+    EXPECT_NE(r.error().message.find(message), std::string::npos) << r.error().message;
+  }
 }
 
 TEST(Handlers, StopCheckReportsDeadlineFirstThenCancellation) {

@@ -5,7 +5,7 @@
 // visibility by the Hidden Point Removal operator (Katz, Tal and Basri, SIGGRAPH 2007).
 //
 // Expected use (the trainer): sample the mesh densely, then take the views of that one cloud,
-// so every view is a subset of the same points.
+// so every view is a subset of the same points (moved into its camera's frame with sensor_frame).
 //
 //   Result<Cloud> dense = SampleSurface(mesh, {.num_points = kDenseViewSamples});
 //   if (!dense) return std::unexpected(dense.error());
@@ -63,7 +63,20 @@ struct ViewParams {
   // consistently y-up, so we take the PCL/ROS convention. Any finite non-zero vector.
   Eigen::Vector3f up = Eigen::Vector3f::UnitZ();
   HprParams hpr;
+  // Translate each view so its camera is at the origin, as a depth sensor delivers a cloud (in
+  // its own frame). Only VFH sees the difference: its viewpoint component is measured from the
+  // origin (PCL's default viewpoint); every other descriptor is translation invariant. The
+  // trainer and evaluator turn it on (TrainOptions), so VFH is computed with the camera as its
+  // viewpoint, as in the paper.
+  bool sensor_frame = false;
 };
+
+// The trainer's and evaluator's views: the defaults, in the sensor frame.
+inline ViewParams SensorFrameViews() {
+  ViewParams params;
+  params.sensor_frame = true;
+  return params;
+}
 
 // The azimuth reference axis: the coordinate axis least aligned with `up` (the lowest index on
 // ties) made orthogonal to it; azimuth 90 is up x reference. Up +z: reference +x, 90 at +y.
@@ -90,7 +103,8 @@ Result<Eigen::Vector3f> CameraPosition(const Cloud& object, const Viewpoint& vie
 Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vector3f& camera,
                                             const HprParams& params = {});
 
-// The subset of `complete` visible from the viewpoint's camera (normals kept if present).
+// The subset of `complete` visible from the viewpoint's camera (normals kept if present),
+// translated by -camera when params.sensor_frame.
 Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params = {});
 
 // RenderPartialView for each of PaperViewpoints(), in that order.

@@ -38,7 +38,7 @@ struct EvalOptions {
   ViewMode views = ViewMode::kComplete;  // kComplete: one surface sampling; kPartial: views
   std::vector<int> viewpoints;           // partial views: indices into PaperViewpoints(); {} = all 8
   std::size_t num_points = 2048;         // surface samples of a complete cloud
-  ViewParams view_params;                // partial views (of a kDenseViewSamples-point sampling)
+  ViewParams view_params = SensorFrameViews();  // partial views, as in TrainOptions
   std::uint64_t seed = 1000003;          // surface sampling; differs from TrainOptions' default
   int threads = 0;                       // 0 = std::thread::hardware_concurrency()
 };

@@ -31,7 +31,9 @@ struct TrainOptions {
   std::vector<DescriptorKind> descriptors = {DescriptorKind::kGsh};  // concatenated, in order
   ViewMode views = ViewMode::kBoth;  // samples drawn from each mesh
   std::size_t num_points = 2048;     // surface samples of a complete cloud
-  ViewParams view_params;            // partial views (of a kDenseViewSamples-point sampling)
+  // Partial views (of a kDenseViewSamples-point sampling), in the camera's frame as a sensor gives
+  // them (VFH's viewpoint is the camera). Complete clouds keep the mesh's frame.
+  ViewParams view_params = SensorFrameViews();
   std::vector<int> viewpoints;       // partial views: indices into PaperViewpoints(); {} = all 8
   PipelineParams pipeline;           // B is pipeline.gsh.num_bins
   CodebookParams codebook;           // n_C is codebook.num_types; seed and threads set from below

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "gsh/baselines.h"
 #include "gsh/cloud.h"
@@ -20,6 +21,9 @@ struct PrepareOptions {
   std::size_t mesh_points = 2048;  // surface samples of a mesh file
   std::uint64_t seed = 1;          // surface sampling and reduction: the same file sends the same cloud
   std::size_t max_points = 0;      // the server's limit (GetModelInfo limits.max_points); 0 = none
+  // Where the sensor was, in the file's frame (x y z), or empty: the file is in the sensor frame.
+  // The cloud is sent relative to it, which only VFH notices (see Cloud.viewpoint in gsh.proto).
+  std::vector<float> viewpoint;
 };
 
 struct PreparedCloud {
