@@ -106,7 +106,12 @@ TEST(FaultsE2e, SigtermUnderLoadFinishesEveryAcceptedRequestRefusesNewOnesAndExi
   WaitNotServing(server.address());
   auto late = client::ComputeDescriptor(*MakeStub(server.address()), request, 60.0);
   ASSERT_FALSE(late) << "a call made after SIGTERM was served";
-  EXPECT_EQ(late.error().error_code(), grpc::StatusCode::UNAVAILABLE) << client::FormatError(late.error());
+  // Refused either way: UNAVAILABLE when the channel sees the server's GOAWAY first, CANCELLED
+  // when the stream reached the transport just before gRPC's Shutdown cancelled it (seen once in
+  // CI on a loaded machine). Never OK, and never an error of the pipeline.
+  const grpc::StatusCode refused = late.error().error_code();
+  EXPECT_TRUE(refused == grpc::StatusCode::UNAVAILABLE || refused == grpc::StatusCode::CANCELLED)
+      << client::FormatError(late.error());
 
   for (std::thread& t : callers) t.join();
   for (int i = 0; i < kCalls; ++i) EXPECT_EQ(codes[i], grpc::StatusCode::OK) << "call " << i;
