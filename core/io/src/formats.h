@@ -28,6 +28,8 @@ struct Geometry {
 // Splits a line into numbers (separated by blanks, commas or semicolons); returns the index of
 // the first token that is not a number, or -1.
 int ParseNumbers(std::string_view line, std::vector<double>& out);
+// One number token, as ParseNumbers reads each (a leading '+' allowed); false if it is not one.
+bool ParseNumber(std::string_view token, double& out);
 
 // The counts of a PLY header against the bytes that follow it (declared_counts.cpp).
 Status CheckPlyCounts(const std::filesystem::path& path);

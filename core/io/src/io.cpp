@@ -55,6 +55,12 @@ bool IsSeparator(char c) {
 
 }  // namespace
 
+bool ParseNumber(std::string_view token, double& out) {
+  if (!token.empty() && token.front() == '+') token.remove_prefix(1);  // from_chars rejects a leading '+'
+  const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), out);
+  return ec == std::errc() && end == token.data() + token.size() && !token.empty();
+}
+
 int ParseNumbers(std::string_view line, std::vector<double>& out) {
   out.clear();
   std::size_t i = 0;
@@ -65,10 +71,7 @@ int ParseNumbers(std::string_view line, std::vector<double>& out) {
     std::size_t end = i;
     while (end < line.size() && !IsSeparator(line[end])) ++end;
     double value = 0.0;
-    const char* first = line.data() + i;
-    if (*first == '+') ++first;  // from_chars rejects a leading '+'
-    const auto [ptr, ec] = std::from_chars(first, line.data() + end, value);
-    if (ec != std::errc() || ptr != line.data() + end) return token;
+    if (!ParseNumber(line.substr(i, end - i), value)) return token;
     out.push_back(value);
     i = end;
     ++token;

@@ -35,10 +35,8 @@ std::string_view NextWord(std::string_view text, std::size_t& pos) {
 }
 
 bool ParseFloat(std::string_view word, float& out) {
-  if (!word.empty() && word.front() == '+') word.remove_prefix(1);  // from_chars rejects a leading '+'
   double value = 0.0;
-  const auto [end, ec] = std::from_chars(word.data(), word.data() + word.size(), value);
-  if (ec != std::errc() || end != word.data() + word.size()) return false;
+  if (!ParseNumber(word, value)) return false;
   out = static_cast<float>(value);
   return true;
 }
