@@ -28,7 +28,7 @@ struct Metrics::Impl {
                                        .Add({});
   prometheus::Gauge& in_flight = prometheus::BuildGauge()
                                      .Name("gsh_requests_in_flight")
-                                     .Help("Requests accepted and not yet answered")
+                                     .Help("Requests accepted and not yet answered, queued ones included (a stream counts once)")
                                      .Register(*registry)
                                      .Add({});
   prometheus::Family<prometheus::Counter>& abandoned =

@@ -118,6 +118,20 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
       impl->bundle, ServiceLimits{c.max_points, c.max_message_bytes, workers, queue}, impl->pool.get(),
       &impl->metrics, &impl->log, c.test_hooks});
 
+  // The metrics endpoint comes first: gRPC's default health service answers SERVING from the
+  // moment the server starts, so everything else must already be up by then.
+  if (!c.metrics_address.empty()) {
+    try {
+      impl->exposer = std::make_unique<prometheus::Exposer>(CivetwebAddress(c.metrics_address));
+    } catch (const std::exception& e) {  // civetweb reports a failed bind by throwing
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "cannot serve metrics on '" + c.metrics_address + "': " + e.what());
+    }
+    impl->exposer->RegisterCollectable(impl->metrics.registry());
+    const std::vector<int> ports = impl->exposer->GetListeningPorts();
+    impl->metrics_port = ports.empty() ? 0 : ports.front();
+  }
+
   // Both are process-wide switches read by the next ServerBuilder.
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -133,21 +147,6 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
     return MakeError(ErrorCode::kInvalidArgument, "cannot listen on '" + c.address +
                                                       "' (address in use, or not a host:port this machine has)");
   }
-  impl->SetServing(false);  // the default health service starts SERVING; not before metrics are up
-
-  if (!c.metrics_address.empty()) {
-    try {
-      impl->exposer = std::make_unique<prometheus::Exposer>(CivetwebAddress(c.metrics_address));
-    } catch (const std::exception& e) {  // civetweb reports a failed bind by throwing
-      impl->server->Shutdown();
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "cannot serve metrics on '" + c.metrics_address + "': " + e.what());
-    }
-    impl->exposer->RegisterCollectable(impl->metrics.registry());
-    const std::vector<int> ports = impl->exposer->GetListeningPorts();
-    impl->metrics_port = ports.empty() ? 0 : ports.front();
-  }
-
   impl->SetServing(true);
   impl->log.Info("started", {{"model_id", impl->bundle->model_id},
                              {"address", c.address},

@@ -76,8 +76,9 @@ void FinishUnary(const ServiceContext& service, grpc::CallbackServerContext* con
                  const CallInfo& call, const grpc::Status& status, std::string_view client_tag = {}) {
   const double seconds = SecondsSince(call.start);
   context->AddTrailingMetadata(std::string(kRequestIdKey), call.request_id);
-  service.metrics->CountRequest(call.method, status.error_code(), seconds);
+  // Leave in-flight before being counted as answered: in-flight + answered never over-counts.
   service.metrics->InFlightEnd();
+  service.metrics->CountRequest(call.method, status.error_code(), seconds);
   LogCall(service, call, status, seconds, client_tag);
   reactor->Finish(status);
 }
@@ -188,8 +189,8 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   void Finish(const grpc::Status& status) {
     const double seconds = SecondsSince(call_.start);
     context_->AddTrailingMetadata(std::string(kRequestIdKey), call_.request_id);
-    service_.metrics->CountRequest(call_.method, status.error_code(), seconds);
     service_.metrics->InFlightEnd();
+    service_.metrics->CountRequest(call_.method, status.error_code(), seconds);
     service_.log->Write(status.ok() ? LogLevel::kInfo : LogLevel::kWarn, "stream",
                         {{"request_id", call_.request_id},
                          {"method", call_.method},

@@ -53,10 +53,10 @@ bool WaitForMetrics(int metrics_port, Done done, seconds guard = seconds(120)) {
   return false;
 }
 
-// Requests accepted by the server: running on a worker or waiting in its queue.
-double Accepted(const std::string& page) {
-  return test::MetricValue(page, "gsh_requests_in_flight") + test::MetricValue(page, "gsh_queue_depth");
-}
+// Requests accepted by the server: running on a worker or waiting in its queue. The in-flight
+// gauge already holds the queued ones (a call enters it before it is queued); adding
+// gsh_queue_depth counted them twice, so "all taken" held while calls were still on the wire.
+double Accepted(const std::string& page) { return test::MetricValue(page, "gsh_requests_in_flight"); }
 
 // ComputeDescriptor calls the server has taken: accepted, or already answered OK.
 double Taken(const std::string& page) {

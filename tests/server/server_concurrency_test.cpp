@@ -103,6 +103,9 @@ TEST(ServerQueue, FullQueueIsResourceExhaustedWithCapacityOne) {
   ASSERT_TRUE(held.gate.WaitEntered());
   auto second = ClassifyAsync(held.server->port(), SphereRequest("second"));
   ASSERT_TRUE(test::Eventually([&] { return test::MetricsContain(*held.server, "gsh_queue_depth 1"); }));
+  // In flight counts the queued call too (one running, one waiting): what clients of the metric,
+  // such as the SIGTERM e2e test, must not add the queue depth to.
+  EXPECT_TRUE(test::MetricsContain(*held.server, "gsh_requests_in_flight 2")) << held.server->MetricsText();
   EXPECT_EQ(ClassifyNow(held.server->port(), SphereRequest("third")).error_code(),
             grpc::StatusCode::RESOURCE_EXHAUSTED);
   // A stream that cannot queue its cloud ends with the same status.

@@ -30,7 +30,8 @@ class Metrics {
   // gsh_queue_depth: tasks accepted by the pool and not yet started.
   void QueueEntered();
   void QueueLeft();
-  // gsh_requests_in_flight: RPCs (or stream messages) accepted and not yet answered.
+  // gsh_requests_in_flight: RPCs accepted and not yet answered, the queued ones included (a
+  // stream counts once, for as long as it is open).
   void InFlightBegin();
   void InFlightEnd();
   // gsh_abandoned_total{reason}: work stopped or dropped because the client left or ran out of time.
