@@ -18,15 +18,21 @@ int Fail(const Console& console, const grpc::Status& status) {
   return 1;
 }
 
+// A channel to the server and what it serves (its classes and limits, from GetModelInfo).
 struct Session {
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::Classifier::Stub> stub;
+  v1::GetModelInfoResponse info;
+  std::size_t max_points() const { return info.limits().max_points(); }
 };
 
 CallResult<Session> Connect(const ConnectionOptions& connection) {
   auto channel = MakeChannel(connection);
   if (!channel) return std::unexpected(channel.error());
-  Session session{*channel, v1::Classifier::NewStub(*channel)};
+  Session session{*channel, v1::Classifier::NewStub(*channel), {}};
+  auto info = GetModelInfo(*session.stub, connection.timeout_seconds);
+  if (!info) return std::unexpected(info.error());
+  session.info = std::move(*info);
   return session;
 }
 
@@ -42,6 +48,15 @@ CallResult<PreparedCloud> LoadForServer(const std::string& file, PrepareOptions 
 
 void PrintWarnings(const Console& console, const std::vector<std::string>& warnings) {
   for (const std::string& w : warnings) console.err << "warning: " << w << "\n";
+}
+
+// One file for a one-file command: its warnings printed at once.
+CallResult<PreparedCloud> LoadOne(const Console& console, const std::string& file, const PrepareOptions& prepare,
+                                  const Session& session) {
+  std::vector<std::string> warnings;
+  auto prepared = LoadForServer(file, prepare, session.max_points(), &warnings);
+  PrintWarnings(console, warnings);
+  return prepared;
 }
 
 bool WriteText(const std::string& path, const std::string& text) {
@@ -60,8 +75,6 @@ grpc::Status CannotWrite(const std::string& path) {
 int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, const Console& console) {
   auto session = Connect(connection);
   if (!session) return Fail(console, session.error());
-  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
-  if (!info) return Fail(console, info.error());
 
   std::size_t width = 4;
   for (const std::string& f : args.files) width = std::max(width, f.size());
@@ -70,7 +83,7 @@ int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, c
   int status = 0;
   for (const std::string& file : args.files) {
     ClassifyOutcome outcome{file, 0, {}, std::unexpected(grpc::Status::OK)};
-    auto prepared = LoadForServer(file, args.prepare, info->limits().max_points(), &outcome.warnings);
+    auto prepared = LoadForServer(file, args.prepare, session->max_points(), &outcome.warnings);
     if (prepared) {
       outcome.points_sent = prepared->cloud.size();
       outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(prepared->cloud, args.top_k, file),
@@ -97,11 +110,7 @@ int RunDescribe(const ConnectionOptions& connection, const DescribeArgs& args, c
   if (!kind) return Fail(console, ToStatus(kind.error(), "--kind"));
   auto session = Connect(connection);
   if (!session) return Fail(console, session.error());
-  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
-  if (!info) return Fail(console, info.error());
-  std::vector<std::string> warnings;
-  auto prepared = LoadForServer(args.file, args.prepare, info->limits().max_points(), &warnings);
-  PrintWarnings(console, warnings);
+  auto prepared = LoadOne(console, args.file, args.prepare, *session);
   if (!prepared) return Fail(console, prepared.error());
   auto descriptor =
       ComputeDescriptor(*session->stub, MakeDescriptorRequest(prepared->cloud, *kind), connection.timeout_seconds);
@@ -130,9 +139,7 @@ int RunDescribe(const ConnectionOptions& connection, const DescribeArgs& args, c
 int RunInfo(const ConnectionOptions& connection, const Console& console) {
   auto session = Connect(connection);
   if (!session) return Fail(console, session.error());
-  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
-  if (!info) return Fail(console, info.error());
-  console.out << (console.json ? MessageJson(*info) + "\n" : ModelInfoTable(*info));
+  console.out << (console.json ? MessageJson(session->info) + "\n" : ModelInfoTable(session->info));
   return 0;
 }
 
@@ -153,11 +160,7 @@ int RunHealth(const ConnectionOptions& connection, const std::string& service, c
 int RunBenchCommand(const ConnectionOptions& connection, const BenchArgs& args, const Console& console) {
   auto session = Connect(connection);
   if (!session) return Fail(console, session.error());
-  auto info = GetModelInfo(*session->stub, connection.timeout_seconds);
-  if (!info) return Fail(console, info.error());
-  std::vector<std::string> warnings;
-  auto prepared = LoadForServer(args.file, args.prepare, info->limits().max_points(), &warnings);
-  PrintWarnings(console, warnings);
+  auto prepared = LoadOne(console, args.file, args.prepare, *session);
   if (!prepared) return Fail(console, prepared.error());
   BenchOptions options = args.bench;
   options.timeout_seconds = connection.timeout_seconds;
