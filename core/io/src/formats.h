@@ -25,6 +25,32 @@ struct Geometry {
   std::vector<std::array<int, 3>> triangles;
 };
 
+// Walks a text one line at a time (split at '\n'; a '\r' before it is left to the caller),
+// numbering lines from 1 for messages.
+class TextLines {
+ public:
+  explicit TextLines(std::string_view text) : text_(text) {}
+  // The next line into `line`; false at the end of the text.
+  bool Next(std::string_view& line) {
+    if (start_ >= text_.size()) return false;
+    std::size_t end = text_.find('\n', start_);
+    if (end == std::string_view::npos) end = text_.size();
+    line = text_.substr(start_, end - start_);
+    start_ = end + 1;
+    ++number_;
+    return true;
+  }
+  // The number of the line last returned.
+  std::size_t number() const { return number_; }
+  // Where the text after the line last returned begins (may be past the end).
+  std::size_t offset() const { return start_; }
+
+ private:
+  std::string_view text_;
+  std::size_t start_ = 0;
+  std::size_t number_ = 0;
+};
+
 // Splits a line into numbers (separated by blanks, commas or semicolons); returns the index of
 // the first token that is not a number, or -1.
 int ParseNumbers(std::string_view line, std::vector<double>& out);

@@ -70,26 +70,21 @@ Result<Geometry> ReadObj(const std::filesystem::path& path) {
   std::vector<std::size_t> face_lines;  // the line of each triangle, for messages
   std::vector<long long> corners;
   std::string joined;  // a statement continued over lines with '\'
-  std::size_t number = 0;
-  for (std::size_t start = 0; start < text.size();) {
-    std::size_t end = text.find('\n', start);
-    if (end == std::string_view::npos) end = text.size();
-    ++number;
-    const std::size_t statement_line = number;
-    std::string_view line = text.substr(start, end - start);
-    start = end + 1;
-    // Continuations: a line whose last non-blank character is '\' goes on with the next line.
+  TextLines lines(text);
+  for (std::string_view line; lines.Next(line);) {
+    const std::size_t statement_line = lines.number();
+    // Continuations: a line whose last non-blank character is '\' goes on with the next line
+    // (at the end of the file, with nothing).
     joined.clear();
     while (true) {
       std::size_t last = line.size();
       while (last > 0 && IsBlank(line[last - 1])) --last;
-      if (last == 0 || line[last - 1] != '\\' || start > text.size()) break;
+      if (last == 0 || line[last - 1] != '\\') break;
       joined.append(line.substr(0, last - 1)).push_back(' ');
-      end = text.find('\n', start);
-      if (end == std::string_view::npos) end = text.size();
-      ++number;
-      line = text.substr(start, end - start);
-      start = end + 1;
+      if (!lines.Next(line)) {
+        line = {};
+        break;
+      }
     }
     if (!joined.empty()) {
       joined.append(line);
@@ -173,13 +168,9 @@ Result<Geometry> ReadAsciiStl(const std::filesystem::path& path, std::string_vie
   std::size_t facet_start = 0;  // index of the first vertex of the open facet
   bool in_facet = false;
   bool solid_seen = false;
-  std::size_t number = 0;
-  for (std::size_t start = 0; start < text.size();) {
-    std::size_t end = text.find('\n', start);
-    if (end == std::string_view::npos) end = text.size();
-    ++number;
-    const std::string_view line = text.substr(start, end - start);
-    start = end + 1;
+  TextLines lines(text);
+  for (std::string_view line; lines.Next(line);) {
+    const std::size_t number = lines.number();
     std::size_t pos = 0;
     const std::string_view keyword = NextWord(line, pos);
     if (keyword.empty()) continue;
@@ -214,7 +205,7 @@ Result<Geometry> ReadAsciiStl(const std::filesystem::path& path, std::string_vie
       return bad(number, "unknown ascii STL statement " + Quote(keyword));
     }
   }
-  if (in_facet) return bad(number, "the file ends inside a facet");
+  if (in_facet) return bad(lines.number(), "the file ends inside a facet");
   if (out.triangles.empty()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no facets");
   return out;
 }

@@ -31,19 +31,14 @@ struct Line {
 
 std::vector<Line> ContentLines(std::string_view bytes) {
   std::vector<Line> lines;
-  std::size_t number = 0;
-  for (std::size_t start = 0; start < bytes.size();) {
-    std::size_t end = bytes.find('\n', start);
-    if (end == std::string_view::npos) end = bytes.size();
-    ++number;
-    std::string_view text = bytes.substr(start, end - start);
+  TextLines cursor(bytes);
+  for (std::string_view text; cursor.Next(text);) {
     if (const auto hash = text.find('#'); hash != std::string_view::npos) text = text.substr(0, hash);
     const auto first = text.find_first_not_of(" \t\r\f\v");
     if (first != std::string_view::npos) {
       const auto last = text.find_last_not_of(" \t\r\f\v");
-      lines.push_back({text.substr(first, last - first + 1), number});
+      lines.push_back({text.substr(first, last - first + 1), cursor.number()});
     }
-    start = end + 1;
   }
   return lines;
 }

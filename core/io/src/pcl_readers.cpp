@@ -205,14 +205,12 @@ Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
   std::uint64_t width = 0, height = 1, points = 0;
   bool has_width = false, has_points = false;
   std::string data;
-  std::size_t at = 0;
+  TextLines header(bytes);
   std::set<std::string> seen;
   while (data.empty()) {
-    if (at >= bytes.size()) return bad("no DATA line");
-    std::size_t eol = bytes.find('\n', at);
-    if (eol == std::string::npos) eol = bytes.size();
-    std::istringstream line(bytes.substr(at, eol - at));
-    at = eol + 1;
+    std::string_view text;
+    if (!header.Next(text)) return bad("no DATA line");
+    std::istringstream line{std::string(text)};
     std::string keyword;
     if (!(line >> keyword) || keyword[0] == '#') continue;
     if (!seen.insert(keyword).second) return bad(keyword + " is given twice");
@@ -274,6 +272,7 @@ Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
     step += size * count;
     values += count;
   }
+  const std::size_t at = header.offset();  // the body begins after the DATA line
   const std::uint64_t body = bytes.size() > at ? bytes.size() - at : 0;
   const auto* p = reinterpret_cast<const std::uint8_t*>(bytes.data()) + std::min(at, bytes.size());
   // Every encoding needs at least a byte per point and value: bound the allocation by the file.
