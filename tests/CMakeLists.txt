@@ -16,6 +16,12 @@ elseif(GSH_SANITIZE STREQUAL "thread")
   set(GSH_TEST_ENV "TSAN_OPTIONS=second_deadlock_stack=1:halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
 endif()
 
+# The tests that run gRPC: under ThreadSanitizer their reports go to log files instead of failing
+# them, and TsanLogs.NoRaceBetweenAccessesOfOurCode judges the logs (tests/tsan/own_races.py):
+# Debian's gRPC is not built with TSan, so races inside it are reported by the hundred.
+set(GSH_TSAN_GRPC_TESTS server_concurrency_test)
+set(GSH_TSAN_LOG_DIR ${CMAKE_CURRENT_BINARY_DIR}/tsan-logs)
+
 # One executable per *_test.cpp file, so a change rebuilds one test only.
 function(gsh_add_tests folder label)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
@@ -30,8 +36,14 @@ function(gsh_add_tests folder label)
     if(name MATCHES "concurren")
       set(labels ${label}_concurrency)
     endif()
+    set(env "${GSH_TEST_ENV}")
+    set(fixture "")
+    if(GSH_SANITIZE STREQUAL "thread" AND name IN_LIST GSH_TSAN_GRPC_TESTS)
+      set(env "TSAN_OPTIONS=second_deadlock_stack=1:history_size=7:halt_on_error=0:exitcode=0:log_path=${GSH_TSAN_LOG_DIR}/${name}:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
+      set(fixture FIXTURES_REQUIRED tsan_logs)
+    endif()
     gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                         PROPERTIES LABELS "${labels}" TIMEOUT 600 ENVIRONMENT "${GSH_TEST_ENV}")
+                         PROPERTIES LABELS "${labels}" TIMEOUT 600 ENVIRONMENT "${env}" ${fixture})
   endforeach()
 endfunction()
 
@@ -44,5 +56,22 @@ target_compile_definitions(cli_test PRIVATE GSH_TRAIN_BINARY="$<TARGET_FILE:gsh-
 add_dependencies(cli_test gsh-train gsh-eval)
 gsh_add_tests(data data gsh_io gsh_core gsh::pcl_io)
 gsh_add_tests(server server gsh_service)
+
+# The judge of the TSan logs, checked on a fixture log in every build: one race between two
+# accesses of our code (an unannotated hand-over through gRPC), one inside gRPC.
+add_test(NAME OwnRaces.FindsTheRaceOfOurCodeInAFixtureLog
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tsan/own_races.py /src/gsh /src/gsh/build
+                 ${CMAKE_CURRENT_SOURCE_DIR}/fixtures/tsan/two_reports.log)
+set_tests_properties(OwnRaces.FindsTheRaceOfOurCodeInAFixtureLog PROPERTIES LABELS server
+  PASS_REGULAR_EXPRESSION "IN OUR CODE: operator= /src/gsh/server/src/service.cpp:19.*2 ThreadSanitizer reports in 1 logs; 1 between accesses of our code")
+if(GSH_SANITIZE STREQUAL "thread")
+  add_test(NAME TsanLogs.Reset COMMAND sh -c "rm -rf '${GSH_TSAN_LOG_DIR}' && mkdir -p '${GSH_TSAN_LOG_DIR}'")
+  set_tests_properties(TsanLogs.Reset PROPERTIES FIXTURES_SETUP tsan_logs LABELS server_concurrency)
+  add_test(NAME TsanLogs.NoRaceBetweenAccessesOfOurCode
+           COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tsan/own_races.py ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                   ${GSH_TSAN_LOG_DIR})
+  set_tests_properties(TsanLogs.NoRaceBetweenAccessesOfOurCode PROPERTIES FIXTURES_CLEANUP tsan_logs
+                       LABELS server_concurrency)
+endif()
 add_subdirectory(bench)
 add_subdirectory(e2e)

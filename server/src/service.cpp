@@ -7,6 +7,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include "gsh/rpc.h"
+#include "gsh/server/grpc_handoff.h"
 
 namespace gsh::server {
 namespace {
@@ -14,6 +15,16 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr std::string_view kRequestIdKey = "x-request-id";
+
+// A unary call's reactor: DefaultReactor's, plus the hand-back from gRPC when the call is done
+// (gRPC then destroys the request, the response and the context on its own thread).
+class UnaryReactor final : public grpc::ServerUnaryReactor {
+ public:
+  void OnDone() override {
+    BackFromGrpc(this);
+    delete this;
+  }
+};
 
 // One RPC's identity for logs and metrics.
 struct CallInfo {
@@ -80,6 +91,7 @@ void FinishUnary(const ServiceContext& service, grpc::CallbackServerContext* con
   service.metrics->InFlightEnd();
   service.metrics->CountRequest(call.method, status.error_code(), seconds);
   LogCall(service, call, status, seconds, client_tag);
+  HandToGrpc(reactor);
   reactor->Finish(status);
 }
 
@@ -104,7 +116,7 @@ template <typename Job, typename Response, typename Run>
 grpc::ServerUnaryReactor* ServeQueued(const ServiceContext& service, grpc::CallbackServerContext* context,
                                       std::string_view method, Result<Job> job, Response* response, Run run,
                                       std::string client_tag = {}) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  grpc::ServerUnaryReactor* reactor = new UnaryReactor;
   CallInfo call = BeginCall(service, context, method);
   if (!job) {
     FinishUnary(service, context, reactor, call, rpc::ToGrpcStatus(job.error()), client_tag);
@@ -133,10 +145,11 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
  public:
   ClassifyStreamReactor(const ServiceContext& service, grpc::CallbackServerContext* context)
       : service_(service), context_(context), call_(BeginCall(service, context, "ClassifyStream")) {
-    StartRead(&request_);
+    Read();
   }
 
   void OnReadDone(bool ok) override {
+    BackFromGrpc(this);
     if (!ok) {  // the client closed its side (or the call was cancelled)
       Finish(context_->IsCancelled() ? grpc::Status::CANCELLED : grpc::Status::OK);
       return;
@@ -156,6 +169,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
       const Status status = RunQueued(service_, "ClassifyStream", context_, job, &response_, RunClassify);
       if (status) {
         LogCall(service_, message_call_, grpc::Status::OK, SecondsSince(message_call_.start), job.client_tag);
+        HandToGrpc(this);
         StartWrite(&response_);
       } else {
         EndMessage(rpc::ToGrpcStatus(status.error()));
@@ -169,16 +183,25 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   }
 
   void OnWriteDone(bool ok) override {
+    BackFromGrpc(this);
     if (!ok) {
       Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the client stopped reading responses"));
       return;
     }
+    Read();
+  }
+
+  void OnDone() override {
+    BackFromGrpc(this);
+    delete this;
+  }
+
+ private:
+  void Read() {
+    HandToGrpc(this);
     StartRead(&request_);
   }
 
-  void OnDone() override { delete this; }
-
- private:
   // A failed message ends the stream; its message says which one.
   void EndMessage(const grpc::Status& status) {
     LogCall(service_, message_call_, status, SecondsSince(message_call_.start), request_.client_tag());
@@ -199,6 +222,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
                          {"points", call_.points},
                          {"total_ms", seconds * 1000.0},
                          {"message", status.error_message()}});
+    HandToGrpc(this);
     ServerBidiReactor::Finish(status);
   }
 
@@ -237,7 +261,7 @@ grpc::ServerUnaryReactor* ClassifierService::GetModelInfo(grpc::CallbackServerCo
                                                           const v1::GetModelInfoRequest* /*request*/,
                                                           v1::GetModelInfoResponse* response) {
   // No pipeline work: answered on the gRPC thread.
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  grpc::ServerUnaryReactor* reactor = new UnaryReactor;
   const CallInfo call = BeginCall(context_, context, "GetModelInfo");
   FillModelInfo(*context_.bundle, context_.limits, response);
   FinishUnary(context_, context, reactor, call, grpc::Status::OK);

@@ -21,6 +21,7 @@
 
 #include "gsh/bundle.h"
 #include "gsh/rpc.h"
+#include "gsh/server/grpc_handoff.h"
 #include "gsh/server/server.h"
 #include "gsh/v1/gsh.grpc.pb.h"
 #include "support/synthetic_codebook.h"
@@ -197,8 +198,12 @@ inline Health CheckHealth(int port, const std::string& service) {
   const grpc::ByteBuffer request_buffer = ToBuffer(request);
   grpc::ByteBuffer response;
   std::promise<grpc::Status> done;
+  server::HandToGrpc(&done);
   stub.UnaryCall(&context, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &request_buffer, &response,
-                 [&](grpc::Status s) { done.set_value(std::move(s)); });
+                 [&](grpc::Status s) {
+                   server::BackFromGrpc(&done);
+                   done.set_value(std::move(s));
+                 });
   const grpc::Status status = done.get_future().get();
   if (!status.ok()) return Health::kRpcFailed;
   const std::string bytes = FromBuffer(response);
