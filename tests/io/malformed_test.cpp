@@ -162,6 +162,51 @@ TEST(Malformed, OffEveryRefusalSaysWhatAndWhere) {
   ExpectError(LoadCloud(overread), overread, ErrorCode::kDataLoss);
 }
 
+TEST(Malformed, PlyEveryRefusalSaysWhatAndWhere) {
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  const std::string tri = "0 0 0\n1 0 0\n0 1 0\n";
+  const std::string mesh = "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz +
+                           "element face 1\nproperty list uchar int vertex_indices\nend_header\n" + tri;
+  const std::pair<std::string, std::string> cases[] = {
+      {"PLY\nformat ascii 1.0\n", "not a PLY file (the first line is not 'ply')"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\n" + xyz, "no end_header line"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\n" + xyz + tri, "line 7: bad PLY header: unknown statement '0'"},
+      {"ply\nelement vertex 3\n" + xyz + "end_header\n" + tri, "no format line"},
+      {"ply\nformat binary 1.0\n", "line 2: bad PLY header: unknown format 'binary'"},
+      {"ply\nformat ascii 2.0\n", "format version '2.0'"},
+      {"ply\nformat ascii 1.0\nproperty float x\n", "line 3: bad PLY header: a property before any element"},
+      {"ply\nformat ascii 1.0\nelement vertex three\n", "element 'vertex' has count 'three'"},
+      {"ply\nformat ascii 1.0\nelement vertex -3\n", "has count '-3'"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty half x\n", "line 4: bad PLY header: unknown property type 'half'"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty list float int v\n", "count type 'float' is not an integer"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float\n", "a property without a name"},
+      {"ply\nformat ascii 1.0\nmaterial red\n", "unknown statement 'material'"},
+      {"ply\nformat ascii 1.0\nelement edge 0\nend_header\n", "no vertex element"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nend_header\n" + tri,
+       "line 3: bad PLY header: the vertex element has no x, y and z properties"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\n" + xyz + "element face 1\nproperty list uchar float vertex_indices\n"
+           "end_header\n" + tri + "3 0 1 2\n",
+       "the face element has no integer list vertex_indices"},
+      {"ply\nformat ascii 1.0\nelement vertex 3\n" + xyz + "end_header\n0 0 0\n1 zero 0\n0 1 0\n",
+       "line 9: value 'zero' is not a number in vertex 1 of 3 (property 'y')"},
+      {mesh + "3 0 1 3\n", "line 13: face 0 refers to vertex 3 of 3"},
+      {mesh + "3 0 1.5 2\n", "face 0 refers to vertex 1.5 of 3"},
+      {mesh + "-3 0 1 2\n", "face 0 has a list of -3"},
+      {mesh + "4 0 1 2\n", "the data ends in face 0 of 1 (property 'vertex_indices')"},
+      {"ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz + "end_header\n" + std::string(35, '\0'),
+       "line 3: bad PLY header: declares 3 vertex elements, but only 35 bytes follow the header"},
+      {"ply\nformat binary_little_endian 1.0\nelement vertex 1\n" + xyz +
+           "element face 1\nproperty list uchar int vertex_indices\nend_header\n" + std::string(12, '\0') + '\x03' +
+           std::string(4, '\0'),
+       "byte 17: the data ends in face 0 of 1 (property 'vertex_indices')"},
+  };
+  TempDir dir;
+  for (const auto& [text, fragment] : cases) {
+    const auto path = dir.Write("bad.ply", text);
+    ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss, fragment);
+  }
+}
+
 TEST(Malformed, ObjAndStlEveryRefusalSaysWhatAndWhere) {
   const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
   const std::string facet = " facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n   vertex 0 1 0\n"
@@ -224,7 +269,7 @@ TEST(Malformed, HugeDeclaredCountsAreRefusedBeforeAnyAllocation) {
   EXPECT_FALSE(LoadMesh(off));
 }
 
-TEST(Malformed, PlyNegativeFaceIndexAndVertexListProperty) {
+TEST(Malformed, PlyNegativeFaceIndexIsRefusedAndAVertexListPropertyIsRead) {
   TempDir dir;
   const auto negative = dir.Write("negative.ply",
                                   "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
@@ -235,7 +280,11 @@ TEST(Malformed, PlyNegativeFaceIndexAndVertexListProperty) {
                               "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
                               "property float z\nproperty list uchar int extra\nend_header\n"
                               "0 0 0 1 7\n1 0 0 3 7 7 7\n");
-  ExpectError(LoadCloud(list), list, ErrorCode::kDataLoss, "list property 'extra'");
+  // PCL's reader aborted on this; ours reads the list and drops it.
+  auto cloud = LoadCloud(list);
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  ASSERT_EQ(cloud->size(), 2u);
+  EXPECT_EQ(cloud->points[1], Eigen::Vector3f(1, 0, 0));
 }
 
 TEST(Malformed, ObjFaceIndexOutOfRange) {
@@ -290,15 +339,8 @@ TEST(PcdBinaryCompressed, ReadsAndRejectsTruncation) {
   TempDir dir;
   pcl::PointCloud<pcl::PointNormal> source;
   for (int i = 0; i < 50; ++i) {
-    pcl::PointNormal p;
-    p.x = static_cast<float>(i);
-    p.y = 0.5f * static_cast<float>(i);
-    p.z = 1.0f;
-    p.normal_x = 0.0f;
-    p.normal_y = 0.0f;
-    p.normal_z = 1.0f;
-    p.curvature = 0.0f;
-    source.push_back(p);
+    const auto f = static_cast<float>(i);
+    source.push_back(testing::MakePointNormal(f, 0.5f * f, 1.0f, 0.0f, 0.0f, 1.0f));
   }
   const auto path = dir.path() / "compressed.pcd";
   ASSERT_EQ(pcl::io::savePCDFileBinaryCompressed(path.string(), source), 0);

@@ -9,8 +9,22 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <pcl/point_types.h>
 
 namespace gsh::testing {
+
+// A PCL point with its normal, for files written by PCL's own writers.
+inline pcl::PointNormal MakePointNormal(float x, float y, float z, float nx, float ny, float nz) {
+  pcl::PointNormal p;
+  p.x = x;
+  p.y = y;
+  p.z = z;
+  p.normal_x = nx;
+  p.normal_y = ny;
+  p.normal_z = nz;
+  p.curvature = 0.0f;
+  return p;
+}
 
 inline std::filesystem::path FixturePath(const std::string& name) {
   return std::filesystem::path(GSH_FIXTURES_DIR) / "io" / name;

@@ -1,5 +1,5 @@
 #pragma once
-// Private to gsh_io: one reader per library, all returning gsh types.
+// Private to gsh_io: one reader per format, all returning gsh types.
 
 #include <filesystem>
 #include <string>
@@ -51,19 +51,33 @@ class TextLines {
   std::size_t number_ = 0;
 };
 
+inline bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
+
+// The next blank-separated word of `text` from `pos` (empty at the end).
+inline std::string_view NextWord(std::string_view text, std::size_t& pos) {
+  while (pos < text.size() && IsBlank(text[pos])) ++pos;
+  const std::size_t start = pos;
+  while (pos < text.size() && !IsBlank(text[pos])) ++pos;
+  return text.substr(start, pos - start);
+}
+
+// A word from a file for a message: quoted, at most 40 characters.
+inline std::string Quote(std::string_view word) {
+  std::string out(1, '\'');
+  out.append(word.substr(0, 40)).push_back('\'');
+  return out;
+}
+
 // Splits a line into numbers (separated by blanks, commas or semicolons); returns the index of
 // the first token that is not a number, or -1.
 int ParseNumbers(std::string_view line, std::vector<double>& out);
 // One number token, as ParseNumbers reads each (a leading '+' allowed); false if it is not one.
 bool ParseNumber(std::string_view token, double& out);
 
-// The counts of a PLY header against the bytes that follow it (declared_counts.cpp).
-Status CheckPlyCounts(const std::filesystem::path& path);
-
 Result<Cloud> ReadXyz(const std::filesystem::path& path, bool with_normals);
 Result<Cloud> ReadPcd(const std::filesystem::path& path);                // own reader, PCL blob
 Result<Geometry> ReadOff(const std::filesystem::path& path);             // own reader (off_reader.cpp)
-Result<Geometry> ReadPly(const std::filesystem::path& path);             // PCL
+Result<Geometry> ReadPly(const std::filesystem::path& path);             // own reader (ply_reader.cpp)
 Result<Geometry> ReadObj(const std::filesystem::path& path);             // own reader (obj_stl_readers.cpp)
 Result<Geometry> ReadStl(const std::filesystem::path& path);             // own reader, ascii or binary
 

@@ -24,27 +24,11 @@
 namespace gsh::io_detail {
 namespace {
 
-bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
-
-// The next blank-separated word of `text` from `pos` (empty at the end).
-std::string_view NextWord(std::string_view text, std::size_t& pos) {
-  while (pos < text.size() && IsBlank(text[pos])) ++pos;
-  const std::size_t start = pos;
-  while (pos < text.size() && !IsBlank(text[pos])) ++pos;
-  return text.substr(start, pos - start);
-}
-
 bool ParseFloat(std::string_view word, float& out) {
   double value = 0.0;
   if (!ParseNumber(word, value)) return false;
   out = static_cast<float>(value);
   return true;
-}
-
-std::string Quote(std::string_view word) {
-  std::string out(1, '\'');
-  out.append(word.substr(0, 40)).push_back('\'');
-  return out;
 }
 
 // One OBJ corner "i", "i/t", "i//n" or "i/t/n": the vertex index as written (1-based or negative).

@@ -1,5 +1,5 @@
-// PCD (read here, into PCL's blob type) and PLY (through PCL's io module). PCL reports many problems
-// only on stderr or by returning partial data, so every result is checked against its header.
+// PCD, read here into PCL's blob type (pcl::PCLPointCloud2) and converted from it; PCL's own
+// reader reported many problems only on stderr or by returning partial data.
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -15,8 +15,6 @@
 #include <vector>
 
 #include <pcl/PCLPointCloud2.h>
-#include <pcl/PolygonMesh.h>
-#include <pcl/io/ply_io.h>
 
 #include "formats.h"
 
@@ -344,40 +342,6 @@ Result<Cloud> ReadPcd(const std::filesystem::path& path) {
   auto blob = ParsePcd(path);
   if (!blob) return std::unexpected(blob.error());
   return FromBlob(path, *blob);
-}
-
-Result<Geometry> ReadPly(const std::filesystem::path& path) {
-  if (auto counts = CheckPlyCounts(path); !counts) return std::unexpected(counts.error());
-  pcl::PolygonMesh mesh;
-  pcl::PLYReader reader;
-  int status = -1;
-  try {
-    status = reader.read(path.string(), mesh);
-  } catch (const std::exception& e) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": not a valid PLY file (" + e.what() + ")");
-  }
-  if (status < 0) {
-    return MakeError(ErrorCode::kDataLoss,
-                     Describe(path) + ": not a valid PLY file (truncated, garbage or wrong element counts)");
-  }
-  auto cloud = FromBlob(path, mesh.cloud);
-  if (!cloud) return std::unexpected(cloud.error());
-  Geometry out;
-  out.vertices = std::move(*cloud);
-  const auto n = static_cast<std::int64_t>(out.vertices.size());
-  for (const auto& polygon : mesh.polygons) {
-    const auto& v = polygon.vertices;
-    for (auto index : v) {
-      if (static_cast<std::int64_t>(index) < 0 || static_cast<std::int64_t>(index) >= n) {  // index_t is signed
-        return MakeError(ErrorCode::kDataLoss, Describe(path) + ": a face refers to vertex " +
-                                                   std::to_string(index) + " of " + std::to_string(n));
-      }
-    }
-    for (std::size_t k = 2; k < v.size(); ++k) {  // fan triangulation of polygons
-      out.triangles.push_back({static_cast<int>(v[0]), static_cast<int>(v[k - 1]), static_cast<int>(v[k])});
-    }
-  }
-  return out;
 }
 
 }  // namespace gsh::io_detail

@@ -1,0 +1,378 @@
+// PLY (the Stanford polygon format), read here rather than by PCL: fuzzing showed PCL's reader
+// trusting header counts (12 GB allocated for "element vertex 1000000000" in a 100-byte file),
+// taking negative face indices (its index type is signed) and aborting the process on an
+// assertion when the vertex element had a list property. Those were patched around with a
+// header check in front of PCL; this reader has no such holes to patch.
+//
+// What is read: "ply", "format ascii|binary_little_endian|binary_big_endian 1.0", comment and
+// obj_info lines, elements with scalar properties (char uchar short ushort int uint float double,
+// or int8 ... float64) and list properties, "end_header". The vertex element must have x, y, z
+// (any scalar type); nx ny nz (or normal_x normal_y normal_z) are kept when all three are there;
+// every other property (colour, confidence, lists) is read and dropped. The face element's
+// vertex_indices (or vertex_index) list becomes a fan of triangles; faces of fewer than 3 corners
+// carry no surface and are dropped. Other elements (edges, materials) are read and dropped. Every
+// element count is checked against the bytes present before anything is allocated, every read
+// against the end of the data, every index against the vertex count.
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "formats.h"
+
+namespace gsh::io_detail {
+namespace {
+
+constexpr std::size_t kMaxHeaderBytes = 1 << 20;
+
+enum class Scalar : std::uint8_t { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
+
+std::optional<Scalar> ScalarFromName(std::string_view name) {
+  if (name == "char" || name == "int8") return Scalar::kInt8;
+  if (name == "uchar" || name == "uint8") return Scalar::kUint8;
+  if (name == "short" || name == "int16") return Scalar::kInt16;
+  if (name == "ushort" || name == "uint16") return Scalar::kUint16;
+  if (name == "int" || name == "int32") return Scalar::kInt32;
+  if (name == "uint" || name == "uint32") return Scalar::kUint32;
+  if (name == "float" || name == "float32") return Scalar::kFloat32;
+  if (name == "double" || name == "float64") return Scalar::kFloat64;
+  return std::nullopt;
+}
+
+std::size_t ScalarBytes(Scalar s) {
+  switch (s) {
+    case Scalar::kInt8:
+    case Scalar::kUint8: return 1;
+    case Scalar::kInt16:
+    case Scalar::kUint16: return 2;
+    case Scalar::kInt32:
+    case Scalar::kUint32:
+    case Scalar::kFloat32: return 4;
+    case Scalar::kFloat64: return 8;
+  }
+  return 0;
+}
+
+bool IsInteger(Scalar s) { return s != Scalar::kFloat32 && s != Scalar::kFloat64; }
+
+// An index as read, for a message ("-2", or "1.5" for a fraction).
+std::string FormatIndex(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
+struct Property {
+  std::string name;
+  Scalar type = Scalar::kFloat32;  // a list's item type
+  bool list = false;
+  Scalar count_type = Scalar::kUint8;
+};
+
+struct Element {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<Property> properties;
+  std::size_t line = 0;
+};
+
+enum class Format { kAscii, kLittleEndian, kBigEndian };
+
+struct Header {
+  Format format = Format::kAscii;
+  std::vector<Element> elements;
+  std::size_t lines = 0;        // header lines, "ply" to "end_header"
+  std::size_t body_offset = 0;  // the first byte after the end_header line
+};
+
+Result<Header> ParseHeader(const std::filesystem::path& path, std::string_view bytes) {
+  const auto bad = [&](std::size_t line, const std::string& what) {
+    return std::unexpected(LineError(path, line, "bad PLY header: " + what));
+  };
+  Header header;
+  TextLines lines(bytes);
+  std::string_view line;
+  std::size_t first = 0;
+  if (!lines.Next(line) || NextWord(line, first) != "ply") {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": not a PLY file (the first line is not 'ply')");
+  }
+  bool format_seen = false;
+  bool ended = false;
+  while (!ended && lines.offset() <= kMaxHeaderBytes && lines.Next(line)) {
+    const std::size_t number = lines.number();
+    std::size_t pos = 0;
+    const std::string_view keyword = NextWord(line, pos);
+    if (keyword.empty() || keyword == "comment" || keyword == "obj_info") continue;
+    if (keyword == "end_header") {
+      ended = true;
+    } else if (keyword == "format") {
+      const std::string_view format = NextWord(line, pos);
+      const std::string_view version = NextWord(line, pos);
+      if (format == "ascii") {
+        header.format = Format::kAscii;
+      } else if (format == "binary_little_endian") {
+        header.format = Format::kLittleEndian;
+      } else if (format == "binary_big_endian") {
+        header.format = Format::kBigEndian;
+      } else {
+        return bad(number, "unknown format " + Quote(format) + " (ascii, binary_little_endian, binary_big_endian)");
+      }
+      if (version != "1.0") return bad(number, "format version " + Quote(version) + ", this reader knows 1.0");
+      format_seen = true;
+    } else if (keyword == "element") {
+      Element element;
+      element.name = std::string(NextWord(line, pos));
+      element.line = number;
+      const std::string_view count = NextWord(line, pos);
+      double value = -1.0;
+      if (element.name.empty() || !ParseNumber(count, value) || value < 0 || value != std::floor(value) ||
+          value > 1e18) {
+        return bad(number, "element " + Quote(element.name) + " has count " + Quote(count));
+      }
+      element.count = static_cast<std::uint64_t>(value);
+      header.elements.push_back(std::move(element));
+    } else if (keyword == "property") {
+      if (header.elements.empty()) return bad(number, "a property before any element");
+      Property property;
+      std::string_view type = NextWord(line, pos);
+      if (type == "list") {
+        property.list = true;
+        const std::string_view count_type = NextWord(line, pos);
+        const auto counted = ScalarFromName(count_type);
+        if (!counted || !IsInteger(*counted)) {
+          return bad(number, "a list's count type " + Quote(count_type) + " is not an integer type");
+        }
+        property.count_type = *counted;
+        type = NextWord(line, pos);
+      }
+      const auto scalar = ScalarFromName(type);
+      if (!scalar) return bad(number, "unknown property type " + Quote(type));
+      property.type = *scalar;
+      property.name = std::string(NextWord(line, pos));
+      if (property.name.empty()) return bad(number, "a property without a name");
+      header.elements.back().properties.push_back(std::move(property));
+    } else {
+      return bad(number, "unknown statement " + Quote(keyword));
+    }
+  }
+  if (!ended) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PLY header: no end_header line in the first " +
+                                               std::to_string(kMaxHeaderBytes) + " bytes");
+  }
+  if (!format_seen) return bad(lines.number(), "no format line");
+  header.lines = lines.number();
+  header.body_offset = std::min(lines.offset(), bytes.size());
+  return header;
+}
+
+// The body, as a sequence of values of the types the header names.
+class Body {
+ public:
+  Body(std::string_view bytes, Format format, std::size_t header_lines)
+      : bytes_(bytes), format_(format), lines_(bytes), header_lines_(header_lines) {}
+
+  // The next value; false at the end of the data or, for ascii, on a word that is not a number
+  // (then `word` holds it).
+  bool Read(Scalar type, double& out, std::string_view& word) {
+    if (format_ == Format::kAscii) {
+      word = NextToken();
+      return !word.empty() && ParseNumber(word, out);
+    }
+    word = {};
+    const std::size_t n = ScalarBytes(type);
+    if (bytes_.size() - at_ < n) return false;
+    std::array<unsigned char, 8> raw{};
+    std::memcpy(raw.data(), bytes_.data() + at_, n);
+    at_ += n;
+    if ((format_ == Format::kBigEndian) != (std::endian::native == std::endian::big)) std::reverse(raw.begin(), raw.begin() + n);
+    out = Decode(type, raw.data());
+    return true;
+  }
+
+  // Where the reader is, for messages: "line N" (ascii) or "byte N" (binary).
+  std::string Where() const {
+    if (format_ == Format::kAscii) return "line " + std::to_string(header_lines_ + lines_.number());
+    return "byte " + std::to_string(at_);
+  }
+
+ private:
+  std::string_view NextToken() {
+    for (;;) {
+      const std::string_view token = NextWord(line_, pos_);
+      if (!token.empty()) return token;
+      if (!lines_.Next(line_)) return {};
+      pos_ = 0;
+    }
+  }
+
+  template <typename T>
+  static double As(const unsigned char* raw) {
+    T value;
+    std::memcpy(&value, raw, sizeof value);
+    return static_cast<double>(value);
+  }
+
+  static double Decode(Scalar type, const unsigned char* raw) {
+    switch (type) {
+      case Scalar::kInt8: return As<std::int8_t>(raw);
+      case Scalar::kUint8: return As<std::uint8_t>(raw);
+      case Scalar::kInt16: return As<std::int16_t>(raw);
+      case Scalar::kUint16: return As<std::uint16_t>(raw);
+      case Scalar::kInt32: return As<std::int32_t>(raw);
+      case Scalar::kUint32: return As<std::uint32_t>(raw);
+      case Scalar::kFloat32: return As<float>(raw);
+      case Scalar::kFloat64: return As<double>(raw);
+    }
+    return 0.0;
+  }
+
+  std::string_view bytes_;
+  Format format_;
+  std::size_t at_ = 0;
+  TextLines lines_;
+  std::string_view line_;
+  std::size_t pos_ = 0;
+  std::size_t header_lines_;
+};
+
+std::optional<std::size_t> FindProperty(const Element& element, std::initializer_list<std::string_view> names) {
+  for (std::size_t i = 0; i < element.properties.size(); ++i) {
+    if (std::find(names.begin(), names.end(), element.properties[i].name) != names.end()) return i;
+  }
+  return std::nullopt;
+}
+
+// Each element needs at least this many bytes: binary, its scalars and list counts; ascii, one
+// character and one separator per value.
+std::uint64_t LeastBytes(const Element& element, Format format) {
+  std::uint64_t bytes = 0;
+  for (const Property& p : element.properties) {
+    bytes += format == Format::kAscii ? 2 : ScalarBytes(p.list ? p.count_type : p.type);
+  }
+  return std::max<std::uint64_t>(bytes, 1);
+}
+
+}  // namespace
+
+Result<Geometry> ReadPly(const std::filesystem::path& path) {
+  auto bytes = ReadFileBytes(path);
+  if (!bytes) return std::unexpected(bytes.error());
+  auto header = ParseHeader(path, *bytes);
+  if (!header) return std::unexpected(header.error());
+  const std::string_view body_bytes = std::string_view(*bytes).substr(header->body_offset);
+  const std::uint64_t body_size = body_bytes.size();
+  const auto bad_header = [&](const Element& e, const std::string& what) {
+    return std::unexpected(LineError(path, e.line, "bad PLY header: " + what));
+  };
+
+  const Element* vertex_element = nullptr;
+  std::array<std::size_t, 3> xyz{};
+  std::optional<std::array<std::size_t, 3>> normal;
+  std::optional<std::size_t> face_list;
+  std::uint64_t needed = 0;
+  for (const Element& e : header->elements) {
+    const std::uint64_t per = LeastBytes(e, header->format);
+    if (e.count > body_size / per || (needed += e.count * per) > body_size) {
+      return bad_header(e, "declares " + std::to_string(e.count) + " " + e.name + " elements, but only " +
+                               std::to_string(body_size) + " bytes follow the header");
+    }
+    if (e.name == "vertex") {
+      if (vertex_element) return bad_header(e, "a second vertex element");
+      vertex_element = &e;
+      const auto x = FindProperty(e, {"x"}), y = FindProperty(e, {"y"}), z = FindProperty(e, {"z"});
+      if (!x || !y || !z) return bad_header(e, "the vertex element has no x, y and z properties");
+      xyz = {*x, *y, *z};
+      for (std::size_t i : xyz) {
+        if (e.properties[i].list) return bad_header(e, "the vertex coordinate '" + e.properties[i].name + "' is a list");
+      }
+      const auto nx = FindProperty(e, {"nx", "normal_x"}), ny = FindProperty(e, {"ny", "normal_y"}),
+                 nz = FindProperty(e, {"nz", "normal_z"});
+      if (nx && ny && nz && !e.properties[*nx].list && !e.properties[*ny].list && !e.properties[*nz].list) {
+        normal = std::array<std::size_t, 3>{*nx, *ny, *nz};
+      }
+    } else if (e.name == "face" && e.count > 0) {  // PCL writes "element face 0" without properties
+      face_list = FindProperty(e, {"vertex_indices", "vertex_index"});
+      if (!face_list || !e.properties[*face_list].list || !IsInteger(e.properties[*face_list].type)) {
+        return bad_header(e, "the face element has no integer list vertex_indices");
+      }
+    }
+  }
+  if (!vertex_element) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PLY header: no vertex element");
+  if (vertex_element->count > static_cast<std::uint64_t>(std::numeric_limits<int>::max())) {
+    return bad_header(*vertex_element, "more vertices than this reader indexes");
+  }
+  const auto vertex_count = static_cast<long long>(vertex_element->count);
+
+  Geometry out;
+  out.vertices.points.reserve(vertex_element->count);  // bounded by the file's size above
+  if (normal) out.vertices.normals.reserve(vertex_element->count);
+  Body body(body_bytes, header->format, header->lines);
+  std::vector<double> values;
+  std::vector<long long> corners;
+  for (const Element& e : header->elements) {
+    const bool is_vertex = &e == vertex_element;
+    const bool is_face = e.name == "face" && face_list;
+    values.assign(e.properties.size(), 0.0);
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      const auto truncated = [&](std::string_view word, const Property& p) {
+        const std::string what = word.empty() ? "the data ends" : "value " + Quote(word) + " is not a number";
+        return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": " + what + " in " + e.name +
+                                                   " " + std::to_string(i) + " of " + std::to_string(e.count) +
+                                                   " (property '" + p.name + "')");
+      };
+      for (std::size_t k = 0; k < e.properties.size(); ++k) {
+        const Property& p = e.properties[k];
+        std::string_view word;
+        if (!p.list) {
+          if (!body.Read(p.type, values[k], word)) return truncated(word, p);
+          continue;
+        }
+        double count = 0.0;
+        if (!body.Read(p.count_type, count, word)) return truncated(word, p);
+        if (count < 0 || count != std::floor(count) || count > static_cast<double>(body_size)) {
+          return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": " + e.name + " " +
+                                                     std::to_string(i) + " has a list of " + std::to_string(count) +
+                                                     " values (property '" + p.name + "')");
+        }
+        const bool corners_here = is_face && k == *face_list;
+        if (corners_here) corners.clear();
+        for (std::uint64_t c = 0; c < static_cast<std::uint64_t>(count); ++c) {
+          double item = 0.0;
+          if (!body.Read(p.type, item, word)) return truncated(word, p);
+          if (!corners_here) continue;
+          if (item < 0 || item >= static_cast<double>(vertex_count) || item != std::floor(item)) {
+            return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": face " +
+                                                       std::to_string(i) + " refers to vertex " + FormatIndex(item) +
+                                                       " of " + std::to_string(vertex_count));
+          }
+          corners.push_back(static_cast<long long>(item));
+        }
+        for (std::size_t c = 1; corners_here && c + 1 < corners.size(); ++c) {  // a fan: (0, c, c+1)
+          out.triangles.push_back(
+              {static_cast<int>(corners[0]), static_cast<int>(corners[c]), static_cast<int>(corners[c + 1])});
+        }
+      }
+      if (is_vertex) {
+        out.vertices.points.emplace_back(static_cast<float>(values[xyz[0]]), static_cast<float>(values[xyz[1]]),
+                                         static_cast<float>(values[xyz[2]]));
+        if (normal) {
+          out.vertices.normals.emplace_back(static_cast<float>(values[(*normal)[0]]),
+                                            static_cast<float>(values[(*normal)[1]]),
+                                            static_cast<float>(values[(*normal)[2]]));
+        }
+      }
+    }
+  }
+  if (out.vertices.points.empty()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no vertices");
+  return out;
+}
+
+}  // namespace gsh::io_detail
