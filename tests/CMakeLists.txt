@@ -13,7 +13,8 @@ set(GSH_TEST_ENV "")
 if(GSH_SANITIZE STREQUAL "address")
   set(GSH_TEST_ENV "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer.supp")
 elseif(GSH_SANITIZE STREQUAL "thread")
-  set(GSH_TEST_ENV "TSAN_OPTIONS=second_deadlock_stack=1:halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
+  set(GSH_TSAN_OPTIONS "second_deadlock_stack=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
+  set(GSH_TEST_ENV "TSAN_OPTIONS=${GSH_TSAN_OPTIONS}:halt_on_error=1")
 endif()
 
 # The tests that run gRPC: under ThreadSanitizer their reports go to log files instead of failing
@@ -39,7 +40,7 @@ function(gsh_add_tests folder label)
     set(env "${GSH_TEST_ENV}")
     set(fixture "")
     if(GSH_SANITIZE STREQUAL "thread" AND name IN_LIST GSH_TSAN_GRPC_TESTS)
-      set(env "TSAN_OPTIONS=second_deadlock_stack=1:history_size=7:halt_on_error=0:exitcode=0:log_path=${GSH_TSAN_LOG_DIR}/${name}:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
+      set(env "TSAN_OPTIONS=${GSH_TSAN_OPTIONS}:history_size=7:halt_on_error=0:exitcode=0:log_path=${GSH_TSAN_LOG_DIR}/${name}")
       set(fixture FIXTURES_REQUIRED tsan_logs)
     endif()
     gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60

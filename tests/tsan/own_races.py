@@ -25,7 +25,8 @@ import sys
 
 # "#3 function /path/file.cpp:12 (module+0x1f)"; the path is "<null>" without debug info.
 FRAME = re.compile(r"^\s*#\d+ (.*) (\S+) \((\S+)\)$")
-ACCESS = re.compile(r"^  (Previous )?(atomic )?([Ww]rite|[Rr]ead) of size")
+# "  Write of size 8 at ...", "  Previous atomic read of size 4 ...": the start of an access's stack.
+ACCESS = re.compile(r"^  (Previous )?(atomic )?(write|read) of size", re.I)
 
 
 def is_neutral(location, build_dir):
@@ -47,7 +48,7 @@ def accesses(report):
     """The stacks of the racing accesses (not the location or thread-creation stacks)."""
     stacks, current = [], None
     for line in report.splitlines():
-        if re.match(r"^  (Previous |Atomic )?(atomic )?([Ww]rite|[Rr]ead)", line, re.I):
+        if ACCESS.match(line):
             current = []
             stacks.append(current)
         elif re.match(r"^  \S", line):

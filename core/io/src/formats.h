@@ -68,6 +68,11 @@ inline std::string Quote(std::string_view word) {
   return out;
 }
 
+// A finite number with no fractional part (a count or an index as a file wrote it).
+bool IsWholeNumber(double v);
+// A number read from a file, for a message: "12", "-2", "1.5".
+std::string FormatNumber(double v);
+
 // Splits a line into numbers (separated by blanks, commas or semicolons); returns the index of
 // the first token that is not a number, or -1.
 int ParseNumbers(std::string_view line, std::vector<double>& out);

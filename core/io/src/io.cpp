@@ -5,6 +5,7 @@
 #include <array>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -77,6 +78,15 @@ int ParseNumbers(std::string_view line, std::vector<double>& out) {
     ++token;
   }
   return -1;
+}
+
+bool IsWholeNumber(double v) { return std::isfinite(v) && v == std::floor(v); }
+
+std::string FormatNumber(double v) {
+  if (IsWholeNumber(v) && std::abs(v) < 1e18) return std::to_string(static_cast<long long>(v));
+  char buffer[32];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v);
+  return ec == std::errc() ? std::string(buffer, end) : std::string("?");
 }
 
 std::string Describe(const std::filesystem::path& path) { return "file '" + path.string() + "'"; }

@@ -68,15 +68,8 @@ bool ParseKeywordPrefix(std::string_view prefix, OffFlags& flags) {
   return prefix.empty();
 }
 
-bool IsInteger(double v) { return std::isfinite(v) && v == std::floor(v); }
 
 // A number from the file as it would be written there ("9", "1.5", "nan").
-std::string Format(double v) {
-  if (IsInteger(v) && std::abs(v) < 1e18) return std::to_string(static_cast<long long>(v));
-  char buffer[32];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v);
-  return ec == std::errc() ? std::string(buffer, end) : std::string("?");
-}
 
 }  // namespace
 
@@ -128,7 +121,7 @@ Result<Geometry> ReadOff(const std::filesystem::path& path) {
       return bad(header_line, "header token " + std::to_string(token + 1) + " is not a number");
     }
     for (double v : values) {
-      if (!IsInteger(v) || v < 0) return bad(header_line, "a header count is not a non-negative integer");
+      if (!IsWholeNumber(v) || v < 0) return bad(header_line, "a header count is not a non-negative integer");
       header.push_back(v);
     }
     rest = {};
@@ -136,7 +129,7 @@ Result<Geometry> ReadOff(const std::filesystem::path& path) {
   ++next;  // past the line that held NFaces (NEdges, if there, is ignored)
 
   if (flags.dimension && header[0] != 3) {
-    return bad(header_line, "vertices of dimension " + Format(header[0]) +
+    return bad(header_line, "vertices of dimension " + FormatNumber(header[0]) +
                                 " are not supported (only 3)");
   }
   const double vertex_count = header[wanted - 2];
@@ -148,9 +141,9 @@ Result<Geometry> ReadOff(const std::filesystem::path& path) {
       vertex_count > static_cast<double>(std::numeric_limits<int>::max())) {
     return MakeError(ErrorCode::kDataLoss,
                      Describe(path) + ": bad OFF header: declares " +
-                         Format(vertex_count) +
+                         FormatNumber(vertex_count) +
                          " vertices and " +
-                         Format(face_count) +
+                         FormatNumber(face_count) +
                          " faces, but only " + std::to_string(available) + " lines follow the counts");
   }
   const auto vertices = static_cast<std::size_t>(vertex_count);
@@ -193,18 +186,18 @@ Result<Geometry> ReadOff(const std::filesystem::path& path) {
       return bad(line.number, "face " + std::to_string(f) + ": token " + std::to_string(token + 1) +
                                   " is not a number");
     }
-    if (values.empty() || !IsInteger(values[0]) || values[0] < 0) {
+    if (values.empty() || !IsWholeNumber(values[0]) || values[0] < 0) {
       return bad(line.number, "face " + std::to_string(f) + " does not start with its vertex count");
     }
     if (values[0] > static_cast<double>(values.size() - 1)) {
       return bad(line.number, "face " + std::to_string(f) + " declares " +
-                                  Format(values[0]) + " vertices but lists " +
+                                  FormatNumber(values[0]) + " vertices but lists " +
                                   std::to_string(values.size() - 1));
     }
     const auto corners = static_cast<std::size_t>(values[0]);
     for (std::size_t k = 1; k <= corners; ++k) {
-      if (!IsInteger(values[k]) || values[k] < 0 || values[k] >= vertex_limit) {
-        return bad(line.number, "face " + std::to_string(f) + " refers to vertex " + Format(values[k]) +
+      if (!IsWholeNumber(values[k]) || values[k] < 0 || values[k] >= vertex_limit) {
+        return bad(line.number, "face " + std::to_string(f) + " refers to vertex " + FormatNumber(values[k]) +
                                     " of " + std::to_string(vertices));
       }
     }

@@ -21,7 +21,6 @@
 #include <cstring>
 #include <limits>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -61,14 +60,7 @@ std::size_t ScalarBytes(Scalar s) {
   return 0;
 }
 
-bool IsInteger(Scalar s) { return s != Scalar::kFloat32 && s != Scalar::kFloat64; }
-
-// An index as read, for a message ("-2", or "1.5" for a fraction).
-std::string FormatIndex(double value) {
-  std::ostringstream out;
-  out << value;
-  return out.str();
-}
+bool IsIntegerType(Scalar s) { return s != Scalar::kFloat32 && s != Scalar::kFloat64; }
 
 struct Property {
   std::string name;
@@ -133,8 +125,7 @@ Result<Header> ParseHeader(const std::filesystem::path& path, std::string_view b
       element.line = number;
       const std::string_view count = NextWord(line, pos);
       double value = -1.0;
-      if (element.name.empty() || !ParseNumber(count, value) || value < 0 || value != std::floor(value) ||
-          value > 1e18) {
+      if (element.name.empty() || !ParseNumber(count, value) || !IsWholeNumber(value) || value < 0 || value > 1e18) {
         return bad(number, "element " + Quote(element.name) + " has count " + Quote(count));
       }
       element.count = static_cast<std::uint64_t>(value);
@@ -147,7 +138,7 @@ Result<Header> ParseHeader(const std::filesystem::path& path, std::string_view b
         property.list = true;
         const std::string_view count_type = NextWord(line, pos);
         const auto counted = ScalarFromName(count_type);
-        if (!counted || !IsInteger(*counted)) {
+        if (!counted || !IsIntegerType(*counted)) {
           return bad(number, "a list's count type " + Quote(count_type) + " is not an integer type");
         }
         property.count_type = *counted;
@@ -300,7 +291,7 @@ Result<Geometry> ReadPly(const std::filesystem::path& path) {
       }
     } else if (e.name == "face" && e.count > 0) {  // PCL writes "element face 0" without properties
       face_list = FindProperty(e, {"vertex_indices", "vertex_index"});
-      if (!face_list || !e.properties[*face_list].list || !IsInteger(e.properties[*face_list].type)) {
+      if (!face_list || !e.properties[*face_list].list || !IsIntegerType(e.properties[*face_list].type)) {
         return bad_header(e, "the face element has no integer list vertex_indices");
       }
     }
@@ -337,9 +328,9 @@ Result<Geometry> ReadPly(const std::filesystem::path& path) {
         }
         double count = 0.0;
         if (!body.Read(p.count_type, count, word)) return truncated(word, p);
-        if (count < 0 || count != std::floor(count) || count > static_cast<double>(body_size)) {
+        if (!IsWholeNumber(count) || count < 0 || count > static_cast<double>(body_size)) {
           return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": " + e.name + " " +
-                                                     std::to_string(i) + " has a list of " + std::to_string(count) +
+                                                     std::to_string(i) + " has a list of " + FormatNumber(count) +
                                                      " values (property '" + p.name + "')");
         }
         const bool corners_here = is_face && k == *face_list;
@@ -348,9 +339,9 @@ Result<Geometry> ReadPly(const std::filesystem::path& path) {
           double item = 0.0;
           if (!body.Read(p.type, item, word)) return truncated(word, p);
           if (!corners_here) continue;
-          if (item < 0 || item >= static_cast<double>(vertex_count) || item != std::floor(item)) {
+          if (!IsWholeNumber(item) || item < 0 || item >= static_cast<double>(vertex_count)) {
             return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": face " +
-                                                       std::to_string(i) + " refers to vertex " + FormatIndex(item) +
+                                                       std::to_string(i) + " refers to vertex " + FormatNumber(item) +
                                                        " of " + std::to_string(vertex_count));
           }
           corners.push_back(static_cast<long long>(item));
