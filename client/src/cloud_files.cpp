@@ -48,10 +48,12 @@ std::string ReductionWarning(const std::filesystem::path& path, const PreparedCl
          " voxel-grid centroids instead";
 }
 
-v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag) {
+v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag,
+                                             double unknown_threshold) {
   v1::ClassifyCloudRequest request;
   rpc::CloudToProto(cloud, request.mutable_cloud());
   request.set_top_k(top_k);
+  request.set_unknown_threshold(unknown_threshold);
   request.set_client_tag(std::move(client_tag));
   return request;
 }

@@ -86,7 +86,7 @@ int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, c
     auto prepared = LoadForServer(file, args.prepare, session->max_points(), &outcome.warnings);
     if (prepared) {
       outcome.points_sent = prepared->cloud.size();
-      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(prepared->cloud, args.top_k, file),
+      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(prepared->cloud, args.top_k, file, args.unknown_threshold),
                                      connection.timeout_seconds);
     } else {
       outcome.result = std::unexpected(prepared.error());

@@ -57,6 +57,10 @@ int main(int argc, char** argv) {
   classify_cmd->add_option("--top-k", classify.top_k, "labels per file, best first (0 = all)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  classify_cmd->add_option("--unknown-threshold", classify.unknown_threshold,
+                           "OOD score above which an answer is 'unknown' (0 = the model's)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   AddPrepareOptions(*classify_cmd, classify.prepare);
 
   DescribeArgs describe;

@@ -83,21 +83,23 @@ std::string MessageJson(const google::protobuf::Message& message) {
 }
 
 std::string ClassifyHeader(std::size_t file_width) {
-  return Pad("file", file_width) + "  " + Pad("label", 20) + "  score   " + Pad("ms", 9) + "  top-k\n";
+  return Pad("file", file_width) + "  " + Pad("label", 20) + "  score   ood     " + Pad("ms", 9) + "  top-k\n";
 }
 
 std::string ClassifyRow(const ClassifyOutcome& o, std::size_t file_width) {
   std::string row = Pad(o.file, file_width) + "  ";
   if (!o.result) {
     const grpc::Status& s = o.result.error();
-    return row + Pad(std::string(StatusCodeName(s.error_code())), 20) + "  -       " + Pad("-", 9) + "  " +
+    return row + Pad(std::string(StatusCodeName(s.error_code())), 20) + "  -       -       " + Pad("-", 9) + "  " +
            s.error_message() + "\n";
   }
   const v1::ClassifyCloudResponse& r = o.result->response;
-  const std::string label = r.labels().empty() ? "-" : r.labels(0).label();
+  // An unknown object is named so; the nearest classes stay in the top-k column.
+  const std::string label = r.unknown() ? "unknown" : r.labels().empty() ? "-" : r.labels(0).label();
   const std::string score = r.labels().empty() ? "-" : Fixed(r.labels(0).score(), 3);
-  return row + Pad(label, 20) + "  " + Pad(score, 6) + "  " + Pad(Fixed(o.result->milliseconds, 1), 9) + "  " +
-         TopK(r) + "\n";
+  const std::string ood = r.has_ood_score() ? Fixed(r.ood_score(), 3) : "-";
+  return row + Pad(label, 20) + "  " + Pad(score, 6) + "  " + Pad(ood, 6) + "  " +
+         Pad(Fixed(o.result->milliseconds, 1), 9) + "  " + TopK(r) + "\n";
 }
 
 std::string ClassifyJson(const std::vector<ClassifyOutcome>& outcomes) {

@@ -1086,6 +1086,32 @@ Result<std::vector<double>> PredictDecisionValues(const SvmModel& model,
   return values;
 }
 
+Result<double> SupportSimilarity(const SvmModel& model, std::span<const float> features, int k,
+                                 std::span<const std::uint8_t> excluded) {
+  if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
+  if (k < 1 || k > 100) return MakeError(ErrorCode::kInvalidArgument, "similarity k must be in [1, 100]");
+  const std::size_t l = model.support_vectors.size();
+  if (!excluded.empty() && excluded.size() != l) {
+    return MakeError(ErrorCode::kInvalidArgument, "one exclusion flag per support vector expected");
+  }
+  const auto start = BlockStarts(model.kernel);
+  std::vector<double> chi2(model.kernel.block_sizes.size());
+  std::vector<double> values;
+  values.reserve(l);
+  for (std::size_t i = 0; i < l; ++i) {
+    if (!excluded.empty() && excluded[i] != 0) continue;
+    BlockChi2(start, features.data(), model.support_vectors[i].data(), chi2.data());
+    values.push_back(CombineBlocks(model.kernel, chi2.data()));
+  }
+  if (values.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every support vector is excluded");
+  const std::size_t top = std::min(values.size(), static_cast<std::size_t>(k));
+  std::partial_sort(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(top), values.end(),
+                    std::greater<>());
+  double sum = 0.0;
+  for (std::size_t i = 0; i < top; ++i) sum += values[i];
+  return sum / static_cast<double>(top);
+}
+
 void SilenceLibsvmOutput() { svm_set_print_string_function(&DiscardLibsvmMessage); }
 
 }  // namespace gsh

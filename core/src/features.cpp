@@ -169,6 +169,19 @@ Status ValidateParams(const SpacingParams& params) {
   if (params.neighbor_rank < 1 || params.neighbor_rank > 64) {
     return InvalidParams("SpacingParams", "neighbor_rank must be in [1, 64]");
   }
+  if (params.scale != LocalScale::kPointSpacing && params.scale != LocalScale::kObjectExtent) {
+    return InvalidParams("SpacingParams", "unknown scale");
+  }
+  if (params.scale == LocalScale::kObjectExtent) {
+    // Beyond 1000 divisions a 2048-point budget cannot reach the scale's density anyway.
+    if (!std::isfinite(params.extent_divisions) || params.extent_divisions < 2.0f ||
+        params.extent_divisions > 1000.0f) {
+      return InvalidParams("SpacingParams", "extent_divisions must be in [2, 1000]");
+    }
+    if (!std::isfinite(params.resample_factor) || params.resample_factor < 0.0f || params.resample_factor > 10.0f) {
+      return InvalidParams("SpacingParams", "resample_factor must be in [0, 10]");
+    }
+  }
   return {};
 }
 
@@ -246,6 +259,57 @@ Result<float> EstimatePointSpacing(const Cloud& cloud, const SpacingParams& para
     return MakeError(ErrorCode::kFailedPrecondition, s.error().message);
   }
   return spacing;
+}
+
+Result<float> EstimateObjectExtent(const Cloud& cloud) {
+  constexpr std::string_view kStage = "EstimateObjectExtent";
+  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
+  if (!max_abs) return std::unexpected(max_abs.error());
+  Eigen::Vector3d mean;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(internal::CentredScatter(cloud, &mean));
+  // Percentile ranks; on a handful of points they are the extreme points themselves.
+  const std::size_t n = cloud.size();
+  const std::size_t lo_rank = n / 100, hi_rank = n - 1 - n / 100;
+  std::vector<double> projection(n);
+  double extent = 0.0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const Eigen::Vector3d direction = solver.eigenvectors().col(axis);
+    for (std::size_t i = 0; i < n; ++i) projection[i] = (cloud.points[i].cast<double>() - mean).dot(direction);
+    const auto lo = projection.begin() + static_cast<std::ptrdiff_t>(lo_rank);
+    std::nth_element(projection.begin(), lo, projection.end());
+    const double low = *lo;
+    const auto hi = projection.begin() + static_cast<std::ptrdiff_t>(hi_rank);
+    std::nth_element(lo, hi, projection.end());
+    extent = std::max(extent, *hi - low);
+  }
+  if (!(extent > 0.0)) {
+    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": all points are identical");
+  }
+  return static_cast<float>(extent);
+}
+
+Result<float> EstimateLocalScale(const Cloud& cloud, const SpacingParams& params) {
+  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
+  if (params.scale == LocalScale::kPointSpacing) return EstimatePointSpacing(cloud, params);
+  constexpr std::string_view kStage = "EstimateLocalScale";
+  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
+  if (!max_abs) return std::unexpected(max_abs.error());
+  // The floor EstimatePointSpacing sets, so that both scales refuse the same tiny clouds.
+  const std::vector<int> first = internal::FirstOccurrence(cloud);
+  std::size_t distinct = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) distinct += first[i] == static_cast<int>(i) ? 1 : 0;
+  if (distinct <= static_cast<std::size_t>(params.neighbor_rank)) {
+    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": " + std::to_string(distinct) +
+                                                         " distinct points, more than " +
+                                                         std::to_string(params.neighbor_rank) + " needed");
+  }
+  const Result<float> extent = EstimateObjectExtent(cloud);
+  if (!extent) return extent;
+  const float scale = *extent / params.extent_divisions;
+  if (Status s = internal::CheckSpacing(scale, *max_abs, kStage); !s) {
+    return MakeError(ErrorCode::kFailedPrecondition, s.error().message);
+  }
+  return scale;
 }
 
 namespace {

@@ -763,7 +763,10 @@ Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, 
     return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "graph has no edge lengths"));
 
   DijkstraScratch scratch;
-  const double diameter = n > 1 ? ExactDiameter(graph, scratch) : 0.0;
+  if (!std::isfinite(params.fixed_range) || params.fixed_range < 0.0) {
+    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "fixed_range must be finite and >= 0"));
+  }
+  const double diameter = params.fixed_range > 0.0 ? params.fixed_range : n > 1 ? ExactDiameter(graph, scratch) : 0.0;
   PairDistanceHistogram out = EmptyHistogram(num_types, params.num_bins, diameter);
   const std::size_t bins = static_cast<std::size_t>(params.num_bins);
   for (int source = 0; source + 1 < n; ++source) {

@@ -113,9 +113,9 @@ inline Status CheckSpacing(float spacing, float max_abs_coordinate, std::string_
   return {};
 }
 
-// Principal variances of the whole cloud, in double (its float covariance would lose the small
-// ones to cancellation).
-inline Status CheckNotCollinear(const Cloud& cloud, std::string_view stage) {
+// The scatter matrix of a non-empty cloud about its centroid, in double (a float covariance
+// would lose the small principal variances to cancellation); the centroid in *mean.
+inline Eigen::Matrix3d CentredScatter(const Cloud& cloud, Eigen::Vector3d* mean_out = nullptr) {
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : cloud.points) mean += p.cast<double>();
   mean /= static_cast<double>(cloud.size());
@@ -124,6 +124,13 @@ inline Status CheckNotCollinear(const Cloud& cloud, std::string_view stage) {
     const Eigen::Vector3d d = p.cast<double>() - mean;
     covariance.noalias() += d * d.transpose();
   }
+  if (mean_out != nullptr) *mean_out = mean;
+  return covariance;
+}
+
+// Principal variances of the whole cloud.
+inline Status CheckNotCollinear(const Cloud& cloud, std::string_view stage) {
+  const Eigen::Matrix3d covariance = CentredScatter(cloud);
   const Eigen::Vector3d variances =
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance, Eigen::EigenvaluesOnly).eigenvalues();  // ascending
   if (!(variances[2] > 0.0))

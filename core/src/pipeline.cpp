@@ -78,16 +78,37 @@ Result<Prepared> Prepare(const Cloud& cloud, const PipelineParams& params, bool 
                          PipelineDiagnostics& diag) {
   if (auto ok = CheckInputCloud(cloud); !ok) return std::unexpected(ok.error());
   diag.points_in = cloud.size();
-  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget); });
+  // kObjectExtent: the scale comes from the whole cloud, and the budget thins it to that scale,
+  // so every descriptor sees the same density whatever the sensor or sampling gave.
+  const bool extent = params.spacing.scale == LocalScale::kObjectExtent;
+  Result<float> spacing = 0.0f;
+  if (extent) {
+    spacing = run.Run("spacing", [&] { return EstimateLocalScale(cloud, params.spacing); });
+    if (!spacing) return std::unexpected(spacing.error());
+    diag.spacing = *spacing;
+  }
+  const float min_distance = extent ? params.spacing.resample_factor * *spacing : 0.0f;
+  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget, min_distance); });
   if (!budgeted) return std::unexpected(budgeted.error());
   diag.points_used = budgeted->size();
-  if (!normals) return Prepared{std::move(*budgeted), 0.0f};
-  auto spacing = run.Run("spacing", [&] { return EstimatePointSpacing(*budgeted, params.spacing); });
-  if (!spacing) return std::unexpected(spacing.error());
-  diag.spacing = *spacing;
+  if (!normals) return Prepared{std::move(*budgeted), *spacing};
+  if (!extent) {
+    spacing = run.Run("spacing", [&] { return EstimatePointSpacing(*budgeted, params.spacing); });
+    if (!spacing) return std::unexpected(spacing.error());
+    diag.spacing = *spacing;
+  }
   auto with_normals = run.Run("normals", [&] { return EstimateNormals(*budgeted, *spacing, params.normals); });
   if (!with_normals) return std::unexpected(with_normals.error());
   return Prepared{std::move(*with_normals), *spacing};
+}
+
+// The median Euclidean edge length of the surface graph (its lengths are always set here).
+double MedianEdgeLength(const SurfaceGraph& graph) {
+  std::vector<float> lengths = graph.lengths;
+  if (lengths.empty()) return 1.0;
+  const auto middle = lengths.begin() + static_cast<std::ptrdiff_t>(lengths.size() / 2);
+  std::nth_element(lengths.begin(), middle, lengths.end());
+  return *middle > 0.0f ? static_cast<double>(*middle) : 1.0;
 }
 
 }  // namespace
@@ -103,8 +124,11 @@ Status ValidatePipelineParams(const PipelineParams& params) {
                            ValidateParams(params.vfh), ValidateParams(params.esf), ValidateParams(params.gfpfh)}) {
     if (!ok) return ok;
   }
-  if (params.gsh.num_bins < 1 || params.gsh.num_bins > 1000) {
-    return MakeError(ErrorCode::kInvalidArgument, "gsh.num_bins must be in [1, 1000]");
+  if (auto ok = ValidateParams(params.gsh); !ok) return ok;
+  if (params.gsh.range != GshDistanceRange::kDiameter) {
+    if (params.spacing.scale != LocalScale::kObjectExtent) {
+      return MakeError(ErrorCode::kInvalidArgument, "gsh.range extent needs spacing.scale object extent");
+    }
   }
   if (params.budget.max_points != 0 && params.budget.max_points < kMinStagePoints) {
     return MakeError(ErrorCode::kInvalidArgument, "budget.max_points must be 0 (off) or at least " +
@@ -217,6 +241,10 @@ Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKin
     if (params.weighted_geodesics) {
       WeightedGeodesicParams weighted = params.weighted;
       weighted.num_bins = params.gsh.num_bins;  // binned once against the final boundaries
+      if (params.gsh.range == GshDistanceRange::kExtent) {
+        weighted.fixed_range = static_cast<double>(params.gsh.range_extents) * prepared.spacing *
+                               params.spacing.extent_divisions;
+      }
       auto histogram =
           run.Run("geodesics", [&] { return HistogramPairDistances(graph, *labels, num_types, weighted); });
       if (!histogram) return std::unexpected(histogram.error());
@@ -227,7 +255,14 @@ Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKin
           run.Run("geodesics", [&] { return CountPairHopDistances(graph, *labels, num_types, params.geodesic); });
       if (!counts) return std::unexpected(counts.error());
       diag.max_geodesic_hops = counts->max_hops;
-      gsh = run.Run("gsh", [&] { return ComputeGsh(*counts, params.gsh); });
+      // kExtent: the range in hops is range_extents object extents over the median edge length,
+      // so it follows the cloud's density where the budget, not the scale, set it.
+      const double range =
+          params.gsh.range != GshDistanceRange::kDiameter
+              ? static_cast<double>(params.gsh.range_extents) * prepared.spacing * params.spacing.extent_divisions /
+                    MedianEdgeLength(graph)
+              : 0.0;
+      gsh = run.Run("gsh", [&] { return ComputeGsh(*counts, params.gsh, range); });
     }
     if (!gsh) return std::unexpected(gsh.error());
     d.rows = gsh->rows;

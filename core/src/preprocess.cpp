@@ -25,9 +25,10 @@ Cloud Subset(const Cloud& cloud, const std::vector<std::size_t>& indices) {
   return out;
 }
 
-// Farthest-point sampling from a random first point: O(n * k) distance updates.
+// Farthest-point sampling from a random first point: O(n * k) distance updates. Stops early
+// once the farthest remaining point is nearer than sqrt(stop_squared) to the chosen ones.
 std::vector<std::size_t> FarthestPoints(const Cloud& cloud, const std::vector<std::size_t>& pool, std::size_t k,
-                                        std::mt19937_64& rng) {
+                                        std::mt19937_64& rng, float stop_squared = 0.0f) {
   std::vector<float> nearest(pool.size(), std::numeric_limits<float>::infinity());
   std::vector<std::size_t> chosen;
   chosen.reserve(k);
@@ -44,6 +45,7 @@ std::vector<std::size_t> FarthestPoints(const Cloud& cloud, const std::vector<st
         best = j;
       }
     }
+    if (best_distance < stop_squared) break;
     current = best;
   }
   std::sort(chosen.begin(), chosen.end());  // keep the input's order
@@ -162,9 +164,13 @@ Cloud Centre(const Cloud& cloud) {
   return out;
 }
 
-Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params) {
+Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params, float min_distance) {
   if (!AllFinite(cloud)) return MakeError(ErrorCode::kInvalidArgument, "point budget: the cloud has non-finite points");
-  if (params.max_points == 0 || cloud.size() <= params.max_points) return cloud;
+  if (!std::isfinite(min_distance) || min_distance < 0.0f) {
+    return MakeError(ErrorCode::kInvalidArgument, "point budget: min_distance must be finite and >= 0");
+  }
+  const bool thin = min_distance > 0.0f && params.method == BudgetMethod::kFarthestPoint && !cloud.empty();
+  if (!thin && (params.max_points == 0 || cloud.size() <= params.max_points)) return cloud;
   std::mt19937_64 rng(params.seed);
   if (params.method == BudgetMethod::kVoxelGrid) {
     const double leaf = LeafForCount(cloud, params.max_points, rng);
@@ -173,14 +179,16 @@ Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params) {
   // Farthest-point sampling over one representative point per voxel of a grid holding about
   // presample_factor x max_points voxels: bounded cost, and unlike a random presample it keeps
   // sparse thin parts.
+  // Without a budget (max_points 0) the thinning alone bounds nothing: the pool is the cloud.
+  const std::size_t budget = params.max_points == 0 ? cloud.size() : params.max_points;
   std::vector<std::size_t> pool = AllIndices(cloud.size());
-  const std::size_t pool_size = std::max<std::size_t>(params.max_points, params.max_points * params.presample_factor);
-  if (pool.size() > pool_size) {
+  const std::size_t pool_size = std::max<std::size_t>(budget, budget * params.presample_factor);
+  if (params.max_points != 0 && pool.size() > pool_size) {
     pool = Voxelise(cloud, pool, LeafForCount(cloud, pool_size, rng)).first;
     std::sort(pool.begin(), pool.end());
   }
-  if (pool.size() <= params.max_points) return Subset(cloud, pool);
-  return Subset(cloud, FarthestPoints(cloud, pool, params.max_points, rng));
+  if (!thin && pool.size() <= budget) return Subset(cloud, pool);
+  return Subset(cloud, FarthestPoints(cloud, pool, std::min(budget, pool.size()), rng, min_distance * min_distance));
 }
 
 }  // namespace gsh

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <system_error>
@@ -85,13 +86,23 @@ v1::PipelineConfig ToProto(const PipelineParams& p) {
   c.set_esf_seed(p.esf.seed);
   c.set_gfpfh_cells_across(p.gfpfh.cells_across);
   c.set_gfpfh_max_occupied_cells(p.gfpfh.max_occupied_cells);
+  c.set_spacing_scale(static_cast<int>(p.spacing.scale));
+  c.set_gsh_normalization(static_cast<int>(p.gsh.normalization));
+  c.set_gsh_range(static_cast<int>(p.gsh.range));
+  // Only where they mean something, so that an old configuration keeps its fingerprint.
+  if (p.spacing.scale == LocalScale::kObjectExtent) {
+    c.set_spacing_extent_divisions(p.spacing.extent_divisions);
+    c.set_spacing_resample_factor(p.spacing.resample_factor);
+  }
+  if (p.gsh.range != GshDistanceRange::kDiameter) c.set_gsh_range_extents(p.gsh.range_extents);
   return c;
 }
 
 Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   PipelineParams p;
   if (c.budget_method() < 0 || c.budget_method() > 1 || c.normal_orientation() < 0 || c.normal_orientation() > 2 ||
-      c.local_feature() < 0 || c.local_feature() > 1) {
+      c.local_feature() < 0 || c.local_feature() > 1 || c.spacing_scale() < 0 || c.spacing_scale() > 1 ||
+      c.gsh_normalization() < 0 || c.gsh_normalization() > 1 || c.gsh_range() < 0 || c.gsh_range() > 1) {
     return MakeError(ErrorCode::kDataLoss, "an enumerated pipeline parameter is out of range");
   }
   p.budget.max_points = c.budget_max_points();
@@ -129,6 +140,14 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   p.esf.seed = c.esf_seed();
   p.gfpfh.cells_across = c.gfpfh_cells_across();
   p.gfpfh.max_occupied_cells = c.gfpfh_max_occupied_cells();
+  p.spacing.scale = static_cast<LocalScale>(c.spacing_scale());
+  if (p.spacing.scale == LocalScale::kObjectExtent) {
+    p.spacing.extent_divisions = c.spacing_extent_divisions();
+    p.spacing.resample_factor = c.spacing_resample_factor();
+  }
+  p.gsh.normalization = static_cast<GshNormalization>(c.gsh_normalization());
+  p.gsh.range = static_cast<GshDistanceRange>(c.gsh_range());
+  if (p.gsh.range != GshDistanceRange::kDiameter) p.gsh.range_extents = c.gsh_range_extents();
   return p;
 }
 
@@ -264,6 +283,14 @@ Status ValidateBundle(const ModelBundle& bundle) {
   if (bundle.descriptors.size() > 1 && bundle.svm.kernel.block_sizes != blocks) {
     return invalid("the SVM's kernel blocks do not follow the descriptors' lengths");
   }
+  if (bundle.ood) {
+    const OodCalibration& o = *bundle.ood;
+    if (o.k < 1 || o.k > 100 || o.held_out.empty() || !std::is_sorted(o.held_out.begin(), o.held_out.end()) ||
+        !std::all_of(o.held_out.begin(), o.held_out.end(), [](float v) { return std::isfinite(v); }) ||
+        !(o.threshold > 0.0 && o.threshold <= 1.0)) {
+      return invalid("the out-of-distribution calibration is malformed (k, ascending finite scores, threshold in (0, 1])");
+    }
+  }
   if (static_cast<int>(bundle.classes.size()) != bundle.svm.num_classes) {
     return invalid(std::to_string(bundle.classes.size()) + " class names for " +
                    std::to_string(bundle.svm.num_classes) + " SVM classes");
@@ -292,6 +319,12 @@ std::string EncodeBundle(const ModelBundle& bundle) {
   *message.mutable_svm() = ToProto(bundle.svm);
   for (const auto& name : bundle.classes) message.add_classes(name);
   *message.mutable_summary() = ToProto(bundle.summary);
+  if (bundle.ood) {
+    auto* o = message.mutable_ood();
+    o->set_k(bundle.ood->k);
+    o->mutable_held_out()->Add(bundle.ood->held_out.begin(), bundle.ood->held_out.end());
+    o->set_threshold(bundle.ood->threshold);
+  }
 
   // Deterministic: map fields in key order, so the same bundle always gives the same bytes.
   std::string payload;
@@ -368,6 +401,10 @@ Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source
   bundle.svm = std::move(*svm);
   bundle.classes.assign(message.classes().begin(), message.classes().end());
   bundle.summary = FromProto(message.summary());
+  if (message.has_ood()) {
+    const auto& o = message.ood();
+    bundle.ood = OodCalibration{o.k(), {o.held_out().begin(), o.held_out().end()}, o.threshold()};
+  }
   if (auto ok = ValidateBundle(bundle); !ok) {
     return MakeError(ErrorCode::kInvalidArgument, where + ": inconsistent: " + ok.error().message);
   }

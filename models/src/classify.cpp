@@ -26,7 +26,18 @@ Result<std::vector<float>> FeatureVector(const PreparedCloud& prepared, std::spa
   return features;
 }
 
-Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop) {
+double OodScore(const OodCalibration& calibration, double similarity) {
+  const auto& h = calibration.held_out;
+  if (h.empty()) return 0.0;
+  const auto above = h.end() - std::upper_bound(h.begin(), h.end(), static_cast<float>(similarity));
+  return static_cast<double>(above) / static_cast<double>(h.size());
+}
+
+Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop,
+                                     const ClassifyOptions& options) {
+  if (!(options.unknown_threshold == 0.0 || (options.unknown_threshold > 0.0 && options.unknown_threshold <= 1.0))) {
+    return MakeError(ErrorCode::kInvalidArgument, "unknown_threshold must be 0 (the model's) or in (0, 1]");
+  }
   Classification out;
   const Codebook* codebook = bundle.codebook ? &*bundle.codebook : nullptr;
   // One preparation (budget, normals, local features, surface) serves every descriptor.
@@ -42,6 +53,13 @@ Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& clo
   const auto start = std::chrono::steady_clock::now();
   Result<std::vector<double>> probabilities = PredictProbabilities(bundle.svm, *features);
   if (!probabilities) return MakeError(probabilities.error().code, "svm: " + probabilities.error().message);
+  if (bundle.ood) {
+    Result<double> similarity = SupportSimilarity(bundle.svm, *features, bundle.ood->k);
+    if (!similarity) return MakeError(similarity.error().code, "svm: " + similarity.error().message);
+    out.ood_score = OodScore(*bundle.ood, *similarity);
+    const double threshold = options.unknown_threshold > 0.0 ? options.unknown_threshold : bundle.ood->threshold;
+    out.unknown = *out.ood_score > threshold;
+  }
   const std::chrono::duration<double, std::milli> elapsed = std::chrono::steady_clock::now() - start;
   out.diagnostics.stages.push_back({"svm", elapsed.count()});
   out.probabilities = std::move(*probabilities);

@@ -16,6 +16,7 @@
 #include "gsh/dataset.h"
 #include "gsh/evaluation.h"
 #include "gsh/training.h"
+#include "pipeline_flags.h"
 #include "progress_line.h"
 
 namespace {
@@ -39,6 +40,7 @@ struct Args {
   std::string model, data, views = "complete", out, protocol, descriptors = "gsh";
   int threads = 0, repeats = 3;
   std::uint64_t seed = 1;
+  gsh::PipelineFlags pipeline;
 };
 
 int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
@@ -196,6 +198,7 @@ int RunProtocols(const Args& args) {
   options.seed = args.seed;
   options.train.threads = args.threads;
   options.eval.threads = args.threads;
+  if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, options.train); !ok) return Fail(ok.error().message);
   const auto start = std::chrono::steady_clock::now();
   gsh::ProgressLine progress;
   auto reports = gsh::RunProtocols(*dataset, *protocols, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
@@ -255,6 +258,7 @@ int main(int argc, char** argv) {
   app.add_option("--seed", args.seed, "with --protocol: seed of the first split")->capture_default_str();
   app.add_option("--out", args.out, "report directory to write");
   app.add_option("--threads", args.threads, "worker threads (0 = all cores)")->capture_default_str();
+  gsh::AddPipelineFlags(app, args.pipeline);
   CLI11_PARSE(app, argc, argv);
   if (args.model.empty() == args.protocol.empty()) return Fail("give exactly one of --model and --protocol");
   return args.model.empty() ? RunProtocols(args) : EvaluateModel(args);

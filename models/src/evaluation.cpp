@@ -46,13 +46,12 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
   }
   Result<Mesh> mesh = LoadMesh(item.path);
   const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
-  if (options.views != ViewMode::kPartial) {
-    samples.push_back({"", mesh ? SampleSurface(*mesh, {.num_points = options.num_points, .seed = seed})
-                                : Result<Cloud>(std::unexpected(mesh.error()))});
-  }
+  // As the trainer's shared sampling: the complete cloud and the views are one dense sampling.
+  const Result<Cloud> dense =
+      mesh ? SampleSurface(*mesh, {.num_points = std::max(options.num_points, kDenseViewSamples), .seed = seed})
+           : Result<Cloud>(std::unexpected(mesh.error()));
+  if (options.views != ViewMode::kPartial) samples.push_back({"", dense});
   if (options.views == ViewMode::kComplete) return samples;
-  Result<Cloud> dense = mesh ? SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1})
-                             : Result<Cloud>(std::unexpected(mesh.error()));
   const std::vector<Viewpoint> all = PaperViewpoints();
   for (int v : viewpoints) {
     samples.push_back({"#view" + std::to_string(v),
@@ -579,8 +578,11 @@ std::vector<std::optional<std::vector<float>>> Describe(const std::vector<Sample
 }
 
 // Trains on one side of a split and tests on the other, from prepared samples.
+// codebook_train: the samples the codebook is pooled from (the training samples, or with
+// codebook_from_views every sample of the training objects).
 ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, const std::vector<SampleRef>& train,
-                    const std::vector<SampleRef>& test, const ProtocolOptions& options, int threads) {
+                    const std::vector<SampleRef>& codebook_train, const std::vector<SampleRef>& test,
+                    const ProtocolOptions& options, int threads) {
   ProtocolRun run;
   run.descriptor = kind;
   run.repeat = repeat;
@@ -592,9 +594,9 @@ ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, c
     return k == DescriptorKind::kGsh || k == DescriptorKind::kBow || k == DescriptorKind::kGfpfh;
   };
   if (std::any_of(kind.begin(), kind.end(), needs_codebook)) {
-    const std::size_t cap = models_detail::CodebookRowsPerSample(train.size(), train_options);
+    const std::size_t cap = models_detail::CodebookRowsPerSample(codebook_train.size(), train_options);
     std::vector<DescriptorMatrix> pooled;
-    for (const SampleRef& s : train) {
+    for (const SampleRef& s : codebook_train) {
       if (s.prepared != nullptr) pooled.push_back(models_detail::StrideRows(s.prepared->local_features, cap));
     }
     Result<Codebook> trained = models_detail::TrainCodebookOnRows(pooled, train_options, threads);
@@ -718,9 +720,13 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
           SamplesOf(split->train, indices(split->train), prepared, views.train_views, train_viewpoints);
       const std::vector<SampleRef> test =
           SamplesOf(split->test, indices(split->test), prepared, views.test_views, test_viewpoints);
+      const std::vector<SampleRef> codebook_train =
+          options.train.codebook_from_views
+              ? SamplesOf(split->train, indices(split->train), prepared, ViewMode::kBoth, {})
+              : train;
       for (const DescriptorSet& set : options.descriptors) {
         if (progress) progress({r, set, {"train and test", 0, 1}});
-        report.runs.push_back(RunOnce(set, r, seed, train, test, options, threads));
+        report.runs.push_back(RunOnce(set, r, seed, train, codebook_train, test, options, threads));
         if (progress) progress({r, set, {"train and test", 1, 1}});
       }
     }

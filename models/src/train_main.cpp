@@ -13,6 +13,7 @@
 #include "gsh/bundle.h"
 #include "gsh/dataset.h"
 #include "gsh/training.h"
+#include "pipeline_flags.h"
 #include "progress_line.h"
 
 namespace {
@@ -66,8 +67,15 @@ int main(int argc, char** argv) {
   app.add_flag("--with-codebook", options.always_codebook,
                "train the surface-type codebook even if --descriptor does not need it (the server can then "
                "compute gsh/bow/gfpfh descriptors on request)");
+  app.add_option("--unknown-threshold", options.unknown_threshold,
+                 "OOD score above which an answer is 'unknown' (the bundle's default; requests may override)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  gsh::PipelineFlags pipeline_flags;
+  gsh::AddPipelineFlags(app, pipeline_flags);
   CLI11_PARSE(app, argc, argv);
   if (!no_cache) options.cache_dir = cache_dir;
+  if (auto ok = gsh::ApplyPipelineFlags(pipeline_flags, options); !ok) return Fail(ok.error().message);
 
   auto kinds = gsh::ParseDescriptorList(descriptors);
   if (!kinds) return Fail(kinds.error().message);

@@ -10,6 +10,8 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <unordered_map>
+#include <limits>
 
 #include "gsh/classify.h"
 #include "gsh/feature_cache.h"
@@ -68,7 +70,8 @@ std::string JoinNames(const std::vector<DescriptorKind>& kinds, char separator) 
 // sampling (views, viewpoints, points, view parameters, seed) and every pipeline parameter.
 CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
   CacheKey key;
-  key.Add("gsh-sample/1");
+  key.Add("gsh-sample/2");
+  key.Add(static_cast<std::uint64_t>(options.shared_sampling));
   std::error_code ec;
   const std::filesystem::path canonical = std::filesystem::weakly_canonical(item.path, ec);
   key.Add((ec ? item.path : canonical).string());
@@ -106,8 +109,13 @@ bool AllFound(const std::vector<std::optional<DescriptorMatrix>>& found) {
   return std::all_of(found.begin(), found.end(), [](const auto& m) { return m.has_value(); });
 }
 
-Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& options, int threads,
+Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& train_options, int threads,
                                      const ProgressFn& progress, const FeatureCache& cache) {
+  TrainOptions options = train_options;
+  if (options.codebook_from_views) {
+    options.views = ViewMode::kBoth;
+    options.viewpoints = {};
+  }
   const std::vector<DatasetItem>& items = dataset.train;
   std::size_t total_slots = 0;
   for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options);
@@ -185,6 +193,9 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
   if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
   if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
+  if (!(options.unknown_threshold > 0.0 && options.unknown_threshold <= 1.0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "unknown_threshold must be in (0, 1]");
+  }
   const auto num_viewpoints = static_cast<int>(PaperViewpoints().size());
   for (int v : options.viewpoints) {
     if (v < 0 || v >= num_viewpoints) {
@@ -227,6 +238,16 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
   }
   const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
   std::size_t next = 0;
+  if (options.shared_sampling) {
+    const Result<Cloud> dense =
+        SampleSurface(*mesh, {.num_points = std::max(options.num_points, kDenseViewSamples), .seed = seed});
+    if (options.views != ViewMode::kPartial) slots[next++].cloud = dense;
+    if (options.views == ViewMode::kComplete) return slots;
+    for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
+      slots[next++].cloud = dense ? RenderPartialView(*dense, viewpoint, options.view_params) : std::unexpected(dense.error());
+    }
+    return slots;
+  }
   if (options.views != ViewMode::kPartial) {
     slots[next++].cloud = SampleSurface(*mesh, {.num_points = options.num_points, .seed = seed});
   }
@@ -304,6 +325,32 @@ Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features,
   Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, params);
   if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
   return svm;
+}
+
+Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
+                                    std::span<const int> groups, int threads, const ProgressFn& progress) {
+  const auto bytes = [](const std::vector<float>& v) {
+    return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+  };
+  std::unordered_map<std::string, int> group_of;
+  for (std::size_t i = 0; i < features.size(); ++i) group_of.emplace(bytes(features[i]), groups[i]);
+  std::vector<int> sv_group(svm.support_vectors.size(), -1);
+  for (std::size_t j = 0; j < sv_group.size(); ++j) {
+    if (auto it = group_of.find(bytes(svm.support_vectors[j])); it != group_of.end()) sv_group[j] = it->second;
+  }
+  OodCalibration calibration;
+  std::vector<float> similarity(features.size(), std::numeric_limits<float>::quiet_NaN());
+  ParallelFor(features.size(), threads, "calibration", progress, [&](std::size_t i) {
+    std::vector<std::uint8_t> excluded(sv_group.size());
+    for (std::size_t j = 0; j < sv_group.size(); ++j) excluded[j] = sv_group[j] == groups[i] ? 1 : 0;
+    Result<double> s = SupportSimilarity(svm, features[i], calibration.k, excluded);
+    if (s) similarity[i] = static_cast<float>(*s);
+  });
+  std::erase_if(similarity, [](float v) { return !std::isfinite(v); });
+  if (similarity.empty()) return MakeError(ErrorCode::kFailedPrecondition, "OOD calibration: no held-out similarity");
+  std::sort(similarity.begin(), similarity.end());
+  calibration.held_out = std::move(similarity);
+  return calibration;
 }
 
 }  // namespace models_detail
@@ -390,6 +437,10 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
 
   Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, options, codebook_ptr, threads);
   if (!svm) return std::unexpected(svm.error());
+  Result<OodCalibration> ood = models_detail::CalibrateOod(svm->model, features, groups, threads, progress);
+  if (!ood) return std::unexpected(ood.error());
+  ood->threshold = options.unknown_threshold;
+  bundle.ood = std::move(*ood);
 
   const GridPointScore& best = svm->report.grid[svm->report.chosen];
   double variance = 0.0;

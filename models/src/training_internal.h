@@ -6,6 +6,7 @@
 #include <span>
 #include <vector>
 
+#include "gsh/bundle.h"
 #include "gsh/classifier.h"
 #include "gsh/codebook.h"
 #include "gsh/training.h"
@@ -36,5 +37,11 @@ Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, c
 Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features, std::span<const int> labels,
                                    std::span<const int> groups, const TrainOptions& options,
                                    const Codebook* codebook, int threads);
+
+// The OOD calibration of a trained SVM: every training sample's SupportSimilarity against the
+// support vectors of other objects (a support vector is matched to its sample by value), so the
+// scores are those of objects the model has not seen, as a query's will be.
+Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
+                                    std::span<const int> groups, int threads, const ProgressFn& progress = {});
 
 }  // namespace gsh::models_detail

@@ -58,9 +58,15 @@ Result<ClassifyJob> PrepareClassify(const ModelBundle& bundle, const v1::Classif
                                                       "; it must be 0 (all classes) up to the model's " +
                                                       std::to_string(classes) + " classes");
   }
+  const double threshold = request.unknown_threshold();
+  if (!(threshold == 0.0 || (threshold > 0.0 && threshold <= 1.0))) {
+    return MakeError(ErrorCode::kInvalidArgument, "unknown_threshold is " + Number(threshold) +
+                                                      "; it must be 0 (the model's) or in (0, 1]");
+  }
   Result<Cloud> cloud = rpc::CloudFromProto(request.cloud(), max_points);
   if (!cloud) return std::unexpected(cloud.error());
-  return ClassifyJob{std::move(*cloud), request.top_k() == 0 ? classes : request.top_k(), request.client_tag()};
+  return ClassifyJob{std::move(*cloud), request.top_k() == 0 ? classes : request.top_k(), request.client_tag(),
+                     threshold};
 }
 
 Result<DescriptorKind> ResolveDescriptorKind(const ModelBundle& bundle, int proto_kind) {
@@ -90,8 +96,10 @@ Result<DescribeJob> PrepareDescribe(const ModelBundle& bundle, const v1::Compute
 
 Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const StopCheck& stop,
                    v1::ClassifyCloudResponse* out) {
-  Result<Classification> c = ClassifyCloud(bundle, job.cloud, stop);
+  Result<Classification> c = ClassifyCloud(bundle, job.cloud, stop, {.unknown_threshold = job.unknown_threshold});
   if (!c) return std::unexpected(c.error());
+  if (c->ood_score) out->set_ood_score(*c->ood_score);
+  out->set_unknown(c->unknown);
   const std::size_t k = std::min(static_cast<std::size_t>(job.top_k), c->ranking.size());
   for (std::size_t i = 0; i < k; ++i) {
     const auto label = static_cast<std::size_t>(c->ranking[i]);
@@ -134,6 +142,15 @@ void FillModelInfo(const ModelBundle& bundle, const ServiceLimits& limits, v1::G
   params["local_feature"] = p.local_feature == LocalFeature::kFpfh ? "fpfh" : "rsd";
   params["weighted_geodesics"] = p.weighted_geodesics ? "true" : "false";
   params["spacing_neighbor_rank"] = std::to_string(p.spacing.neighbor_rank);
+  params["local_scale"] = p.spacing.scale == LocalScale::kObjectExtent ? "object_extent" : "point_spacing";
+  if (p.spacing.scale == LocalScale::kObjectExtent) {
+    params["extent_divisions"] = Number(p.spacing.extent_divisions);
+    params["resample_factor"] = Number(p.spacing.resample_factor);
+  }
+  params["gsh_normalization"] = p.gsh.normalization == GshNormalization::kJoint ? "joint" : "per_row";
+  params["gsh_range"] = p.gsh.range == GshDistanceRange::kDiameter ? "diameter" : "extent";
+  if (p.gsh.range != GshDistanceRange::kDiameter) params["gsh_range_extents"] = Number(p.gsh.range_extents);
+  params["unknown_threshold"] = bundle.ood ? Number(bundle.ood->threshold) : "none (no OOD calibration)";
   params["normal_radius_factor"] = Number(p.normals.radius_factor);
   params["fpfh_radius_factor"] = Number(p.fpfh.radius_factor);
   params["surface_search_radius_factor"] = Number(p.surface.search_radius_factor);

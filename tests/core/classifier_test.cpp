@@ -328,6 +328,36 @@ TEST_F(Classifier, LearnsSeparableHistogramsAndGeneralisesToUnseenObjects) {
   EXPECT_GE(agree / n, 0.9);
 }
 
+TEST_F(Classifier, SupportSimilarityIsHighForTrainedKindsAndLowForOthers) {
+  const Dataset train = MakeData({}, 3, 4);
+  DataShape test_shape;
+  test_shape.objects_per_class = 4;
+  test_shape.first_group = 1000;
+  const Dataset known = MakeData(test_shape, 3, 5);      // same prototypes, new objects
+  const Dataset unknown = MakeData(test_shape, 77, 6);   // prototypes the model never saw
+  auto model = TrainSvm(train.features, train.labels, train.groups);
+  ASSERT_TRUE(model) << model.error().message;
+  // K(x, x) = 1: a support vector is its own nearest neighbour.
+  EXPECT_DOUBLE_EQ(SupportSimilarity(*model, model->support_vectors.front(), 1).value(), 1.0);
+  const auto mean = [&](const Dataset& d) {
+    double sum = 0.0;
+    for (const auto& f : d.features) sum += SupportSimilarity(*model, f).value();
+    return sum / static_cast<double>(d.features.size());
+  };
+  const double known_mean = mean(known), unknown_mean = mean(unknown);
+  EXPECT_GT(known_mean, unknown_mean + 0.1) << known_mean << " vs " << unknown_mean;
+  // Excluding the support vector itself lowers its k = 1 similarity below 1.
+  std::vector<std::uint8_t> excluded(model->support_vectors.size(), 0);
+  excluded[0] = 1;
+  EXPECT_LT(SupportSimilarity(*model, model->support_vectors.front(), 1, excluded).value(), 1.0);
+  std::fill(excluded.begin(), excluded.end(), 1);
+  EXPECT_EQ(SupportSimilarity(*model, known.features[0], 3, excluded).error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_EQ(SupportSimilarity(*model, known.features[0], 0).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(SupportSimilarity(*model, known.features[0], 3, std::vector<std::uint8_t>(2)).error().code,
+            ErrorCode::kInvalidArgument);
+  EXPECT_FALSE(SupportSimilarity(*model, std::vector<float>(3, 0.1f)));  // wrong dimension
+}
+
 TEST_F(Classifier, TwoBlockKernelTrains) {
   DataShape shape;
   shape.dims = 24;

@@ -205,6 +205,47 @@ TEST(EstimatePointSpacing, ScalesLinearly) {
   }
 }
 
+TEST(EstimateObjectExtent, InvariantToMotionAndOrderProportionalToScale) {
+  const Cloud cloud = test::MakeCylinder(kPoints);  // radius 0.5, height 2: the height is the extent
+  const float base = EstimateObjectExtent(cloud).value();
+  EXPECT_NEAR(base, 2.0f, 0.1f);  // the 1st-99th percentile span of a uniform 2-unit height
+  const Cloud moved = test::Permuted(test::Transformed(cloud, test::RandomRotation(3), Eigen::Vector3f(5, -2, 7)),
+                                     test::RandomPermutation(kPoints, 4));
+  EXPECT_NEAR(EstimateObjectExtent(moved).value() / base, 1.0f, 1e-4f);
+  for (const float scale : {1e-4f, 1e4f}) {
+    EXPECT_NEAR(EstimateObjectExtent(test::Scaled(cloud, scale)).value() / (base * scale), 1.0f, 1e-4f) << scale;
+  }
+}
+
+TEST(EstimateObjectExtent, AViewKeepsTheExtentOfTheObjectAndDensityDoesNotMoveIt) {
+  // Unlike the point spacing, which follows the point count, the extent is a property of the
+  // object: a view of half an ellipsoid and a dense or sparse sampling of it give nearly one value.
+  const Eigen::Vector3f radii(1.0f, 0.7f, 0.5f);
+  const Cloud whole = test::MakeEllipsoidView(4000, radii, Eigen::Vector3f::UnitZ(), 1);
+  Cloud complete = whole;
+  const Cloud other_side = test::MakeEllipsoidView(4000, radii, -Eigen::Vector3f::UnitZ(), 2);
+  complete = test::Concatenated(whole, other_side);
+  const float full = EstimateObjectExtent(complete).value();
+  EXPECT_NEAR(EstimateObjectExtent(whole).value() / full, 1.0f, 0.03f);
+  EXPECT_NEAR(EstimateObjectExtent(test::MakeEllipsoidView(500, radii)).value() / full, 1.0f, 0.03f);
+  const float dense_spacing = EstimatePointSpacing(complete).value();
+  const float sparse_spacing = EstimatePointSpacing(test::MakeEllipsoidView(500, radii)).value();
+  EXPECT_GT(sparse_spacing / dense_spacing, 2.0f);
+}
+
+TEST(EstimateLocalScale, TheModeChoosesSpacingOrExtentOverDivisions) {
+  const Cloud cloud = test::MakeTorus(kPoints);
+  const SpacingParams spacing{.scale = LocalScale::kPointSpacing};
+  EXPECT_EQ(EstimateLocalScale(cloud, spacing).value(), EstimatePointSpacing(cloud).value());
+  const SpacingParams extent{.scale = LocalScale::kObjectExtent, .extent_divisions = 20.0f};
+  EXPECT_FLOAT_EQ(EstimateLocalScale(cloud, extent).value(), EstimateObjectExtent(cloud).value() / 20.0f);
+  ExpectError(EstimateLocalScale(Cloud{{Eigen::Vector3f(1, 2, 3), Eigen::Vector3f(1, 2, 3)}}, extent),
+              ErrorCode::kFailedPrecondition);
+  ExpectError(EstimateLocalScale(Cloud{}, extent), ErrorCode::kInvalidArgument);
+  ExpectError(EstimateLocalScale(cloud, SpacingParams{.extent_divisions = 1.0f}), ErrorCode::kInvalidArgument);
+  ExpectError(EstimateLocalScale(cloud, SpacingParams{.resample_factor = -1.0f}), ErrorCode::kInvalidArgument);
+}
+
 TEST(EstimatePointSpacing, IgnoresExactDuplicates) {
   const Cloud cloud = test::MakeCylinder(kPoints);
   Cloud doubled = test::Concatenated(cloud, cloud);

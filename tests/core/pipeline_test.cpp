@@ -48,21 +48,67 @@ TEST_F(PipelineTest, GshShapeAndRowSums) {
   ASSERT_EQ(d.rows, NumTypePairs(7));  // 28 type pairs
   ASSERT_EQ(d.cols, 10);
   ASSERT_EQ(d.values.size(), 280u);
+  // Joint normalisation (the default): the whole matrix sums to 1.
   int populated = 0;
   for (int r = 0; r < d.rows; ++r) {
-    const float sum = std::accumulate(d.values.begin() + r * d.cols, d.values.begin() + (r + 1) * d.cols, 0.0f);
-    ASSERT_TRUE(std::abs(sum - 1.0f) < 1e-5f || sum == 0.0f) << "row " << r << " sums to " << sum;
-    populated += sum > 0.0f;
+    populated += std::accumulate(d.values.begin() + r * d.cols, d.values.begin() + (r + 1) * d.cols, 0.0f) > 0.0f;
   }
   EXPECT_GT(populated, 1);
-  EXPECT_EQ(d.labels.size(), 2000u);
-  EXPECT_EQ(d.diagnostics.points_used, 2000u);
+  EXPECT_NEAR(std::accumulate(d.values.begin(), d.values.end(), 0.0f), 1.0f, 1e-4f);
+  // The object-extent scale thins the 2000 points to about one point per 0.65 scales.
+  EXPECT_EQ(d.diagnostics.points_in, 2000u);
+  EXPECT_EQ(d.labels.size(), d.diagnostics.points_used);
+  EXPECT_GT(d.diagnostics.points_used, 500u);
+  EXPECT_LT(d.diagnostics.points_used, 2000u);
   EXPECT_GT(d.diagnostics.max_geodesic_hops, 5);
-  EXPECT_GT(d.diagnostics.surface.triangles, 1000);
+  EXPECT_GT(d.diagnostics.surface.triangles, 500);
   std::vector<std::string> stages;
   for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
+  EXPECT_EQ(stages, (std::vector<std::string>{"spacing", "budget", "normals", "local_features", "triangulate",
+                                              "surface_graph", "assign", "geodesics", "gsh"}));
+
+  // The point-spacing scale (bundles made before) keeps every point and measures the spacing
+  // after the budget.
+  PipelineParams legacy;
+  legacy.spacing.scale = LocalScale::kPointSpacing;
+  legacy.gsh.normalization = GshNormalization::kPerRow;
+  legacy.gsh.range = GshDistanceRange::kDiameter;
+  const Descriptor old = Compute(MakeTorus(2000), DescriptorKind::kGsh, legacy);
+  EXPECT_EQ(old.labels.size(), 2000u);
+  for (int r = 0; r < old.rows; ++r) {  // per row: each row sums to 1, or 0 for an absent pair
+    const float sum =
+        std::accumulate(old.values.begin() + r * old.cols, old.values.begin() + (r + 1) * old.cols, 0.0f);
+    ASSERT_TRUE(std::abs(sum - 1.0f) < 1e-5f || sum == 0.0f) << "row " << r << " sums to " << sum;
+  }
+  stages.clear();
+  for (const auto& s : old.diagnostics.stages) stages.push_back(s.stage);
   EXPECT_EQ(stages, (std::vector<std::string>{"budget", "spacing", "normals", "local_features", "triangulate",
                                               "surface_graph", "assign", "geodesics", "gsh"}));
+}
+
+TEST_F(PipelineTest, TheExtentScaleGivesOneDensityAndOneScaleForDenseAndSparseSamplings) {
+  // A sensor may send 8000 points of an object or 2500: at the object-extent scale both become
+  // the same cloud density (~1000 points at 15 divisions) and the same radii, so their
+  // descriptors agree far better than under the point-spacing scale, where the radii follow
+  // the point count.
+  const Cloud dense = MakeTorus(8000, 1.0f, 0.3f, 1);
+  const Cloud sparse = MakeTorus(2500, 1.0f, 0.3f, 2);
+  PipelineParams extent;
+  extent.budget.max_points = 4000;
+  extent.spacing.extent_divisions = 15.0f;
+  PipelineParams legacy = extent;
+  legacy.spacing.scale = LocalScale::kPointSpacing;
+  legacy.gsh.range = GshDistanceRange::kDiameter;
+  const Descriptor a = Compute(dense, DescriptorKind::kBow, extent);
+  const Descriptor b = Compute(sparse, DescriptorKind::kBow, extent);
+  EXPECT_NEAR(a.diagnostics.spacing / b.diagnostics.spacing, 1.0f, 0.03f);
+  // Farthest-point sampling from more candidates fills a little more densely.
+  EXPECT_NEAR(static_cast<double>(a.diagnostics.points_used) / static_cast<double>(b.diagnostics.points_used), 1.0,
+              0.2);
+  const Descriptor old_a = Compute(dense, DescriptorKind::kBow, legacy);
+  const Descriptor old_b = Compute(sparse, DescriptorKind::kBow, legacy);
+  EXPECT_GT(old_b.diagnostics.spacing / old_a.diagnostics.spacing, 1.15f);  // 2500 points against 4000
+  EXPECT_LT(L1(a.values, b.values), L1(old_a.values, old_b.values));
 }
 
 TEST_F(PipelineTest, EveryKindGivesAFiniteDescriptorOfItsSize) {

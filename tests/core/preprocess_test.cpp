@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "gsh/sampling.h"
+#include "support/synthetic_shapes.h"
 
 namespace gsh {
 namespace {
@@ -129,6 +130,28 @@ TEST(SampleSurface, RejectsBadMeshes) {
   nan.vertices[2].x() = std::numeric_limits<float>::quiet_NaN();
   EXPECT_FALSE(SampleSurface(nan));
   EXPECT_FALSE(SampleSurface(UnitSquare(), {.num_points = 0}));
+}
+
+TEST(ReduceToBudget, ThinningToADistanceGivesOneDensityWhateverTheInputs) {
+  // Two samplings of one sphere, 8000 and 3000 points: thinned to one minimum distance they
+  // come out at nearly the same count, every pair at least that far apart.
+  const float min_distance = 0.12f;
+  const Cloud dense = test::MakeSphere(8000);
+  const Cloud sparse = test::MakeSphere(3000);
+  const BudgetParams params{.max_points = 4000};
+  const Cloud a = ReduceToBudget(dense, params, min_distance).value();
+  const Cloud b = ReduceToBudget(sparse, params, min_distance).value();
+  EXPECT_LT(a.size(), 3000u);
+  EXPECT_NEAR(static_cast<double>(a.size()) / static_cast<double>(b.size()), 1.0, 0.1);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    for (std::size_t j = i + 1; j < a.size(); ++j) ASSERT_GE((a.points[i] - a.points[j]).norm(), min_distance * 0.999f);
+  }
+  // The budget still caps, and a cloud already sparser than the distance is kept whole.
+  EXPECT_EQ(ReduceToBudget(dense, {.max_points = 100}, min_distance)->size(), 100u);
+  EXPECT_EQ(ReduceToBudget(test::MakeSphere(50), params, min_distance)->size(), 50u);
+  EXPECT_EQ(ReduceToBudget(dense, {.max_points = 0}, min_distance)->size(), a.size());
+  EXPECT_FALSE(ReduceToBudget(dense, params, -1.0f));
+  EXPECT_FALSE(ReduceToBudget(dense, params, std::numeric_limits<float>::quiet_NaN()));
 }
 
 }  // namespace

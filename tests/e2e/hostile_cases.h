@@ -174,6 +174,16 @@ inline std::vector<HostileCase> HostileCases() {
     c.also_describe = false;
     cases.push_back(std::move(c));
   }
+  for (double threshold : {-0.5, 2.0}) {
+    HostileCase c;
+    c.name = threshold < 0 ? "NegativeUnknownThreshold" : "UnknownThresholdOverOne";
+    c.description = "unknown_threshold = " + std::string(threshold < 0 ? "-0.5" : "2");
+    *c.classify.mutable_cloud() = SphereCloud(1200);
+    c.classify.set_unknown_threshold(threshold);
+    c.message_has = {"unknown_threshold", threshold < 0 ? "-0.5" : "2"};
+    c.also_describe = false;
+    cases.push_back(std::move(c));
+  }
   return cases;
 }
 

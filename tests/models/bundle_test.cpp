@@ -67,6 +67,66 @@ TEST(Bundle, RoundTripKeepsEverything) {
   EXPECT_EQ(*PredictProbabilities(decoded->svm, sv), *PredictProbabilities(original.svm, sv));
 }
 
+TEST(Bundle, TheViewConsistentPipelineChoicesRoundTrip) {
+  ModelBundle original = SmallBundle();
+  original.pipeline.spacing.scale = LocalScale::kObjectExtent;
+  original.pipeline.spacing.extent_divisions = 27.0f;
+  original.pipeline.spacing.resample_factor = 0.7f;
+  original.pipeline.gsh.normalization = GshNormalization::kJoint;
+  original.pipeline.gsh.range = GshDistanceRange::kExtent;
+  original.pipeline.gsh.range_extents = 1.25f;
+  auto decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  const PipelineParams& p = decoded->pipeline;
+  EXPECT_EQ(p.spacing.scale, LocalScale::kObjectExtent);
+  EXPECT_EQ(p.spacing.extent_divisions, 27.0f);
+  EXPECT_EQ(p.spacing.resample_factor, 0.7f);
+  EXPECT_EQ(p.gsh.normalization, GshNormalization::kJoint);
+  EXPECT_EQ(p.gsh.range, GshDistanceRange::kExtent);
+  EXPECT_EQ(p.gsh.range_extents, 1.25f);
+  EXPECT_EQ(PipelineFingerprint(p), PipelineFingerprint(original.pipeline));
+}
+
+TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
+  // Bundles written before the object-extent scale carry none of its fields (proto3 writes no
+  // zero): they must decode to the point-spacing scale, per-row normalisation and the diameter
+  // range, and their fingerprint (the feature cache's key) must not move.
+  ModelBundle legacy = SmallBundle();
+  legacy.pipeline.spacing.scale = LocalScale::kPointSpacing;
+  legacy.pipeline.gsh.normalization = GshNormalization::kPerRow;
+  legacy.pipeline.gsh.range = GshDistanceRange::kDiameter;
+  legacy.pipeline.spacing.extent_divisions = 99.0f;  // meaningless here: not written
+  const std::string bytes = EncodeBundle(legacy);
+  auto decoded = DecodeBundle(bytes);
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->pipeline.spacing.scale, LocalScale::kPointSpacing);
+  EXPECT_EQ(decoded->pipeline.gsh.normalization, GshNormalization::kPerRow);
+  EXPECT_EQ(decoded->pipeline.gsh.range, GshDistanceRange::kDiameter);
+  EXPECT_EQ(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(legacy.pipeline));
+  ModelBundle extent = legacy;
+  extent.pipeline.spacing.scale = LocalScale::kObjectExtent;
+  EXPECT_GT(EncodeBundle(extent).size(), bytes.size());  // the new fields are there only when used
+}
+
+TEST(Bundle, TheOodCalibrationRoundTripsAndAMalformedOneIsRefused) {
+  ModelBundle original = SmallBundle();
+  original.ood = OodCalibration{3, {0.1f, 0.5f, 0.9f}, 0.9};
+  auto decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  ASSERT_TRUE(decoded->ood);
+  EXPECT_EQ(decoded->ood->k, 3);
+  EXPECT_EQ(decoded->ood->held_out, original.ood->held_out);
+  EXPECT_EQ(decoded->ood->threshold, 0.9);
+  EXPECT_FALSE(DecodeBundle(EncodeBundle(SmallBundle()))->ood);  // absent stays absent
+  for (const OodCalibration& bad : {OodCalibration{0, {0.1f}, 0.9}, OodCalibration{3, {}, 0.9},
+                                    OodCalibration{3, {0.5f, 0.1f}, 0.9}, OodCalibration{3, {0.1f}, 0.0},
+                                    OodCalibration{3, {0.1f}, 1.5}}) {
+    ModelBundle b = SmallBundle();
+    b.ood = bad;
+    EXPECT_FALSE(ValidateBundle(b));
+  }
+}
+
 TEST(Bundle, FileRoundTripAndMissingFile) {
   const auto path = std::filesystem::temp_directory_path() / "gsh-bundle-test.gshm";
   ASSERT_TRUE(WriteBundle(SmallBundle(), path));

@@ -21,7 +21,7 @@ namespace gsh::test {
 
 namespace fs = std::filesystem;
 
-// Training options small enough for unit tests: complete clouds of 600 points, n_C = 5, B = 6,
+// Training options small enough for unit tests: complete clouds thinned to ~500 points, n_C = 5, B = 6,
 // a 3 x 3 grid and 2 folds.
 inline TrainOptions SmallOptions() {
   TrainOptions options;
@@ -29,6 +29,7 @@ inline TrainOptions SmallOptions() {
   options.num_points = 600;
   options.codebook.num_types = 5;
   options.pipeline.gsh.num_bins = 6;
+  options.pipeline.spacing.extent_divisions = 20.0f;  // ~500 points a complete cloud after thinning
   options.svm.c_grid = {1.0, 10.0, 100.0};
   options.svm.gamma_factor_grid = {0.5, 1.0, 2.0};
   options.svm.folds = 2;

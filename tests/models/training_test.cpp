@@ -1,11 +1,16 @@
 #include "gsh/training.h"
+#include "gsh/classify.h"
+#include "training_internal.h"
 
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
+#include <limits>
 #include <random>
+#include <set>
+#include <tuple>
 
 #include <unistd.h>
 
@@ -108,6 +113,99 @@ TEST(ParseTest, DescriptorListsAndViews) {
   EXPECT_FALSE(ParseViewMode("some"));
 }
 
+TEST(MakeSamplesTest, ViewsAreSubsetsOfTheCompleteSamplingAsInThePaper) {
+  // Sec. V.A: a partial view is "a subset of points of the complete model that are visible".
+  // With the shared sampling every view's points (translated back from the camera frame) are
+  // points of the complete cloud; with the separate one (models made before) they are not.
+  TempDir dir;
+  WriteDataset(dir.path(), 1, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.views = ViewMode::kBoth;
+  options.view_params.sensor_frame = false;  // the views stay in the mesh's frame
+  for (const bool shared : {true, false}) {
+    options.shared_sampling = shared;
+    const std::vector<models_detail::Slot> slots = models_detail::MakeSamples(dataset->train.front(), 0, options);
+    ASSERT_EQ(slots.size(), 9u);
+    ASSERT_TRUE(slots[0].cloud) << slots[0].cloud.error().message;
+    const Cloud& complete = *slots[0].cloud;
+    EXPECT_EQ(complete.size(), shared ? kDenseViewSamples : options.num_points);
+    std::set<std::tuple<float, float, float>> points;
+    for (const auto& p : complete.points) points.emplace(p.x(), p.y(), p.z());
+    for (std::size_t v = 1; v < slots.size(); ++v) {
+      ASSERT_TRUE(slots[v].cloud) << slots[v].cloud.error().message;
+      std::size_t found = 0;
+      for (const auto& p : slots[v].cloud->points) found += points.count({p.x(), p.y(), p.z()});
+      if (shared) {
+        EXPECT_EQ(found, slots[v].cloud->size()) << "view " << v;
+        EXPECT_LT(slots[v].cloud->size(), complete.size() * 3 / 4) << "view " << v;
+      } else {
+        EXPECT_EQ(found, 0u) << "view " << v;
+      }
+    }
+  }
+}
+
+TEST(OodTest, ScoresAreRanksAmongHeldOutSamples) {
+  const OodCalibration calibration{3, {0.1f, 0.2f, 0.3f, 0.4f}, 0.95};
+  EXPECT_EQ(OodScore(calibration, 0.5), 0.0);   // more typical than every held-out sample
+  EXPECT_EQ(OodScore(calibration, 0.25), 0.5);  // two of four are more typical
+  EXPECT_EQ(OodScore(calibration, 0.3), 0.25);  // ties count as typical as this one
+  EXPECT_EQ(OodScore(calibration, 0.0), 1.0);   // less typical than all
+}
+
+TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
+  // Train on boxes and cylinders only; spheres are of no trained class.
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 6, 21);
+  fs::remove_all(dir.path() / "sphere");
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  Result<ModelBundle> bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  ASSERT_TRUE(bundle->ood);
+  std::mt19937 rng(4321);
+  double known = 0.0, unknown = 0.0;
+  for (int round = 0; round < 4; ++round) {
+    for (int c : {0, 1, 2}) {
+      // Sampled as the trainer samples a mesh, so only the shape differs from training.
+      Result<Cloud> cloud = SampleSurface(RandomShape(c, rng), {.num_points = kDenseViewSamples,
+                                                                 .seed = 5u + static_cast<unsigned>(round)});
+      ASSERT_TRUE(cloud);
+      Result<Classification> result = ClassifyCloud(*bundle, *cloud);
+      ASSERT_TRUE(result) << result.error().message;
+      ASSERT_TRUE(result->ood_score);
+      EXPECT_GE(*result->ood_score, 0.0);
+      EXPECT_LE(*result->ood_score, 1.0);
+      (c == 2 ? unknown : known) += *result->ood_score / (c == 2 ? 4.0 : 8.0);
+      // A threshold of 1 never flags; the unknown flag follows the score.
+      Result<Classification> lenient = ClassifyCloud(*bundle, *cloud, {}, {.unknown_threshold = 1.0});
+      ASSERT_TRUE(lenient);
+      EXPECT_FALSE(lenient->unknown);
+      EXPECT_EQ(result->unknown, *result->ood_score > 0.95);
+    }
+  }
+  EXPECT_GT(unknown, known + 0.2) << "mean OOD score of spheres " << unknown << ", of boxes and cylinders " << known;
+  Result<Cloud> cloud = SampleSurface(RandomShape(0, rng), {.num_points = 600, .seed = 1});
+  ASSERT_TRUE(cloud);
+  for (double bad : {-0.1, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    Result<Classification> refused = ClassifyCloud(*bundle, *cloud, {}, {.unknown_threshold = bad});
+    ASSERT_FALSE(refused);
+    EXPECT_EQ(refused.error().code, ErrorCode::kInvalidArgument);
+  }
+  // A bundle without calibration (made before) gives no score and never `unknown`.
+  ModelBundle old = *bundle;
+  old.ood.reset();
+  Result<Classification> plain = ClassifyCloud(old, *cloud);
+  ASSERT_TRUE(plain);
+  EXPECT_FALSE(plain->ood_score);
+  EXPECT_FALSE(plain->unknown);
+}
+
 TEST(TrainModelTest, SyntheticShapesClassifyHeldOutObjects) {
   SilenceLibsvmOutput();
   TempDir dir;
@@ -121,7 +219,12 @@ TEST(TrainModelTest, SyntheticShapesClassifyHeldOutObjects) {
   ASSERT_TRUE(bundle) << bundle.error().message;
   std::cout << "training took " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
             << " s, CV accuracy " << bundle->summary.cv_accuracy << "\n";
-  EXPECT_EQ(calls, 2 * dataset->train.size());  // local features, then descriptors
+  // Local features and descriptors per object, then the OOD calibration per sample (one each).
+  EXPECT_EQ(calls, 3 * dataset->train.size());
+  ASSERT_TRUE(bundle->ood);
+  EXPECT_EQ(bundle->ood->held_out.size(), dataset->train.size());
+  EXPECT_TRUE(std::is_sorted(bundle->ood->held_out.begin(), bundle->ood->held_out.end()));
+  EXPECT_EQ(bundle->ood->threshold, 0.95);
   EXPECT_TRUE(ValidateBundle(*bundle));
   EXPECT_EQ(bundle->classes, kClasses);
   ASSERT_TRUE(bundle->codebook);

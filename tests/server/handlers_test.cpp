@@ -40,6 +40,23 @@ TEST(Handlers, TopKIsCheckedBeforeTheCloud) {
   EXPECT_EQ(PrepareClassify(*bundle, ClassifyRequest(2), 1000)->top_k, 2);
 }
 
+TEST(Handlers, TheUnknownThresholdIsCheckedAndCarried) {
+  const auto bundle = test::TestBundle();
+  for (double bad : {-0.1, 1.01, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    v1::ClassifyCloudRequest request = ClassifyRequest(0);
+    request.set_unknown_threshold(bad);
+    auto job = PrepareClassify(*bundle, request, 1000);
+    ASSERT_FALSE(job) << bad;
+    EXPECT_EQ(job.error().code, ErrorCode::kInvalidArgument);
+    EXPECT_NE(job.error().message.find("unknown_threshold"), std::string::npos) << job.error().message;
+  }
+  v1::ClassifyCloudRequest request = ClassifyRequest(0);
+  request.set_unknown_threshold(0.5);
+  auto job = PrepareClassify(*bundle, request, 1000);
+  ASSERT_TRUE(job) << job.error().message;
+  EXPECT_EQ(job->unknown_threshold, 0.5);
+}
+
 TEST(Handlers, MaxPointsIsEnforced) {
   auto job = PrepareClassify(*test::TestBundle(), ClassifyRequest(0), 319);
   ASSERT_FALSE(job);

@@ -69,6 +69,10 @@ TEST_F(ServerTest, ClassifyReturnsEveryClassBestFirstWithScoresSummingToOne) {
   EXPECT_EQ(response.labels(0).label(), "sphere");
   EXPECT_EQ(response.model_id(), "server-test-model");
   EXPECT_EQ(response.client_tag(), "my-tag");
+  ASSERT_TRUE(response.has_ood_score());  // the test bundle carries an OOD calibration
+  EXPECT_GE(response.ood_score(), 0.0);
+  EXPECT_LE(response.ood_score(), 1.0);
+  EXPECT_EQ(response.unknown(), response.ood_score() > 0.95);
   const v1::Diagnostics& d = response.diagnostics();
   EXPECT_EQ(d.points_received(), 320u);
   EXPECT_EQ(d.points_used(), 300u);

@@ -77,6 +77,15 @@ inline ModelBundle MakeTestBundle(std::vector<DescriptorKind> descriptors, std::
   auto svm = TrainSvm(features, labels, groups, params);
   EXPECT_TRUE(svm) << svm.error().message;
   b.svm = *svm;
+  // The OOD calibration as the trainer makes it: each sample against the other samples' support vectors.
+  OodCalibration ood;
+  for (const std::vector<float>& f : features) {
+    std::vector<std::uint8_t> excluded;
+    for (const auto& sv : b.svm.support_vectors) excluded.push_back(sv == f ? 1 : 0);
+    ood.held_out.push_back(static_cast<float>(SupportSimilarity(b.svm, f, ood.k, excluded).value()));
+  }
+  std::sort(ood.held_out.begin(), ood.held_out.end());
+  b.ood = std::move(ood);
   b.classes = {"sphere", "box", "cylinder"};
   b.summary.command_line = "test_server.h MakeTestBundle()";
   b.summary.created_utc = "2024-01-01T00:00:00Z";

@@ -23,9 +23,41 @@ inline constexpr float kMinSpacing = 1e-15f;       // squared spacing stays far 
 // under 1% of a spacing. A cloud far from the origin should be centred first (gsh::Centre).
 inline constexpr float kMinSpacingToCoordinate = 1e-5f;
 
+// What every radius of the local stages is a multiple of ("the scale").
+enum class LocalScale {
+  // The median point spacing (EstimatePointSpacing). Radii then cover a fixed number of points,
+  // so they shrink on denser clouds: a partial view at a sensor's density and a complete
+  // training cloud see physically different patches. Kept for the bundles made with it.
+  kPointSpacing = 0,
+  // The object's robust extent (EstimateObjectExtent) / extent_divisions, and the cloud thinned
+  // to about that spacing (farthest-point sampling) before the local stages: the same physical
+  // patches and the same density for a complete object, a partial view of it and a sensor cloud
+  // at any density, since a view keeps the extent of the object it shows.
+  kObjectExtent = 1,
+};
+
 struct SpacingParams {
   int neighbor_rank = 6;  // k: the spacing is the median distance to the k-th nearest distinct neighbour
+  LocalScale scale = LocalScale::kObjectExtent;
+  // kObjectExtent: scale = extent / this. On psb-dev a complete 2048-point sampling has a
+  // spacing of about extent / 36 (median); 30 keeps the FPFH support near today's.
+  float extent_divisions = 30.0f;
+  // kObjectExtent: farthest-point sampling stops below this many scales between points (0 =
+  // off). 0.65 gives a median point spacing of about 1.2 scales; a complete psb-dev object then
+  // keeps ~1100 points (median; the 2048 budget caps ~1 in 4) and a view ~40% of that.
+  float resample_factor = 0.65f;
 };
+
+// The largest spread of the cloud along its principal axes, between the 1st and 99th
+// percentiles of the projections (so a few stray sensor points do not set it): invariant to
+// rotation, translation and point order, proportional to scale, and for a view of an object
+// close to the complete object's (a view spans the object's silhouette). Fails like
+// EstimatePointSpacing on degenerate input (all points identical: kFailedPrecondition).
+Result<float> EstimateObjectExtent(const Cloud& cloud);
+
+// The scale of the local stages under params.scale: the point spacing, or the extent divided by
+// extent_divisions.
+Result<float> EstimateLocalScale(const Cloud& cloud, const SpacingParams& params = {});
 
 // Median over the distinct points of the distance to their k-th nearest distinct neighbour.
 // k = 6 (one hexagonal ring) makes it close to the distance between adjacent samples for

@@ -102,6 +102,9 @@ struct WeightedGeodesicParams {
   // Larger graphs fail with kResourceExhausted: one Dijkstra per vertex, about 0.4 s for 2000
   // vertices on the benchmark mesh and growing as V^2 log V.
   int max_vertices = 10000;
+  // > 0: bins over [0, fixed_range] in the graph's length unit, longer paths in the last bin
+  // (GshDistanceRange::kExtent; the pipeline sets it), and max_distance reports this range.
+  double fixed_range = 0.0;
 };
 
 // Edge-length-weighted histogram: counts[TypePairIndex(a, b) * num_bins + k] is the number of

@@ -98,7 +98,7 @@ struct Descriptor {
 // keeps these to try several codebooks without redoing the PCL stages.
 struct PreparedCloud {
   Cloud cloud;
-  float spacing = 0.0f;                 // 0 unless normals were estimated
+  float spacing = 0.0f;                 // the local scale; 0 unless normals were estimated (kPointSpacing)
   bool has_local_features = false;
   DescriptorMatrix local_features;      // one row per point of `cloud`
   bool has_surface = false;

@@ -32,6 +32,11 @@ struct BudgetParams {
 
 // Reduces the cloud to at most max_points points; a smaller cloud is returned unchanged.
 // Deterministic for a given seed. Fails on non-finite input.
-Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params = {});
+//
+// With min_distance > 0 (kFarthestPoint only) the cloud is also thinned to that spacing:
+// farthest-point sampling stops once every remaining point lies within min_distance of a chosen
+// one, whatever the input's size, so a dense and a sparse sampling of one surface come out at
+// the same density (the max_points cap still applies).
+Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params = {}, float min_distance = 0.0f);
 
 }  // namespace gsh

@@ -40,6 +40,15 @@ struct TrainingSummary {
   std::map<std::string, std::string> notes;
 };
 
+// What "typical" means for the model (issue 13): SupportSimilarity of held-out training samples
+// (each against the support vectors of other objects), so that a query's similarity can be
+// ranked against theirs (OodScore, gsh/classify.h).
+struct OodCalibration {
+  int k = 3;                             // SupportSimilarity's k
+  std::vector<float> held_out;           // the samples' similarities, ascending
+  double threshold = 0.95;               // OOD score above which an answer is `unknown`
+};
+
 struct ModelBundle {
   std::string model_id;
   std::vector<DescriptorKind> descriptors;  // the feature vector concatenates these, in order
@@ -48,6 +57,7 @@ struct ModelBundle {
   SvmModel svm;
   std::vector<std::string> classes;  // name of SVM label i
   TrainingSummary summary;
+  std::optional<OodCalibration> ood;  // absent in bundles made before issue 13
 };
 
 // Length of one descriptor's values under the bundle's parameters (GSH: pairs x bins).

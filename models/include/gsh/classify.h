@@ -2,6 +2,7 @@
 // Classifying one cloud with a model bundle: the bundle's descriptors, concatenated, then its
 // SVM. The one path the server, the evaluator and the tests share.
 
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -15,8 +16,21 @@ namespace gsh {
 struct Classification {
   std::vector<double> probabilities;  // one per bundle class (bundle.classes order); sum to 1
   std::vector<int> ranking;           // class indices by descending probability (ties: lower index)
+  // Out-of-distribution score in [0, 1] (OodScore); absent for a bundle without calibration.
+  std::optional<double> ood_score;
+  bool unknown = false;               // ood_score above the threshold: of no class the model knows
   PipelineDiagnostics diagnostics;    // every descriptor's stages, then "svm"
 };
+
+struct ClassifyOptions {
+  // The OOD score above which the answer is `unknown`, in (0, 1]; 0 = the bundle's threshold.
+  double unknown_threshold = 0.0;
+};
+
+// The fraction of the calibration's held-out training samples that resemble the training set
+// more than a query of this similarity does: about uniform in [0, 1] for objects like the
+// training ones (so a threshold t flags about 1 - t of them), near 1 for objects unlike all.
+double OodScore(const OodCalibration& calibration, double similarity);
 
 // The feature vector a bundle's SVM takes: each kind's DescribePrepared values, concatenated in
 // order. Errors are prefixed with the kind's name. When `diagnostics` is given, each kind's stages
@@ -28,6 +42,8 @@ Result<std::vector<float>> FeatureVector(const PreparedCloud& prepared, std::spa
 // Errors are the pipeline's (kInvalidArgument for a bad cloud, kFailedPrecondition for a
 // degenerate one, the stop check's own status), each message prefixed with the descriptor's name.
 // Thread-safe: many threads may share one bundle.
-Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop = {});
+// kInvalidArgument for an unknown_threshold outside {0} u (0, 1].
+Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop = {},
+                                     const ClassifyOptions& options = {});
 
 }  // namespace gsh

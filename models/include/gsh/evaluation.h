@@ -37,7 +37,7 @@ Result<InstanceSplit> SplitByInstance(const std::vector<DatasetItem>& items, std
 struct EvalOptions {
   ViewMode views = ViewMode::kComplete;  // kComplete: one surface sampling; kPartial: views
   std::vector<int> viewpoints;           // partial views: indices into PaperViewpoints(); {} = all 8
-  std::size_t num_points = 2048;         // surface samples of a complete cloud
+  std::size_t num_points = 2048;         // a complete cloud: at least kDenseViewSamples, shared with the views
   ViewParams view_params = SensorFrameViews();  // partial views, as in TrainOptions
   std::uint64_t seed = 1000003;          // surface sampling; differs from TrainOptions' default
   int threads = 0;                       // 0 = std::thread::hardware_concurrency()

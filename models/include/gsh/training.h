@@ -35,6 +35,19 @@ struct TrainOptions {
   // them (VFH's viewpoint is the camera). Complete clouds keep the mesh's frame.
   ViewParams view_params = SensorFrameViews();
   std::vector<int> viewpoints;       // partial views: indices into PaperViewpoints(); {} = all 8
+  // true: a mesh's complete cloud and its views come from one sampling of kDenseViewSamples
+  // points (at least num_points), the views subsets of it, as in the paper (Sec. V.A: "a subset
+  // of points of the complete model that are visible"); with the object-extent scale the
+  // pipeline then brings both to the same density. false: the complete cloud is a num_points
+  // sampling of its own and the views come from another (the models made before).
+  bool shared_sampling = true;
+  // The codebook is trained on the complete cloud and all 8 views of every training mesh,
+  // whatever `views` selects for the SVM, so that rims and half neighbourhoods of a view have
+  // surface types of their own even in a model trained on complete clouds.
+  bool codebook_from_views = false;
+  // The bundle's OOD threshold (gsh/classify.h): answers scoring above it are `unknown`. 0.95
+  // flags about 5% of objects like the training ones.
+  double unknown_threshold = 0.95;
   PipelineParams pipeline;           // B is pipeline.gsh.num_bins
   CodebookParams codebook;           // n_C is codebook.num_types; seed and threads set from below
   // Train the codebook even when no classifier descriptor needs one, so that a server on the

@@ -41,7 +41,9 @@ Result<PreparedCloud> PrepareCloud(const std::filesystem::path& path, const Prep
 std::string ReductionWarning(const std::filesystem::path& path, const PreparedCloud& prepared,
                              std::size_t max_points);
 
-v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag = "");
+// unknown_threshold: 0 = the model's (see ClassifyCloudRequest).
+v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag = "",
+                                             double unknown_threshold = 0.0);
 v1::ComputeDescriptorRequest MakeDescriptorRequest(const Cloud& cloud, v1::DescriptorKind kind);
 
 // "gsh", "bow", "vfh", "esf", "gfpfh" (as in gsh/baselines.h) to the proto enum; kInvalidArgument

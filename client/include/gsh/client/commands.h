@@ -21,6 +21,7 @@ struct Console {
 struct ClassifyArgs {
   std::vector<std::string> files;
   int top_k = 3;  // 0 = every class
+  double unknown_threshold = 0.0;  // 0 = the model's
   PrepareOptions prepare;
 };
 

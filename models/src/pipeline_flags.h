@@ -1,0 +1,86 @@
+#pragma once
+// The pipeline and sampling choices of issue 13 as command-line flags, shared by gsh-train and
+// gsh-eval so that a model and a protocol run are made the same way from the same words.
+
+#include <initializer_list>
+#include <string>
+#include <utility>
+#include <string_view>
+
+#include <CLI/CLI.hpp>
+
+#include "gsh/training.h"
+
+namespace gsh {
+
+struct PipelineFlags {
+  std::string scale = "extent";      // spacing | extent (LocalScale)
+  float extent_divisions = SpacingParams{}.extent_divisions;
+  std::string gsh_norm = "joint";    // row | joint (GshNormalization)
+  std::string gsh_range = "extent";  // diameter | extent (GshDistanceRange)
+  float range_extents = GshParams{}.range_extents;
+  bool separate_sampling = false;    // TrainOptions::shared_sampling off
+  bool codebook_from_views = false;  // TrainOptions::codebook_from_views
+};
+
+inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
+  app.add_option("--scale", flags.scale,
+                 "scale of the local radii: extent (the object's extent / --extent-divisions, cloud thinned to it) "
+                 "or spacing (the point spacing, models before issue 13)")
+      ->capture_default_str();
+  app.add_option("--extent-divisions", flags.extent_divisions, "with --scale extent: scale = extent / this")
+      ->capture_default_str();
+  app.add_option("--gsh-norm", flags.gsh_norm, "GSH values: row (each row sums to 1) or joint (the matrix sums to 1)")
+      ->capture_default_str();
+  app.add_option("--gsh-range", flags.gsh_range,
+                 "GSH distances divided by: diameter (the object's own) or extent (--range-extents object "
+                 "extents, longer in the last bin)")
+      ->capture_default_str();
+  app.add_option("--range-extents", flags.range_extents, "with --gsh-range extent: the binned range")
+      ->capture_default_str();
+  app.add_flag("--separate-sampling", flags.separate_sampling,
+               "complete clouds sampled apart from the views (--points), as before issue 13");
+  app.add_flag("--codebook-from-views", flags.codebook_from_views,
+               "train the codebook on the complete cloud and all views of each training mesh");
+}
+
+// The value a word names, from a list of (word, value); kInvalidArgument naming the flag and
+// the words otherwise.
+template <typename E>
+Status PickWord(std::string_view flag, const std::string& word, std::initializer_list<std::pair<const char*, E>> words,
+                E& out) {
+  std::string known;
+  for (const auto& [name, value] : words) {
+    if (word == name) {
+      out = value;
+      return {};
+    }
+    known += (known.empty() ? "" : ", ") + std::string(name);
+  }
+  return MakeError(ErrorCode::kInvalidArgument, std::string(flag) + " '" + word + "': one of " + known);
+}
+
+// Sets the options from the flags; kInvalidArgument naming the flag on an unknown word.
+inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& options) {
+  PipelineParams& p = options.pipeline;
+  for (const Status& ok :
+       {PickWord<LocalScale>("--scale", flags.scale,
+                             {{"extent", LocalScale::kObjectExtent}, {"spacing", LocalScale::kPointSpacing}},
+                             p.spacing.scale),
+        PickWord<GshNormalization>("--gsh-norm", flags.gsh_norm,
+                                   {{"row", GshNormalization::kPerRow}, {"joint", GshNormalization::kJoint}},
+                                   p.gsh.normalization),
+        PickWord<GshDistanceRange>("--gsh-range", flags.gsh_range,
+                                   {{"diameter", GshDistanceRange::kDiameter},
+                                    {"extent", GshDistanceRange::kExtent}},
+                                   p.gsh.range)}) {
+    if (!ok) return ok;
+  }
+  p.spacing.extent_divisions = flags.extent_divisions;
+  p.gsh.range_extents = flags.range_extents;
+  options.shared_sampling = !flags.separate_sampling;
+  options.codebook_from_views = flags.codebook_from_views;
+  return ValidatePipelineParams(p);
+}
+
+}  // namespace gsh
