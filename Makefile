@@ -57,7 +57,7 @@ soak: build
 	@bash tests/reliability/soak.sh $(BUILD_DIR)/release
 
 bench: build
-	@$(BUILD_DIR)/release/bench/gsh_bench
+	@$(BUILD_DIR)/release/tests/bench/gsh_bench
 
 clean:
 	rm -rf $(BUILD_DIR)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Trains the bundled default model, models/default.gshm, from ../shared/data/psb-dev.
-# ESF alone: on the paper's protocols (README, "Results") it ties GSH+ESF when training and test
-# views are alike and beats every other choice when they differ (protocol c). The codebook
+# ESF alone: on the paper's protocols (README, "Results") it is the best when the training data is
+# complete objects and the queries partial views (protocol c); GSH+ESF leads by 2 points where
+# views are alike. The bundle carries an OOD calibration (threshold 0.95). The codebook
 # (n_C = 7, B = 10) is trained too, so the server can compute GSH descriptors on request.
 # Usage: bash models/train_default.sh [extra gsh-train flags]   (after `make build`)
 set -euo pipefail

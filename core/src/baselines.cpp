@@ -41,24 +41,11 @@ struct Normalised {
 };
 
 Result<Normalised> Normalise(const Cloud& cloud, bool need_normals, std::string_view stage) {
-  const auto max_abs = internal::CheckCloud(cloud, kMinStagePoints, need_normals, stage);
-  if (!max_abs) return std::unexpected(max_abs.error());
+  const auto geometry = internal::CheckObjectCloud(cloud, need_normals, stage, kMinRadiusToCoordinate);
+  if (!geometry) return std::unexpected(geometry.error());
   Normalised out;
-  out.centroid = Eigen::Vector3d::Zero();
-  for (const auto& p : cloud.points) out.centroid += p.cast<double>();
-  out.centroid /= static_cast<double>(cloud.size());
-  for (const auto& p : cloud.points) out.radius = std::max(out.radius, (p.cast<double>() - out.centroid).norm());
-  if (out.radius == 0.0) return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "all points are identical");
-  if (out.radius < kMinSpacing) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     Prefix(stage) + "the cloud's radius " + G(out.radius) + " is below " + G(kMinSpacing));
-  }
-  if (out.radius < kMinRadiusToCoordinate * *max_abs) {
-    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "the cloud's radius " + G(out.radius) +
-                                                         " is below float resolution at coordinates of " +
-                                                         G(*max_abs) + "; centre the cloud first");
-  }
-  if (auto line = internal::CheckNotCollinear(cloud, stage); !line) return std::unexpected(line.error());
+  out.centroid = geometry->centroid;
+  out.radius = geometry->radius;
   out.cloud.points.reserve(cloud.size());
   for (const auto& p : cloud.points) out.cloud.points.push_back(((p.cast<double>() - out.centroid) / out.radius).cast<float>());
   if (need_normals) out.cloud.normals = cloud.normals;

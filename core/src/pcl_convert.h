@@ -36,7 +36,7 @@ inline std::string G(double value) {
   return buffer;
 }
 
-inline std::string Prefix(std::string_view stage) { return std::string(stage) + ": "; }
+inline std::string Prefix(std::string_view stage) { return stage.empty() ? std::string() : std::string(stage) + ": "; }
 
 // One PointNormal per point (normals zero when the cloud has none), so a single PCL cloud
 // serves as points, normals and search surface, and one tree type serves every stage.
@@ -140,6 +140,38 @@ inline Status CheckNotCollinear(const Cloud& cloud, std::string_view stage) {
     return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "the points are collinear");
   }
   return {};
+}
+
+// The checks every object-level stage needs, in one pass over the input: at least kMinStagePoints
+// points, finite and bounded coordinates (CheckCloud), not all identical, a radius (largest
+// distance from the centroid) above kMinSpacing and float resolution, not collinear.
+struct ObjectGeometry {
+  float max_abs = 0.0f;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double radius = 0.0;
+};
+
+inline Result<ObjectGeometry> CheckObjectCloud(const Cloud& cloud, bool need_normals, std::string_view stage,
+                                               float min_radius_to_coordinate) {
+  const auto max_abs = CheckCloud(cloud, kMinStagePoints, need_normals, stage);
+  if (!max_abs) return std::unexpected(max_abs.error());
+  ObjectGeometry out;
+  out.max_abs = *max_abs;
+  for (const auto& p : cloud.points) out.centroid += p.cast<double>();
+  out.centroid /= static_cast<double>(cloud.size());
+  for (const auto& p : cloud.points) out.radius = std::max(out.radius, (p.cast<double>() - out.centroid).norm());
+  if (out.radius == 0.0) return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "all points are identical");
+  if (out.radius < kMinSpacing) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     Prefix(stage) + "the cloud's radius " + G(out.radius) + " is below " + G(kMinSpacing));
+  }
+  if (out.radius < min_radius_to_coordinate * out.max_abs) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + "the cloud's radius " + G(out.radius) +
+                                                         " is below float resolution at coordinates of " +
+                                                         G(out.max_abs) + "; centre the cloud first");
+  }
+  if (auto line = CheckNotCollinear(cloud, stage); !line) return std::unexpected(line.error());
+  return out;
 }
 
 // For each point, the lowest index of a point with exactly the same coordinates (itself when

@@ -8,6 +8,8 @@
 #include <string>
 #include <string_view>
 
+#include "pcl_convert.h"
+
 namespace gsh {
 namespace {
 
@@ -44,6 +46,7 @@ class StageRunner {
   const StopCheck& stop_;
 };
 
+// Once, at the entry, before any work: the same refusal whatever the descriptor.
 Status CheckInputCloud(const Cloud& cloud) {
   if (cloud.empty()) return MakeError(ErrorCode::kInvalidArgument, "the cloud is empty");
   for (std::size_t i = 0; i < cloud.size(); ++i) {
@@ -52,6 +55,8 @@ Status CheckInputCloud(const Cloud& cloud) {
                        "point " + std::to_string(i) + " has a non-finite coordinate (NaN or Inf)");
     }
   }
+  auto geometry = internal::CheckObjectCloud(cloud, false, "", kMinRadiusToCoordinate);
+  if (!geometry) return std::unexpected(geometry.error());
   return {};
 }
 

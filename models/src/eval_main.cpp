@@ -46,6 +46,36 @@ struct Args {
 int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
                    const gsh::EvalOptions& options, const fs::path& dir);
 
+// How often the `unknown` flag is raised on the classes the model knows (false alarms) and,
+// when the data has classes it does not know, on those (detections).
+void PrintOodReport(const gsh::ModelBundle& bundle, const std::vector<gsh::Prediction>& known,
+                    const gsh::ClassMapping& mapping, const gsh::EvalOptions& options) {
+  if (!bundle.ood) {
+    std::printf("ood        the model has no OOD calibration\n");
+    return;
+  }
+  const auto flagged = [](const std::vector<gsh::Prediction>& p, std::size_t& total) {
+    std::size_t n = 0;
+    total = 0;
+    for (const gsh::Prediction& x : p) {
+      if (x.predicted_label < 0) continue;
+      ++total;
+      n += x.unknown ? 1 : 0;
+    }
+    return n;
+  };
+  std::size_t total = 0;
+  const std::size_t known_flagged = flagged(known, total);
+  std::printf("ood        threshold %.3f: known classes flagged unknown %zu/%zu (%.3f)\n", bundle.ood->threshold,
+              known_flagged, total, total ? static_cast<double>(known_flagged) / static_cast<double>(total) : 0.0);
+  if (mapping.unknown.empty()) return;
+  auto others = gsh::EvaluateBundle(bundle, mapping.unknown, options);
+  if (!others) return;
+  const std::size_t unknown_flagged = flagged(*others, total);
+  std::printf("ood        unknown classes flagged unknown %zu/%zu (%.3f)\n", unknown_flagged, total,
+              total ? static_cast<double>(unknown_flagged) / static_cast<double>(total) : 0.0);
+}
+
 int EvaluateModel(const Args& args) {
   auto mode = gsh::ParseViewMode(args.views);
   if (!mode) return Fail(mode.error().message);
@@ -80,6 +110,7 @@ int EvaluateModel(const Args& args) {
   std::printf("accuracy   %.4f (%d/%d samples, %zu failed, %.1f s)\n", matrix->Accuracy(), matrix->Correct(),
               matrix->Total(), matrix->failed, seconds);
   if (mapping.unknown_items > 0) std::printf("unknown    %zu files of unknown classes\n", mapping.unknown_items);
+  PrintOodReport(*bundle, *predictions, mapping, options);
   std::printf("\n%s", gsh::ConfusionMatrixTable(*matrix).c_str());
   for (const gsh::Prediction& p : *predictions) {
     if (p.predicted_label < 0) {

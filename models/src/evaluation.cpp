@@ -69,6 +69,8 @@ Prediction Classify(const ModelBundle& bundle, const Cloud& cloud, Prediction p)
   }
   p.predicted_label = c->ranking.front();
   p.score = c->probabilities[static_cast<std::size_t>(p.predicted_label)];
+  if (c->ood_score) p.ood_score = *c->ood_score;
+  p.unknown = c->unknown;
   return p;
 }
 
@@ -215,6 +217,9 @@ ClassMapping MapToModelClasses(const std::vector<DatasetItem>& items, const std:
       continue;
     }
     ++mapping.unknown_items;
+    DatasetItem unknown = item;
+    unknown.label = 0;
+    mapping.unknown.push_back(std::move(unknown));
     if (c < reported.size() && !reported[c]) {
       reported[c] = true;
       mapping.unknown_classes.push_back(data_classes[c]);
@@ -298,10 +303,13 @@ std::string PredictionsCsv(const std::vector<Prediction>& predictions, const std
     return label >= 0 && static_cast<std::size_t>(label) < classes.size() ? classes[static_cast<std::size_t>(label)]
                                                                            : std::string();
   };
-  std::string out = "path,true_label,predicted_label,score\n";
+  std::string out = "path,true_label,predicted_label,score,ood_score,unknown\n";
   for (const Prediction& p : predictions) {
+    const bool ok = p.predicted_label >= 0;
     out += CsvField(p.path) + "," + CsvField(name(p.true_label)) + "," + CsvField(name(p.predicted_label)) + "," +
-           (p.predicted_label >= 0 ? Format("%.6f", p.score) : std::string()) + "\n";
+           (ok ? Format("%.6f", p.score) : std::string()) + "," +
+           (ok && p.ood_score >= 0.0 ? Format("%.6f", p.ood_score) : std::string()) + "," +
+           (ok ? (p.unknown ? "1" : "0") : "") + "\n";
   }
   return out;
 }

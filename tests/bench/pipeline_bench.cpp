@@ -24,9 +24,13 @@ Cloud BenchView(int n) {
   return test::MakeEllipsoidView(n, Eigen::Vector3f(1.0f, 0.7f, 0.5f), Eigen::Vector3f(0.3f, 0.2f, 1.0f).normalized());
 }
 
+// The point-spacing scale keeps every point, so the pipeline does the same work as PCL's own
+// stages below (BM_PclReferenceStages) at the same radii, and the point count is the argument.
 PipelineParams BenchParams() {
   PipelineParams params;
   params.budget.max_points = 0;
+  params.spacing.scale = LocalScale::kPointSpacing;
+  params.gsh.range = GshDistanceRange::kDiameter;
   return params;
 }
 
@@ -50,6 +54,22 @@ void BM_GshPipeline(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_GshPipeline)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
+
+// The defaults of new models (object-extent scale): the cloud is first thinned to the scale's
+// density, so a denser input of the same surface costs little more.
+void BM_GshPipelineExtentScale(benchmark::State& state) {
+  const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
+  PipelineParams params;
+  params.budget.max_points = 0;
+  const Codebook& codebook = BenchCodebook();
+  for (auto _ : state) {
+    auto d = ComputeDescriptor(cloud, DescriptorKind::kGsh, &codebook, params);
+    if (!d) return state.SkipWithError(d.error().message.c_str());
+    benchmark::DoNotOptimize(d->values.data());
+    state.counters["points_used"] = static_cast<double>(d->diagnostics.points_used);
+  }
+}
+BENCHMARK(BM_GshPipelineExtentScale)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
 
 void BM_PclReferenceStages(benchmark::State& state) {
   const Cloud cloud = BenchView(static_cast<int>(state.range(0)));

@@ -77,11 +77,14 @@ std::string RowOf(const std::string& output, const std::string& file) {
   return "";
 }
 
+// The row's label is one of the model's classes, or "unknown" (the OOD flag) with the nearest
+// class first in the top-k column: label, score, ood, ms, then "Class score, ...".
 bool NamesAClass(const std::string& row, const std::string& file, const std::vector<std::string>& classes) {
   std::istringstream words(row.substr(std::min(row.size(), file.size())));
-  std::string label;
-  words >> label;
-  return std::find(classes.begin(), classes.end(), label) != classes.end();
+  std::string label, score, ood, ms, nearest;
+  words >> label >> score >> ood >> ms >> nearest;
+  const auto known = [&](const std::string& name) { return std::find(classes.begin(), classes.end(), name) != classes.end(); };
+  return known(label) || (label == "unknown" && known(nearest));
 }
 
 class ClientE2eTest : public ::testing::Test {

@@ -80,7 +80,7 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
                            Path("test").string() + " --out " + report.string());
   ASSERT_EQ(eval.exit_code, 0) << eval.output;
   const std::string csv = Read(report / "predictions.csv");
-  EXPECT_EQ(csv.rfind("path,true_label,predicted_label,score\n", 0), 0u) << csv;
+  EXPECT_EQ(csv.rfind("path,true_label,predicted_label,score,ood_score,unknown\n", 0), 0u) << csv;
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 9);  // header + 3 classes x 3 objects
   const std::string json = Read(report / "summary.json");
   const double accuracy = JsonNumber(json, "accuracy");

@@ -134,9 +134,9 @@ TEST(ReportsTest, SummaryJsonCsvAndSvg) {
     EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
   }
   const std::string csv = PredictionsCsv(HandPredictions(), m.classes);
-  EXPECT_EQ(csv.rfind("path,true_label,predicted_label,score\n", 0), 0u);
-  EXPECT_NE(csv.find("x,alpha,beta<&>,0.500000\n"), std::string::npos) << csv;
-  EXPECT_NE(csv.find("x,gamma,,\n"), std::string::npos) << csv;  // the failed one
+  EXPECT_EQ(csv.rfind("path,true_label,predicted_label,score,ood_score,unknown\n", 0), 0u);
+  EXPECT_NE(csv.find("x,alpha,beta<&>,0.500000,,0\n"), std::string::npos) << csv;  // no OOD score
+  EXPECT_NE(csv.find("x,gamma,,,,\n"), std::string::npos) << csv;  // the failed one
   const std::string svg = ConfusionMatrixSvg(m, "test");
   EXPECT_EQ(svg.rfind("<svg", 0), 0u);
   EXPECT_NE(svg.find("</svg>"), std::string::npos);

@@ -288,9 +288,10 @@ TEST_F(ServerTest, BadCloudsAreInvalidArgumentWithAReason) {
   };
   const std::vector<Case> cases = {
       {"empty", v1::Cloud(), "empty"},
-      {"one point", test::FromFloats({0, 0, 0}), "1 distinct points, more than"},
-      {"two points", test::FromFloats({0, 0, 0, 1, 0, 0}), "2 distinct points, more than"},
-      {"three points", test::FromFloats({0, 0, 0, 1, 0, 0, 0, 1, 0}), "3 distinct points, more than"},
+      // Refused once at the pipeline's entry, with the same words for every descriptor.
+      {"one point", test::FromFloats({0, 0, 0}), "1 points, at least 4 needed"},
+      {"two points", test::FromFloats({0, 0, 0, 1, 0, 0}), "2 points, at least 4 needed"},
+      {"three points", test::FromFloats({0, 0, 0, 1, 0, 0, 0, 1, 0}), "3 points, at least 4 needed"},
       {"four coplanar points", test::FromFloats({0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0}), "4 distinct points"},
       {"xyz not a multiple of 3", test::FromFloats({0, 0, 0, 1}), "not a multiple of 3"},
       {"normals mismatch", normals_mismatch, "normals"},
@@ -298,7 +299,7 @@ TEST_F(ServerTest, BadCloudsAreInvalidArgumentWithAReason) {
       {"Inf", inf_cloud, "xyz[7] is not finite"},
       {"NaN normal", nan_normal, "normals[5] is not finite"},
       {"1e38 coordinates", huge, "exceeds"},
-      {"all identical", identical, "1 distinct points"},
+      {"all identical", identical, "all points are identical"},
       {"collinear", test::ToProto(line), "collinear"},
   };
   for (const Case& c : cases) {

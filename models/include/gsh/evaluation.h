@@ -48,6 +48,8 @@ struct Prediction {
   int true_label = 0;           // index into the bundle's classes
   int predicted_label = -1;     // -1: the sample failed (see error)
   double score = 0.0;           // probability of predicted_label
+  double ood_score = -1.0;      // -1: the bundle has no OOD calibration
+  bool unknown = false;         // flagged as of no class the model knows
   std::string error;            // why it failed
 };
 
@@ -66,7 +68,8 @@ Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem&
 struct ClassMapping {
   std::vector<DatasetItem> items;                    // labels re-indexed to the model's classes
   std::vector<std::string> unknown_classes;          // data folders the model does not know
-  std::size_t unknown_items = 0;                     // their files, left out
+  std::size_t unknown_items = 0;                     // their files, left out of `items`...
+  std::vector<DatasetItem> unknown;                  // ...and here, label 0, for the OOD report
 };
 
 // Maps items labelled by data_classes onto model_classes by name.
