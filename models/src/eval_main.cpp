@@ -275,12 +275,12 @@ int RunProtocols(const Args& args) {
 int main(int argc, char** argv) {
   gsh::SilenceLibsvmOutput();
   pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
-  CLI::App app{"Evaluate a GSH model bundle on DIR, or run the paper's protocols (a, b, c) on splits of DIR."};
+  CLI::App app{"Evaluate a GSH model bundle on DIR, or run the paper's protocols (a, b, c) and (d) on splits of DIR."};
   Args args;
   app.add_option("--model", args.model, "model bundle (.gshm) to evaluate");
   app.add_option("--data", args.data, "data directory, one folder per class")->required();
   app.add_option("--views", args.views, "with --model: complete|partial (8 views per mesh)")->capture_default_str();
-  app.add_option("--protocol", args.protocol, "a|b|c or a list (a,b,c): train and test on 50:50 instance splits of DIR");
+  app.add_option("--protocol", args.protocol, "a|b|c|d or a list (a,b,c,d): train and test on 50:50 instance splits of DIR");
   app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone; a+b = one model on both (e.g. gsh,esf,gsh+esf)")
       ->capture_default_str();
   app.add_option("--repeats", args.repeats, "with --protocol: splits, each with its own seed")

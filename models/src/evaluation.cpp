@@ -449,15 +449,16 @@ std::string_view ProtocolName(Protocol protocol) {
     case Protocol::kA: return "a";
     case Protocol::kB: return "b";
     case Protocol::kC: return "c";
+    case Protocol::kD: return "d";
   }
   return "unknown";
 }
 
 Result<Protocol> ParseProtocol(std::string_view name) {
-  for (Protocol p : {Protocol::kA, Protocol::kB, Protocol::kC}) {
+  for (Protocol p : {Protocol::kA, Protocol::kB, Protocol::kC, Protocol::kD}) {
     if (name == ProtocolName(p)) return p;
   }
-  return MakeError(ErrorCode::kInvalidArgument, "unknown protocol '" + std::string(name) + "' (a, b or c)");
+  return MakeError(ErrorCode::kInvalidArgument, "unknown protocol '" + std::string(name) + "' (a, b, c or d)");
 }
 
 ProtocolViews ViewsOf(Protocol protocol) {
@@ -469,6 +470,7 @@ ProtocolViews ViewsOf(Protocol protocol) {
       views.test_viewpoints = {4, 5, 6, 7};   // elevation 60
       break;
     case Protocol::kC: views.train_views = ViewMode::kComplete; break;
+    case Protocol::kD: views.train_views = ViewMode::kBoth; break;
   }
   return views;
 }
@@ -478,6 +480,7 @@ std::string_view ProtocolDescription(Protocol protocol) {
     case Protocol::kA: return "train and test on partial views (8 viewpoints)";
     case Protocol::kB: return "train on the 4 elevation-30 views, test on the 4 elevation-60 views";
     case Protocol::kC: return "train on complete clouds, test on partial views (8 viewpoints)";
+    case Protocol::kD: return "train on complete clouds and their 8 views (gsh-train's default), test on partial views";
   }
   return "";
 }

@@ -151,7 +151,10 @@ TEST(ReportsTest, SummaryJsonCsvAndSvg) {
 
 TEST(ProtocolTest, ViewsNamesAndSummary) {
   EXPECT_EQ(ParseProtocol("b").value(), Protocol::kB);
-  EXPECT_FALSE(ParseProtocol("d"));
+  EXPECT_EQ(ParseProtocol("d").value(), Protocol::kD);
+  EXPECT_EQ(ViewsOf(Protocol::kD).train_views, ViewMode::kBoth);  // gsh-train's default
+  EXPECT_EQ(ViewsOf(Protocol::kD).test_views, ViewMode::kPartial);
+  EXPECT_FALSE(ParseProtocol("e"));
   const ProtocolViews b = ViewsOf(Protocol::kB);
   const std::vector<Viewpoint> all = PaperViewpoints();
   for (int v : b.train_viewpoints) EXPECT_EQ(all[static_cast<std::size_t>(v)].elevation_deg, 30.0f);
@@ -295,12 +298,13 @@ TEST(RunProtocolTest, SeveralProtocolsAndACombinedSetShareOnePreparation) {
   options.train = SmallOptions();
   options.train.viewpoints = {1, 5};
   options.eval.viewpoints = {0, 6};
-  const Protocol protocols[] = {Protocol::kA, Protocol::kB};
+  const Protocol protocols[] = {Protocol::kA, Protocol::kB, Protocol::kD};
   Result<std::vector<ProtocolReport>> reports = RunProtocols(*dataset, protocols, options);
   ASSERT_TRUE(reports) << reports.error().message;
-  ASSERT_EQ(reports->size(), 2u);
+  ASSERT_EQ(reports->size(), 3u);
   EXPECT_EQ((*reports)[0].protocol, Protocol::kA);
   EXPECT_EQ((*reports)[1].protocol, Protocol::kB);
+  EXPECT_EQ((*reports)[2].protocol, Protocol::kD);
   for (const ProtocolReport& report : *reports) {
     ASSERT_EQ(report.runs.size(), 2u);
     for (const ProtocolRun& run : report.runs) EXPECT_TRUE(run.error.empty()) << run.error;
@@ -310,6 +314,7 @@ TEST(RunProtocolTest, SeveralProtocolsAndACombinedSetShareOnePreparation) {
   // (a) tests the given views (2 x 2 test objects x 3 classes); (b) its own 4 elevation-60 views.
   EXPECT_EQ((*reports)[0].runs[0].samples + (*reports)[0].runs[0].failed, 2u * 6u);
   EXPECT_EQ((*reports)[1].runs[0].samples + (*reports)[1].runs[0].failed, 4u * 6u);
+  EXPECT_EQ((*reports)[2].runs[0].samples + (*reports)[2].runs[0].failed, 2u * 6u);  // (d) tests views only
 }
 
 TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {

@@ -115,9 +115,12 @@ std::string JsonString(std::string_view s);
 
 // ---- The paper's protocols (Sec. V.B) -----------------------------------------------------------
 
-enum class Protocol { kA, kB, kC };
+// The paper's (a), (b), (c), and (d): train on each object's complete cloud and its 8 views, test
+// on the views of other objects, which is how gsh-train's default (--views both) makes a model
+// from complete meshes for a depth camera.
+enum class Protocol { kA, kB, kC, kD };
 
-// "a", "b", "c"; the inverse; kInvalidArgument on any other name.
+// "a", "b", "c", "d"; the inverse; kInvalidArgument on any other name.
 std::string_view ProtocolName(Protocol protocol);
 Result<Protocol> ParseProtocol(std::string_view name);
 
