@@ -591,9 +591,11 @@ std::vector<std::optional<std::vector<float>>> Describe(const std::vector<Sample
 // Trains on one side of a split and tests on the other, from prepared samples.
 // codebook_train: the samples the codebook is pooled from (the training samples, or with
 // codebook_from_views every sample of the training objects).
+// train_views: the views of the training objects when the kernel weights are to be chosen on
+// them (select_weights_on_views in a protocol that trains on complete clouds); else empty.
 ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, const std::vector<SampleRef>& train,
-                    const std::vector<SampleRef>& codebook_train, const std::vector<SampleRef>& test,
-                    const ProtocolOptions& options, int threads) {
+                    const std::vector<SampleRef>& codebook_train, const std::vector<SampleRef>& train_views,
+                    const std::vector<SampleRef>& test, const ProtocolOptions& options, int threads) {
   ProtocolRun run;
   run.descriptor = kind;
   run.repeat = repeat;
@@ -630,6 +632,24 @@ ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, c
   if (features.empty()) {
     run.error = "every training sample failed";
     return run;
+  }
+  if (!train_views.empty() && kind.size() > 1) {
+    auto view_values = Describe(train_views, kind, codebook_ptr, options.train.pipeline, threads);
+    std::vector<std::vector<float>> views;
+    std::vector<int> view_labels, view_groups;
+    for (std::size_t i = 0; i < train_views.size(); ++i) {
+      if (!view_values[i]) continue;
+      views.push_back(std::move(*view_values[i]));
+      view_labels.push_back(train_views[i].label);
+      view_groups.push_back(train_views[i].group);
+    }
+    Result<std::vector<double>> weights = models_detail::SelectWeightsOnViews(
+        features, labels, groups, views, view_labels, view_groups, train_options, codebook_ptr, threads);
+    if (!weights) {
+      run.error = weights.error().message;
+      return run;
+    }
+    train_options.svm.weight_grid = {*weights};
   }
   Result<TrainedSvm> svm = models_detail::TrainClassifier(features, labels, groups, train_options, codebook_ptr, threads);
   if (!svm) {
@@ -731,13 +751,17 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
           SamplesOf(split->train, indices(split->train), prepared, views.train_views, train_viewpoints);
       const std::vector<SampleRef> test =
           SamplesOf(split->test, indices(split->test), prepared, views.test_views, test_viewpoints);
+      const std::vector<SampleRef> train_views =
+          options.train.select_weights_on_views && views.train_views == ViewMode::kComplete
+              ? SamplesOf(split->train, indices(split->train), prepared, ViewMode::kPartial, {})
+              : std::vector<SampleRef>{};
       const std::vector<SampleRef> codebook_train =
           options.train.codebook_from_views
               ? SamplesOf(split->train, indices(split->train), prepared, ViewMode::kBoth, {})
               : train;
       for (const DescriptorSet& set : options.descriptors) {
         if (progress) progress({r, set, {"train and test", 0, 1}});
-        report.runs.push_back(RunOnce(set, r, seed, train, codebook_train, test, options, threads));
+        report.runs.push_back(RunOnce(set, r, seed, train, codebook_train, train_views, test, options, threads));
         if (progress) progress({r, set, {"train and test", 1, 1}});
       }
     }

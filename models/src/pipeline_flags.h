@@ -21,6 +21,7 @@ struct PipelineFlags {
   float range_extents = GshParams{}.range_extents;
   bool separate_sampling = false;    // TrainOptions::shared_sampling off
   bool codebook_from_views = false;  // TrainOptions::codebook_from_views
+  bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
 };
 
 inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
@@ -42,6 +43,8 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
                "complete clouds sampled apart from the views (--points), as before issue 13");
   app.add_flag("--codebook-from-views", flags.codebook_from_views,
                "train the codebook on the complete cloud and all views of each training mesh");
+  app.add_flag("--select-weights-on-views", flags.select_weights_on_views,
+               "with complete clouds only: choose a combination's kernel weights on views of the training meshes");
 }
 
 // The value a word names, from a list of (word, value); kInvalidArgument naming the flag and
@@ -80,6 +83,7 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   p.gsh.range_extents = flags.range_extents;
   options.shared_sampling = !flags.separate_sampling;
   options.codebook_from_views = flags.codebook_from_views;
+  options.select_weights_on_views = flags.select_weights_on_views;
   return ValidatePipelineParams(p);
 }
 

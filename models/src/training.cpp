@@ -7,7 +7,9 @@
 #include <atomic>
 #include <cmath>
 #include <ctime>
+#include <map>
 #include <mutex>
+#include <set>
 #include <optional>
 #include <thread>
 #include <unordered_map>
@@ -311,20 +313,77 @@ Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features,
       params.kernel.block_sizes.push_back(*length);
     }
   }
-  const std::size_t blocks = params.kernel.block_sizes.size();
-  if (params.weight_grid.empty() && blocks > 1) {
-    // Uniform, and each descriptor dominant (4:1 against the others together): cross-validation
-    // decides how much each one counts, so a weak descriptor cannot drag a strong one down.
-    params.weight_grid.push_back(std::vector<double>(blocks, 1.0));
-    for (std::size_t b = 0; b < blocks; ++b) {
-      std::vector<double> w(blocks, 0.2 / static_cast<double>(blocks - 1));
-      w[b] = 0.8;
-      params.weight_grid.push_back(std::move(w));
-    }
-  }
+  if (params.weight_grid.empty()) params.weight_grid = DefaultWeightGrid(params.kernel.block_sizes.size());
   Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, params);
   if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
   return svm;
+}
+
+std::vector<std::vector<double>> DefaultWeightGrid(std::size_t blocks) {
+  // Uniform, and each descriptor dominant (4:1 against the others together): the choice decides
+  // how much each one counts, so a weak descriptor cannot drag a strong one down.
+  std::vector<std::vector<double>> grid;
+  if (blocks < 2) return grid;
+  grid.push_back(std::vector<double>(blocks, 1.0));
+  for (std::size_t b = 0; b < blocks; ++b) {
+    std::vector<double> w(blocks, 0.2 / static_cast<double>(blocks - 1));
+    w[b] = 0.8;
+    grid.push_back(std::move(w));
+  }
+  return grid;
+}
+
+Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<float>> features,
+                                                 std::span<const int> labels, std::span<const int> groups,
+                                                 std::span<const std::vector<float>> views,
+                                                 std::span<const int> view_labels, std::span<const int> view_groups,
+                                                 const TrainOptions& options, const Codebook* codebook, int threads) {
+  std::vector<std::vector<double>> grid =
+      options.svm.weight_grid.empty() ? DefaultWeightGrid(options.descriptors.size()) : options.svm.weight_grid;
+  if (grid.size() < 2) return grid.empty() ? std::vector<double>{} : grid.front();
+  if (views.empty()) return MakeError(ErrorCode::kFailedPrecondition, "no views to choose the kernel weights on");
+  // As many folds as the class with the fewest objects allows (at most options.svm.folds).
+  std::map<int, std::set<int>> groups_of_class;
+  for (std::size_t i = 0; i < labels.size(); ++i) groups_of_class[labels[i]].insert(groups[i]);
+  int num_folds = options.svm.folds;
+  for (const auto& [label, members] : groups_of_class) num_folds = std::min(num_folds, static_cast<int>(members.size()));
+  if (num_folds < 2) return MakeError(ErrorCode::kFailedPrecondition, "choosing weights on views needs 2 objects a class");
+  Result<std::vector<int>> folds = AssignGroupedFolds(labels, groups, num_folds, options.seed);
+  if (!folds) return std::unexpected(folds.error());
+  std::map<int, int> fold_of_group;
+  for (std::size_t i = 0; i < groups.size(); ++i) fold_of_group[groups[i]] = (*folds)[i];
+  double best_accuracy = -1.0;
+  std::size_t best = 0;
+  for (std::size_t w = 0; w < grid.size(); ++w) {
+    TrainOptions fixed = options;
+    fixed.svm.weight_grid = {grid[w]};
+    std::size_t correct = 0, total = 0;
+    for (int f = 0; f < num_folds; ++f) {
+      std::vector<std::vector<float>> fold_features;
+      std::vector<int> fold_labels, fold_groups;
+      for (std::size_t i = 0; i < features.size(); ++i) {
+        if ((*folds)[i] == f) continue;
+        fold_features.push_back(features[i]);
+        fold_labels.push_back(labels[i]);
+        fold_groups.push_back(groups[i]);
+      }
+      Result<TrainedSvm> svm = TrainClassifier(fold_features, fold_labels, fold_groups, fixed, codebook, threads);
+      if (!svm) return std::unexpected(svm.error());
+      for (std::size_t v = 0; v < views.size(); ++v) {
+        const auto it = fold_of_group.find(view_groups[v]);
+        if (it == fold_of_group.end() || it->second != f) continue;
+        Result<int> label = PredictLabel(svm->model, views[v]);
+        ++total;
+        correct += label && *label == view_labels[v] ? 1 : 0;
+      }
+    }
+    const double accuracy = total == 0 ? 0.0 : static_cast<double>(correct) / static_cast<double>(total);
+    if (accuracy > best_accuracy) {
+      best_accuracy = accuracy;
+      best = w;
+    }
+  }
+  return grid[best];
 }
 
 Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
@@ -435,7 +494,30 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   }
   if (features.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + first_error);
 
-  Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, options, codebook_ptr, threads);
+  TrainOptions svm_options = options;
+  if (options.select_weights_on_views && options.views == ViewMode::kComplete && options.descriptors.size() > 1) {
+    TrainOptions view_options = options;
+    view_options.views = ViewMode::kPartial;
+    std::vector<ObjectResult> view_objects(items.size());
+    ParallelFor(items.size(), threads, "views for the kernel weights", progress, [&](std::size_t i) {
+      if (items[i].is_mesh) view_objects[i] = DescribeObject(items[i], i, view_options, codebook_ptr, cache);
+    });
+    std::vector<std::vector<float>> views;
+    std::vector<int> view_labels, view_groups;
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      for (std::optional<std::vector<float>>& f : view_objects[i].features) {
+        if (!f) continue;
+        views.push_back(std::move(*f));
+        view_labels.push_back(items[i].label);
+        view_groups.push_back(items[i].group);
+      }
+    }
+    Result<std::vector<double>> weights = models_detail::SelectWeightsOnViews(
+        features, labels, groups, views, view_labels, view_groups, options, codebook_ptr, threads);
+    if (!weights) return std::unexpected(weights.error());
+    svm_options.svm.weight_grid = {*weights};
+  }
+  Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, svm_options, codebook_ptr, threads);
   if (!svm) return std::unexpected(svm.error());
   Result<OodCalibration> ood = models_detail::CalibrateOod(svm->model, features, groups, threads, progress);
   if (!ood) return std::unexpected(ood.error());

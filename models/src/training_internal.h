@@ -38,6 +38,21 @@ Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features,
                                    std::span<const int> groups, const TrainOptions& options,
                                    const Codebook* codebook, int threads);
 
+// The kernel weight vectors a combination's cross-validation tries: uniform, then each block
+// dominant 4:1 against the others together ({} for a single block).
+std::vector<std::vector<double>> DefaultWeightGrid(std::size_t blocks);
+
+// For a combination whose SVM sees no views (complete clouds only): the weight vector (from
+// options.svm.weight_grid, or DefaultWeightGrid) whose models, each trained on the samples of all
+// grouped folds but one, classify the views of that fold's objects best (ties: the earlier).
+// Cross-validation on the training samples alone would pick weights that suit complete clouds.
+// views: feature vectors of the training objects' views, with their labels and groups.
+Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<float>> features,
+                                                 std::span<const int> labels, std::span<const int> groups,
+                                                 std::span<const std::vector<float>> views,
+                                                 std::span<const int> view_labels, std::span<const int> view_groups,
+                                                 const TrainOptions& options, const Codebook* codebook, int threads);
+
 // The OOD calibration of a trained SVM: every training sample's SupportSimilarity against the
 // support vectors of other objects (a support vector is matched to its sample by value), so the
 // scores are those of objects the model has not seen, as a query's will be.

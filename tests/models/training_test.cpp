@@ -147,6 +147,68 @@ TEST(MakeSamplesTest, ViewsAreSubsetsOfTheCompleteSamplingAsInThePaper) {
   }
 }
 
+TEST(SelectWeightsOnViewsTest, PicksTheBlockThatCarriesOverToViews) {
+  // Two kernel blocks of 4 bins. Block 0 shows the class in complete clouds and views alike;
+  // block 1 shows it in complete clouds only and is noise in views. Cross-validation on the
+  // complete clouds cannot tell them apart; the views can.
+  SilenceLibsvmOutput();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> noise(0.0f, 0.3f);
+  const auto block = [&](int hot) {
+    std::vector<float> b(4);
+    for (float& x : b) x = noise(rng);
+    if (hot >= 0) b[static_cast<std::size_t>(hot)] += 1.0f;
+    return b;
+  };
+  std::vector<std::vector<float>> features, views;
+  std::vector<int> labels, groups, view_labels, view_groups;
+  for (int object = 0; object < 18; ++object) {
+    const int c = object % 3;
+    std::vector<float> f = block(c), g = block(c);
+    f.insert(f.end(), g.begin(), g.end());
+    features.push_back(f);
+    labels.push_back(c);
+    groups.push_back(object);
+    for (int v = 0; v < 3; ++v) {
+      std::vector<float> a = block(c), b = block(static_cast<int>(rng() % 4));
+      a.insert(a.end(), b.begin(), b.end());
+      views.push_back(a);
+      view_labels.push_back(c);
+      view_groups.push_back(object);
+    }
+  }
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kBow, DescriptorKind::kBow};  // two blocks (lengths from the kernel)
+  options.svm.kernel.block_sizes = {4, 4};
+  Result<std::vector<double>> weights =
+      models_detail::SelectWeightsOnViews(features, labels, groups, views, view_labels, view_groups, options, nullptr, 1);
+  ASSERT_TRUE(weights) << weights.error().message;
+  ASSERT_EQ(weights->size(), 2u);
+  EXPECT_GT((*weights)[0], (*weights)[1]);
+  EXPECT_FALSE(models_detail::SelectWeightsOnViews(features, labels, groups, {}, {}, {}, options, nullptr, 1));
+}
+
+TEST(SelectWeightsOnViewsTest, TheTrainerChoosesOneWeightVectorFromTheViews) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 13);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kBow, DescriptorKind::kEsf};
+  options.select_weights_on_views = true;
+  std::vector<std::string> steps;
+  Result<ModelBundle> bundle = TrainModel(*dataset, options, [&](const TrainingProgress& p) {
+    if (steps.empty() || steps.back() != p.step) steps.emplace_back(p.step);
+  });
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  EXPECT_NE(std::find(steps.begin(), steps.end(), "views for the kernel weights"), steps.end());
+  // One of DefaultWeightGrid(2)'s vectors, normalised: 0.5/0.5, 0.8/0.2 or 0.2/0.8.
+  const std::vector<double>& w = bundle->svm.kernel.weights;
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_TRUE(std::abs(w[0] - 0.5) < 1e-9 || std::abs(w[0] - 0.8) < 1e-9 || std::abs(w[0] - 0.2) < 1e-9) << w[0];
+}
+
 TEST(OodTest, ScoresAreRanksAmongHeldOutSamples) {
   const OodCalibration calibration{3, {0.1f, 0.2f, 0.3f, 0.4f}, 0.95};
   EXPECT_EQ(OodScore(calibration, 0.5), 0.0);   // more typical than every held-out sample

@@ -45,6 +45,10 @@ struct TrainOptions {
   // whatever `views` selects for the SVM, so that rims and half neighbourhoods of a view have
   // surface types of their own even in a model trained on complete clouds.
   bool codebook_from_views = false;
+  // A combination trained without views (views = kComplete): choose its kernel weights by how
+  // well models trained on the other folds' complete clouds classify the views of each fold's
+  // objects (rendered from the training meshes), not by cross-validation on complete clouds.
+  bool select_weights_on_views = false;
   // The bundle's OOD threshold (gsh/classify.h): answers scoring above it are `unknown`. 0.95
   // flags about 5% of objects like the training ones.
   double unknown_threshold = 0.95;
