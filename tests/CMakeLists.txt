@@ -53,6 +53,8 @@ gsh_add_tests(io io gsh_io gsh::pcl_io)
 gsh_add_tests(models models gsh_models gsh_io)
 # The sampling tests reach the trainer's private sample maker (models/src/training_internal.h).
 target_include_directories(training_test PRIVATE ${CMAKE_SOURCE_DIR}/models/src)
+# The bundle tests edit payloads field by field.
+target_link_libraries(bundle_test PRIVATE gsh_proto)
 # The CLI tests run the real gsh-train and gsh-eval.
 target_compile_definitions(cli_test PRIVATE GSH_TRAIN_BINARY="$<TARGET_FILE:gsh-train>"
                                             GSH_EVAL_BINARY="$<TARGET_FILE:gsh-eval>")

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -141,6 +142,15 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   p.gfpfh.cells_across = c.gfpfh_cells_across();
   p.gfpfh.max_occupied_cells = c.gfpfh_max_occupied_cells();
   p.spacing.scale = static_cast<LocalScale>(c.spacing_scale());
+  // Fields written only where they mean something (ToProto); one present elsewhere is not a
+  // bundle this module wrote, and would not survive a re-encoding.
+  // (By bits: protobuf writes -0.0, which compares equal to 0.)
+  const auto set = [](float v) { return std::bit_cast<std::uint32_t>(v) != 0; };
+  if ((p.spacing.scale != LocalScale::kObjectExtent &&
+       (set(c.spacing_extent_divisions()) || set(c.spacing_resample_factor()))) ||
+      (c.gsh_range() == static_cast<int>(GshDistanceRange::kDiameter) && set(c.gsh_range_extents()))) {
+    return MakeError(ErrorCode::kDataLoss, "a pipeline parameter is set for a mode the bundle does not use");
+  }
   if (p.spacing.scale == LocalScale::kObjectExtent) {
     p.spacing.extent_divisions = c.spacing_extent_divisions();
     p.spacing.resample_factor = c.spacing_resample_factor();

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "gsh/v1/bundle.pb.h"
+
 namespace gsh {
 namespace {
 
@@ -106,6 +108,27 @@ TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   ModelBundle extent = legacy;
   extent.pipeline.spacing.scale = LocalScale::kObjectExtent;
   EXPECT_GT(EncodeBundle(extent).size(), bytes.size());  // the new fields are there only when used
+}
+
+TEST(Bundle, AFieldOfAModeTheBundleDoesNotUseIsRefused) {
+  // A payload no encoder of ours writes (divisions set under the point-spacing scale) would not
+  // re-encode to the same bytes; it is refused rather than silently dropped.
+  ModelBundle b = SmallBundle();
+  b.pipeline.spacing.scale = LocalScale::kPointSpacing;
+  b.pipeline.gsh.range = GshDistanceRange::kDiameter;
+  v1::ModelBundle message;
+  const std::string bytes = EncodeBundle(b);
+  ASSERT_TRUE(message.ParseFromString(bytes.substr(8 + 4 + 4 + 8)));  // after the header (bundle.h)
+  for (float stray : {30.0f, -0.0f}) {
+    v1::ModelBundle edited = message;
+    edited.mutable_pipeline()->set_spacing_extent_divisions(stray);
+    auto decoded = DecodeBundle(FrameBundlePayload(edited.SerializeAsString()));
+    ASSERT_FALSE(decoded) << stray;
+    EXPECT_NE(decoded.error().message.find("mode"), std::string::npos) << decoded.error().message;
+  }
+  v1::ModelBundle edited = message;
+  edited.mutable_pipeline()->set_gsh_range_extents(1.5f);
+  EXPECT_FALSE(DecodeBundle(FrameBundlePayload(edited.SerializeAsString())));
 }
 
 TEST(Bundle, TheOodCalibrationRoundTripsAndAMalformedOneIsRefused) {
