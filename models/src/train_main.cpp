@@ -55,7 +55,8 @@ int main(int argc, char** argv) {
   app.add_option("--types", types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_option("--bins", bins, "GSH distance bins B")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--views", views, "samples per mesh: complete|partial|both")->capture_default_str();
-  app.add_option("--points", options.num_points, "surface samples of a complete cloud")->capture_default_str();
+  app.add_option("--points", options.num_points,
+                 "surface samples of a complete cloud (with the shared sampling: at least 8000, the views' sampling)")->capture_default_str();
   app.add_option("--seed", options.seed, "random seed")->capture_default_str();
   app.add_option("--threads", options.threads, "worker threads (0 = all cores)")->capture_default_str();
   std::string cache_dir = DefaultCacheDir();

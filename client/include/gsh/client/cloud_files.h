@@ -13,12 +13,15 @@
 #include "gsh/baselines.h"
 #include "gsh/cloud.h"
 #include "gsh/error.h"
+#include "gsh/views.h"
 #include "gsh/v1/gsh.pb.h"
 
 namespace gsh::client {
 
 struct PrepareOptions {
-  std::size_t mesh_points = 2048;  // surface samples of a mesh file
+  // Surface samples of a mesh file: as many as the trainer takes of a mesh (kDenseViewSamples),
+  // so that a query and a training sample of one object reach the pipeline alike.
+  std::size_t mesh_points = kDenseViewSamples;
   std::uint64_t seed = 1;          // surface sampling and reduction: the same file sends the same cloud
   std::size_t max_points = 0;      // the server's limit (GetModelInfo limits.max_points); 0 = none
   // Where the sensor was, in the file's frame (x y z), or empty: the file is in the sensor frame.
