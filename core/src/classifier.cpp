@@ -882,6 +882,12 @@ class LibsvmQuery {
 
   const svm_model* Model() const { return &model_; }
   const svm_node* Query() const { return query_.data(); }
+  // K(x, sv_i) for every support vector i, as computed for libsvm.
+  std::vector<double> KernelRow() const {
+    std::vector<double> row(sv_.size());
+    for (std::size_t i = 0; i < row.size(); ++i) row[i] = query_[i + 1].value;
+    return row;
+  }
 
  private:
   std::vector<svm_node> sv_nodes_;
@@ -1059,9 +1065,10 @@ Status ValidateSvmModel(const SvmModel& model) {
   return {};
 }
 
-Result<std::vector<double>> PredictProbabilities(const SvmModel& model, std::span<const float> features) {
-  if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
-  const LibsvmQuery query(model, features);
+namespace {
+
+// The class probabilities of a prepared query, indexed by class label.
+std::vector<double> ProbabilitiesOf(const SvmModel& model, const LibsvmQuery& query) {
   std::vector<double> by_class(static_cast<std::size_t>(model.num_classes));
   svm_predict_probability(query.Model(), query.Query(), by_class.data());
   std::vector<double> by_label(by_class.size());
@@ -1069,6 +1076,13 @@ Result<std::vector<double>> PredictProbabilities(const SvmModel& model, std::spa
     by_label[static_cast<std::size_t>(model.labels[c])] = by_class[c];
   }
   return by_label;
+}
+
+}  // namespace
+
+Result<std::vector<double>> PredictProbabilities(const SvmModel& model, std::span<const float> features) {
+  if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
+  return ProbabilitiesOf(model, LibsvmQuery(model, features));
 }
 
 Result<int> PredictLabel(const SvmModel& model, std::span<const float> features) {
@@ -1086,22 +1100,20 @@ Result<std::vector<double>> PredictDecisionValues(const SvmModel& model,
   return values;
 }
 
-Result<double> SupportSimilarity(const SvmModel& model, std::span<const float> features, int k,
-                                 std::span<const std::uint8_t> excluded) {
-  if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
+namespace {
+
+// The mean of the k largest kernel values (SupportSimilarity), the excluded ones left out.
+Result<double> TopMean(std::vector<double> values, int k, std::span<const std::uint8_t> excluded) {
   if (k < 1 || k > 100) return MakeError(ErrorCode::kInvalidArgument, "similarity k must be in [1, 100]");
-  const std::size_t l = model.support_vectors.size();
-  if (!excluded.empty() && excluded.size() != l) {
+  if (!excluded.empty() && excluded.size() != values.size()) {
     return MakeError(ErrorCode::kInvalidArgument, "one exclusion flag per support vector expected");
   }
-  const auto start = BlockStarts(model.kernel);
-  std::vector<double> chi2(model.kernel.block_sizes.size());
-  std::vector<double> values;
-  values.reserve(l);
-  for (std::size_t i = 0; i < l; ++i) {
-    if (!excluded.empty() && excluded[i] != 0) continue;
-    BlockChi2(start, features.data(), model.support_vectors[i].data(), chi2.data());
-    values.push_back(CombineBlocks(model.kernel, chi2.data()));
+  if (!excluded.empty()) {
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      if (excluded[i] == 0) values[kept++] = values[i];
+    }
+    values.resize(kept);
   }
   if (values.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every support vector is excluded");
   const std::size_t top = std::min(values.size(), static_cast<std::size_t>(k));
@@ -1110,6 +1122,23 @@ Result<double> SupportSimilarity(const SvmModel& model, std::span<const float> f
   double sum = 0.0;
   for (std::size_t i = 0; i < top; ++i) sum += values[i];
   return sum / static_cast<double>(top);
+}
+
+}  // namespace
+
+Result<double> SupportSimilarity(const SvmModel& model, std::span<const float> features, int k,
+                                 std::span<const std::uint8_t> excluded) {
+  if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
+  return TopMean(LibsvmQuery(model, features).KernelRow(), k, excluded);
+}
+
+Result<ProbabilitiesAndSimilarity> PredictProbabilitiesAndSimilarity(const SvmModel& model,
+                                                                     std::span<const float> features, int k) {
+  if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
+  const LibsvmQuery query(model, features);
+  Result<double> similarity = TopMean(query.KernelRow(), k, {});
+  if (!similarity) return std::unexpected(similarity.error());
+  return ProbabilitiesAndSimilarity{ProbabilitiesOf(model, query), *similarity};
 }
 
 void SilenceLibsvmOutput() { svm_set_print_string_function(&DiscardLibsvmMessage); }

@@ -51,18 +51,18 @@ Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& clo
     if (Status s = stop(); !s) return std::unexpected(s.error());
   }
   const auto start = std::chrono::steady_clock::now();
-  Result<std::vector<double>> probabilities = PredictProbabilities(bundle.svm, *features);
-  if (!probabilities) return MakeError(probabilities.error().code, "svm: " + probabilities.error().message);
+  // One kernel row serves the probabilities and, with a calibration, the OOD similarity.
+  Result<ProbabilitiesAndSimilarity> predicted =
+      PredictProbabilitiesAndSimilarity(bundle.svm, *features, bundle.ood ? bundle.ood->k : 1);
+  if (!predicted) return MakeError(predicted.error().code, "svm: " + predicted.error().message);
   if (bundle.ood) {
-    Result<double> similarity = SupportSimilarity(bundle.svm, *features, bundle.ood->k);
-    if (!similarity) return MakeError(similarity.error().code, "svm: " + similarity.error().message);
-    out.ood_score = OodScore(*bundle.ood, *similarity);
+    out.ood_score = OodScore(*bundle.ood, predicted->similarity);
     const double threshold = options.unknown_threshold > 0.0 ? options.unknown_threshold : bundle.ood->threshold;
     out.unknown = *out.ood_score > threshold;
   }
   const std::chrono::duration<double, std::milli> elapsed = std::chrono::steady_clock::now() - start;
   out.diagnostics.stages.push_back({"svm", elapsed.count()});
-  out.probabilities = std::move(*probabilities);
+  out.probabilities = std::move(predicted->probabilities);
   out.ranking.resize(out.probabilities.size());
   std::iota(out.ranking.begin(), out.ranking.end(), 0);
   std::stable_sort(out.ranking.begin(), out.ranking.end(),

@@ -588,6 +588,25 @@ std::vector<std::optional<std::vector<float>>> Describe(const std::vector<Sample
   return out;
 }
 
+// The feature vectors of the samples that could be described, with their labels and groups.
+struct Labelled {
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+};
+
+Labelled DescribeLabelled(const std::vector<SampleRef>& samples, const DescriptorSet& set, const Codebook* codebook,
+                          const PipelineParams& params, int threads) {
+  auto values = Describe(samples, set, codebook, params, threads);
+  Labelled out;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    if (!values[i]) continue;
+    out.features.push_back(std::move(*values[i]));
+    out.labels.push_back(samples[i].label);
+    out.groups.push_back(samples[i].group);
+  }
+  return out;
+}
+
 // Trains on one side of a split and tests on the other, from prepared samples.
 // codebook_train: the samples the codebook is pooled from (the training samples, or with
 // codebook_from_views every sample of the training objects).
@@ -620,31 +639,18 @@ ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, c
     codebook = std::move(*trained);
   }
   const Codebook* codebook_ptr = codebook ? &*codebook : nullptr;
-  auto train_values = Describe(train, kind, codebook_ptr, options.train.pipeline, threads);
-  std::vector<std::vector<float>> features;
-  std::vector<int> labels, groups;
-  for (std::size_t i = 0; i < train.size(); ++i) {
-    if (!train_values[i]) continue;
-    features.push_back(std::move(*train_values[i]));
-    labels.push_back(train[i].label);
-    groups.push_back(train[i].group);
-  }
+  const Labelled training = DescribeLabelled(train, kind, codebook_ptr, options.train.pipeline, threads);
+  const std::vector<std::vector<float>>& features = training.features;
+  const std::vector<int>& labels = training.labels;
+  const std::vector<int>& groups = training.groups;
   if (features.empty()) {
     run.error = "every training sample failed";
     return run;
   }
   if (!train_views.empty() && kind.size() > 1) {
-    auto view_values = Describe(train_views, kind, codebook_ptr, options.train.pipeline, threads);
-    std::vector<std::vector<float>> views;
-    std::vector<int> view_labels, view_groups;
-    for (std::size_t i = 0; i < train_views.size(); ++i) {
-      if (!view_values[i]) continue;
-      views.push_back(std::move(*view_values[i]));
-      view_labels.push_back(train_views[i].label);
-      view_groups.push_back(train_views[i].group);
-    }
+    const Labelled views = DescribeLabelled(train_views, kind, codebook_ptr, options.train.pipeline, threads);
     Result<std::vector<double>> weights = models_detail::SelectWeightsOnViews(
-        features, labels, groups, views, view_labels, view_groups, train_options, codebook_ptr, threads);
+        features, labels, groups, views.features, views.labels, views.groups, train_options, codebook_ptr, threads);
     if (!weights) {
       run.error = weights.error().message;
       return run;

@@ -190,6 +190,15 @@ Result<std::vector<double>> PredictDecisionValues(const SvmModel& model,
 Result<double> SupportSimilarity(const SvmModel& model, std::span<const float> features, int k = 3,
                                  std::span<const std::uint8_t> excluded = {});
 
+// PredictProbabilities and SupportSimilarity(k) from one computation of the query's kernel
+// values against the support vectors (a request needs both).
+struct ProbabilitiesAndSimilarity {
+  std::vector<double> probabilities;  // as PredictProbabilities
+  double similarity = 0.0;            // as SupportSimilarity, nothing excluded
+};
+Result<ProbabilitiesAndSimilarity> PredictProbabilitiesAndSimilarity(const SvmModel& model,
+                                                                     std::span<const float> features, int k = 3);
+
 // Routes libsvm's training messages to nowhere. Process-wide: call once from main, before any
 // thread trains. The library itself never calls it.
 void SilenceLibsvmOutput();
