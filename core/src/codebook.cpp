@@ -72,8 +72,25 @@ class PackedCentres {
   }
 
   Nearest NearestTo(const float* x) const {
-    using Lanes = Eigen::Array<float, kBlock, 1>;
     Nearest best;
+    Scan(x, [&](int label, float d, float max) {
+      if (label == 0 || d < best.distance) best = {label, d, max};
+    });
+    return best;
+  }
+
+  // Eq. 1 distance to every centre, in label order.
+  void DistancesTo(const float* x, float* out) const {
+    Scan(x, [&](int label, float d, float) { out[label] = d; });
+  }
+
+  std::size_t size() const { return k_; }
+
+ private:
+  // f(label, distance, abs_max) for every centre in label order.
+  template <typename F>
+  void Scan(const float* x, F&& f) const {
+    using Lanes = Eigen::Array<float, kBlock, 1>;
     for (std::size_t b = 0; b < blocks_; ++b) {
       Lanes diff = Lanes::Zero();
       Lanes max = Lanes::Zero();
@@ -84,17 +101,10 @@ class PackedCentres {
         max += Eigen::Map<const Lanes>(abs).max(Lanes::Constant(std::abs(x[i])));
       }
       const std::size_t lanes = std::min(kBlock, k_ - b * kBlock);
-      for (std::size_t l = 0; l < lanes; ++l) {
-        const float d = diff[l] / (max[l] + offset_);
-        if ((b == 0 && l == 0) || d < best.distance) {
-          best = {static_cast<int>(b * kBlock + l), d, max[l]};
-        }
-      }
+      for (std::size_t l = 0; l < lanes; ++l) f(static_cast<int>(b * kBlock + l), diff[l] / (max[l] + offset_), max[l]);
     }
-    return best;
   }
 
- private:
   std::size_t k_;
   std::size_t d_;
   std::size_t blocks_;
@@ -573,6 +583,124 @@ Result<std::vector<int>> AssignTypes(const Codebook& codebook,
     labels[static_cast<std::size_t>(p)] = packed.NearestTo(Row(descriptors, p)).label;
   }
   return labels;
+}
+
+Status ValidateParams(const SoftAssignParams& params) {
+  if (params.neighbours < 1 || params.neighbours > kMaxSoftNeighbours) {
+    return MakeError(ErrorCode::kInvalidArgument, "soft assignment: neighbours must be in [1, " +
+                                                      std::to_string(kMaxSoftNeighbours) + "], got " +
+                                                      std::to_string(params.neighbours));
+  }
+  if (!std::isfinite(params.sharpness) || params.sharpness <= 0.0f || params.sharpness > 1000.0f) {
+    return MakeError(ErrorCode::kInvalidArgument, "soft assignment: sharpness must be in (0, 1000], got " +
+                                                      std::to_string(params.sharpness));
+  }
+  return {};
+}
+
+TypeWeights HardTypeWeights(std::span<const int> labels, int num_types) {
+  TypeWeights w;
+  w.num_types = num_types;
+  w.per_point = 1;
+  w.types.assign(labels.begin(), labels.end());
+  w.weights.assign(labels.size(), static_cast<std::uint16_t>(kTypeWeightUnit));
+  return w;
+}
+
+Result<TypeWeights> AssignSoftTypes(const Codebook& codebook, const DescriptorMatrix& descriptors,
+                                    const SoftAssignParams& params) {
+  if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
+  if (auto ok = ValidateCodebook(codebook); !ok) return std::unexpected(ok.error());
+  if (descriptors.cols() != codebook.centres.cols()) {
+    return MakeError(ErrorCode::kInvalidArgument, "descriptors have " + std::to_string(descriptors.cols()) +
+                                                      " columns, the codebook expects " +
+                                                      std::to_string(codebook.centres.cols()));
+  }
+  if (auto ok = CheckFinite(descriptors, "descriptor"); !ok) return std::unexpected(ok.error());
+  const PackedCentres packed(codebook.centres, codebook.offset);
+  const int k = std::min(params.neighbours, codebook.NumTypes());
+  TypeWeights out;
+  out.num_types = codebook.NumTypes();
+  out.per_point = k;
+  const auto n = static_cast<std::size_t>(descriptors.rows());
+  out.types.resize(n * static_cast<std::size_t>(k));
+  out.weights.resize(out.types.size());
+  std::vector<float> distance(packed.size());
+  std::vector<int> order(packed.size());
+  std::array<double, kMaxSoftNeighbours> w{};
+  for (std::size_t p = 0; p < n; ++p) {
+    packed.DistancesTo(Row(descriptors, static_cast<Index>(p)), distance.data());
+    std::iota(order.begin(), order.end(), 0);
+    // Nearest first, ties to the lower label, so that the first type is AssignTypes' label.
+    std::partial_sort(order.begin(), order.begin() + k, order.end(), [&](int a, int b) {
+      return distance[a] < distance[b] || (distance[a] == distance[b] && a < b);
+    });
+    const double nearest = distance[order[0]];
+    double sum = 0.0;
+    for (int j = 0; j < k; ++j) {
+      // Relative to the nearest distance, so that the weights do not depend on how spread the
+      // descriptors are; a point on a centre (distance 0) takes that type alone.
+      const double gap = static_cast<double>(distance[order[j]]) - nearest;
+      w[j] = j == 0 ? 1.0 : nearest > 0.0 ? std::exp(-static_cast<double>(params.sharpness) * gap / nearest) : 0.0;
+      sum += w[j];
+    }
+    // Whole units per point, summing exactly to kTypeWeightUnit; the rounding rest goes to the
+    // nearest type.
+    int given = 0;
+    std::uint16_t* weights = out.weights.data() + p * static_cast<std::size_t>(k);
+    int* types = out.types.data() + p * static_cast<std::size_t>(k);
+    for (int j = k - 1; j >= 0; --j) {
+      types[j] = order[j];
+      if (j > 0) {
+        weights[j] = static_cast<std::uint16_t>(std::floor(w[j] / sum * kTypeWeightUnit + 0.5));
+        given += weights[j];
+      }
+    }
+    weights[0] = static_cast<std::uint16_t>(kTypeWeightUnit - given);
+  }
+  return out;
+}
+
+Status ValidateTypeWeights(const TypeWeights& weights, std::size_t points) {
+  auto invalid = [](const std::string& message) {
+    return MakeError(ErrorCode::kInvalidArgument, "type weights: " + message);
+  };
+  if (weights.num_types < 1) return invalid("num_types must be >= 1");
+  if (weights.per_point < 1 || weights.per_point > std::min(weights.num_types, kMaxSoftNeighbours)) {
+    return invalid("per_point must be in [1, min(num_types, " + std::to_string(kMaxSoftNeighbours) + ")]");
+  }
+  const std::size_t entries = points * static_cast<std::size_t>(weights.per_point);
+  if (weights.types.size() != entries || weights.weights.size() != entries) {
+    return invalid(std::to_string(weights.types.size()) + " types and " + std::to_string(weights.weights.size()) +
+                   " weights for " + std::to_string(points) + " points x " + std::to_string(weights.per_point));
+  }
+  for (std::size_t p = 0; p < points; ++p) {
+    int sum = 0;
+    for (std::size_t j = p * static_cast<std::size_t>(weights.per_point); j < (p + 1) * static_cast<std::size_t>(weights.per_point); ++j) {
+      if (weights.types[j] < 0 || weights.types[j] >= weights.num_types) {
+        return invalid("type " + std::to_string(weights.types[j]) + " outside [0, " +
+                       std::to_string(weights.num_types) + ")");
+      }
+      sum += weights.weights[j];
+    }
+    if (sum != kTypeWeightUnit) {
+      return invalid("point " + std::to_string(p) + "'s weights sum to " + std::to_string(sum) + ", not " +
+                     std::to_string(kTypeWeightUnit));
+    }
+  }
+  return {};
+}
+
+Result<std::vector<float>> ComputeBow(const TypeWeights& weights) {
+  if (weights.per_point < 1 || weights.types.empty()) return MakeError(ErrorCode::kInvalidArgument, "BOW of no labels");
+  const std::size_t points = weights.types.size() / static_cast<std::size_t>(weights.per_point);
+  if (auto ok = ValidateTypeWeights(weights, points); !ok) return std::unexpected(ok.error());
+  std::vector<std::uint64_t> sums(static_cast<std::size_t>(weights.num_types), 0);
+  for (std::size_t j = 0; j < weights.types.size(); ++j) sums[static_cast<std::size_t>(weights.types[j])] += weights.weights[j];
+  std::vector<float> bow(sums.size());
+  const double total = static_cast<double>(points) * kTypeWeightUnit;
+  for (std::size_t j = 0; j < sums.size(); ++j) bow[j] = static_cast<float>(static_cast<double>(sums[j]) / total);
+  return bow;
 }
 
 Result<std::vector<float>> ComputeBow(std::span<const int> labels, int num_types) {

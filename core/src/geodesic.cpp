@@ -555,9 +555,14 @@ Result<SearchFunction> SelectSearch(GeodesicKernel kernel) {
 }
 #endif
 
-Result<PairDistanceCounts> TableToCounts(const HopTable& table, int num_types, int num_vertices) {
+Result<PairDistanceCounts> TableToCounts(const HopTable& table, int num_types, int num_vertices,
+                                        std::uint64_t pair_weight) {
   PairDistanceCounts out;
   out.num_types = num_types;
+  out.num_vertices = num_vertices;
+  out.pair_weight = pair_weight;
+  const auto n = static_cast<std::uint64_t>(num_vertices);
+  const std::uint64_t expected_total = n * (n - 1) / 2 * pair_weight;
   for (const std::vector<std::uint64_t>& row : table.rows) {
     for (int h = static_cast<int>(row.size()) - 1; h > out.max_hops; --h) {
       if (row[h] != 0) out.max_hops = h;
@@ -574,8 +579,7 @@ Result<PairDistanceCounts> TableToCounts(const HopTable& table, int num_types, i
       total += table.rows[pair][h];
     }
   }
-  const auto n = static_cast<std::uint64_t>(num_vertices);
-  if (total != n * (n - 1) / 2)
+  if (total != expected_total)
     return MakeError(ErrorCode::kInternal, "geodesic search did not count every vertex pair exactly once");
   return out;
 }
@@ -747,7 +751,7 @@ Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, std:
   BfsScratch scratch(static_cast<std::size_t>(graph.num_vertices()), static_cast<std::size_t>(num_types));
   HopTable table(num_types);
   (*search)(g, batches, scratch, table);
-  return TableToCounts(table, num_types, graph.num_vertices());
+  return TableToCounts(table, num_types, graph.num_vertices(), 1);
 }
 
 Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, std::span<const int> labels,
@@ -780,6 +784,133 @@ Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, 
 }
 
 // ---------------------------------------------------------------------------------------------
+// Soft type weights: per source, the weight of each type among the later vertices at each
+// distance column, then one outer product with the source's own weights per column.
+
+// Checks the graph as for hard labels (with each vertex's nearest type) and the weights.
+Status ValidateSoftInputs(std::string_view where, const SurfaceGraph& graph, const TypeWeights& weights,
+                          int max_vertices) {
+  if (auto ok = ValidateTypeWeights(weights, static_cast<std::size_t>(std::max(graph.num_vertices(), 0))); !ok)
+    return MakeError(ok.error().code, Describe(where, ok.error().message));
+  std::vector<int> nearest;
+  for (std::size_t j = 0; j < weights.types.size(); j += static_cast<std::size_t>(weights.per_point))
+    nearest.push_back(weights.types[j]);
+  return ValidateInputs(where, graph, nearest, weights.num_types, max_vertices);
+}
+
+class SoftTable {
+ public:
+  explicit SoftTable(const TypeWeights& w) : w_(w), hops_(w.num_types) {}
+
+  // Adds the pairs {source, t} for every t > source; column[t] is t's distance column.
+  void AddSource(int source, std::span<const int> column) {
+    const auto types = static_cast<std::size_t>(w_.num_types);
+    const auto k = static_cast<std::size_t>(w_.per_point);
+    int top = 0;
+    for (std::size_t t = static_cast<std::size_t>(source) + 1; t < column.size(); ++t) top = std::max(top, column[t]);
+    frontier_.assign((static_cast<std::size_t>(top) + 1) * types, 0);
+    for (std::size_t t = static_cast<std::size_t>(source) + 1; t < column.size(); ++t) {
+      std::uint64_t* at = frontier_.data() + static_cast<std::size_t>(column[t]) * types;
+      for (std::size_t j = t * k; j < (t + 1) * k; ++j) at[w_.types[j]] += w_.weights[j];
+    }
+    const std::size_t self = static_cast<std::size_t>(source) * k;
+    for (int c = 0; c <= top; ++c) {
+      const std::uint64_t* at = frontier_.data() + static_cast<std::size_t>(c) * types;
+      for (std::size_t j = self; j < self + k; ++j) {
+        const int a = w_.types[j];
+        const std::uint64_t wa = w_.weights[j];
+        for (std::size_t b = 0; b < types; ++b) {
+          if (at[b] != 0) hops_.Add(hops_.Pair(a, static_cast<int>(b)), c, wa * at[b]);
+        }
+      }
+    }
+  }
+
+  const HopTable& table() const { return hops_; }
+
+ private:
+  const TypeWeights& w_;
+  HopTable hops_;
+  std::vector<std::uint64_t> frontier_;  // (column, type) weight sums for the current source
+};
+
+void Bfs(const SurfaceGraph& graph, int source, std::vector<int>& depth, std::vector<int>& queue) {
+  depth.assign(static_cast<std::size_t>(graph.num_vertices()), -1);
+  queue.clear();
+  depth[source] = 0;
+  queue.push_back(source);
+  for (std::size_t head = 0; head < queue.size(); ++head) {
+    const int v = queue[head];
+    for (int e = graph.offsets[v]; e < graph.offsets[v + 1]; ++e) {
+      const int u = graph.neighbors[e];
+      if (depth[u] < 0) {
+        depth[u] = depth[v] + 1;
+        queue.push_back(u);
+      }
+    }
+  }
+}
+
+// What one pair adds to a soft table in all; the table sums to this x n(n-1)/2.
+constexpr std::uint64_t kSoftPairWeight = std::uint64_t{kTypeWeightUnit} * kTypeWeightUnit;
+
+std::uint64_t SoftTotal(int num_vertices) {
+  const auto n = static_cast<std::uint64_t>(num_vertices);
+  return n * (n - 1) / 2 * kSoftPairWeight;
+}
+
+Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, const TypeWeights& weights,
+                                                 const GeodesicParams& params) {
+  constexpr std::string_view kWhere = "CountPairHopDistances";
+  if (auto ok = ValidateSoftInputs(kWhere, graph, weights, params.max_vertices); !ok) return std::unexpected(ok.error());
+  SoftTable table(weights);
+  std::vector<int> depth, queue;
+  for (int source = 0; source + 1 < graph.num_vertices(); ++source) {
+    Bfs(graph, source, depth, queue);
+    table.AddSource(source, depth);
+  }
+  return TableToCounts(table.table(), weights.num_types, graph.num_vertices(), kSoftPairWeight);
+}
+
+Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, const TypeWeights& weights,
+                                                     const WeightedGeodesicParams& params) {
+  constexpr std::string_view kWhere = "HistogramPairDistances";
+  if (auto ok = ValidateSoftInputs(kWhere, graph, weights, params.max_vertices); !ok) return std::unexpected(ok.error());
+  if (params.num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "num_bins must be positive"));
+  if (auto size = CheckTableSize(kWhere, weights.num_types, static_cast<std::size_t>(params.num_bins)); !size)
+    return std::unexpected(size.error());
+  const int n = graph.num_vertices();
+  if (n > 1 && !graph.HasLengths())
+    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "graph has no edge lengths"));
+  if (!std::isfinite(params.fixed_range) || params.fixed_range < 0.0) {
+    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "fixed_range must be finite and >= 0"));
+  }
+  DijkstraScratch scratch;
+  const double diameter = params.fixed_range > 0.0 ? params.fixed_range : n > 1 ? ExactDiameter(graph, scratch) : 0.0;
+  SoftTable table(weights);
+  std::vector<int> column(static_cast<std::size_t>(n), 0);
+  for (int source = 0; source + 1 < n; ++source) {
+    Dijkstra(graph, source, scratch);
+    for (int target = source + 1; target < n; ++target)
+      column[target] = DistanceBin(scratch.dist[target], diameter, params.num_bins);
+    table.AddSource(source, column);
+  }
+  PairDistanceHistogram out = EmptyHistogram(weights.num_types, params.num_bins, diameter);
+  const std::size_t bins = static_cast<std::size_t>(params.num_bins);
+  std::uint64_t total = 0;
+  for (std::size_t pair = 0; pair < table.table().rows.size(); ++pair) {
+    const std::vector<std::uint64_t>& row = table.table().rows[pair];
+    for (std::size_t b = 0; b < row.size() && b < bins; ++b) {
+      out.counts[pair * bins + b] = row[b];
+      total += row[b];
+    }
+  }
+  if (total != SoftTotal(n))
+    return MakeError(ErrorCode::kInternal, Describe(kWhere, "did not weigh every vertex pair exactly once"));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
 // Public: Floyd-Warshall oracles.
 
 Result<PairDistanceCounts> FloydWarshallCounts(const SurfaceGraph& graph, std::span<const int> labels,
@@ -807,6 +938,7 @@ Result<PairDistanceCounts> FloydWarshallCounts(const SurfaceGraph& graph, std::s
   PairDistanceCounts out;
   out.num_types = num_types;
   out.max_hops = max_hops;
+  out.num_vertices = n;
   const std::size_t columns = static_cast<std::size_t>(out.num_columns());
   out.counts.assign(static_cast<std::size_t>(NumTypePairs(num_types)) * columns, 0);
   for (std::size_t i = 0; i < n; ++i) {

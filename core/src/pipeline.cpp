@@ -126,7 +126,8 @@ double PipelineDiagnostics::TotalMilliseconds() const {
 Status ValidatePipelineParams(const PipelineParams& params) {
   for (const Status& ok : {ValidateParams(params.spacing), ValidateParams(params.normals),
                            ValidateParams(params.fpfh), ValidateParams(params.rsd), ValidateParams(params.surface),
-                           ValidateParams(params.vfh), ValidateParams(params.esf), ValidateParams(params.gfpfh)}) {
+                           ValidateParams(params.vfh), ValidateParams(params.esf), ValidateParams(params.gfpfh),
+                           ValidateParams(params.types)}) {
     if (!ok) return ok;
   }
   if (auto ok = ValidateParams(params.gsh); !ok) return ok;
@@ -229,11 +230,24 @@ Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKin
     return d;
   }
 
-  auto labels = run.Run("assign", [&] { return AssignTypes(*codebook, prepared.local_features); });
+  // Soft weights for BOW and GSH when the bundle asks for them; labels are the nearest types.
+  const bool soft = params.types.neighbours > 1 && kind != DescriptorKind::kGfpfh;
+  TypeWeights weights;
+  auto labels = run.Run("assign", [&]() -> Result<std::vector<int>> {
+    if (!soft) return AssignTypes(*codebook, prepared.local_features);
+    auto w = AssignSoftTypes(*codebook, prepared.local_features, params.types);
+    if (!w) return std::unexpected(w.error());
+    weights = std::move(*w);
+    std::vector<int> nearest;
+    nearest.reserve(weights.types.size() / static_cast<std::size_t>(weights.per_point));
+    for (std::size_t j = 0; j < weights.types.size(); j += static_cast<std::size_t>(weights.per_point))
+      nearest.push_back(weights.types[j]);
+    return nearest;
+  });
   if (!labels) return std::unexpected(labels.error());
   const int num_types = codebook->NumTypes();
   if (kind == DescriptorKind::kBow) {
-    auto bow = run.Run("bow", [&] { return ComputeBow(*labels, num_types); });
+    auto bow = run.Run("bow", [&] { return soft ? ComputeBow(weights) : ComputeBow(*labels, num_types); });
     if (!bow) return std::unexpected(bow.error());
     d.values = std::move(*bow);
   } else if (kind == DescriptorKind::kGfpfh) {
@@ -251,13 +265,19 @@ Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKin
                                params.spacing.extent_divisions;
       }
       auto histogram =
-          run.Run("geodesics", [&] { return HistogramPairDistances(graph, *labels, num_types, weighted); });
+          run.Run("geodesics", [&] {
+            return soft ? HistogramPairDistances(graph, weights, weighted)
+                        : HistogramPairDistances(graph, *labels, num_types, weighted);
+          });
       if (!histogram) return std::unexpected(histogram.error());
       diag.max_geodesic_length = histogram->max_distance;
       gsh = run.Run("gsh", [&] { return ComputeGsh(*histogram, params.gsh); });
     } else {
       auto counts =
-          run.Run("geodesics", [&] { return CountPairHopDistances(graph, *labels, num_types, params.geodesic); });
+          run.Run("geodesics", [&] {
+            return soft ? CountPairHopDistances(graph, weights, params.geodesic)
+                        : CountPairHopDistances(graph, *labels, num_types, params.geodesic);
+          });
       if (!counts) return std::unexpected(counts.error());
       diag.max_geodesic_hops = counts->max_hops;
       // kExtent: the range in hops is range_extents object extents over the median edge length,

@@ -96,6 +96,10 @@ v1::PipelineConfig ToProto(const PipelineParams& p) {
     c.set_spacing_resample_factor(p.spacing.resample_factor);
   }
   if (p.gsh.range != GshDistanceRange::kDiameter) c.set_gsh_range_extents(p.gsh.range_extents);
+  if (p.types.neighbours > 1) {
+    c.set_soft_neighbours(p.types.neighbours);
+    c.set_soft_sharpness(p.types.sharpness);
+  }
   return c;
 }
 
@@ -148,7 +152,8 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   const auto set = [](float v) { return std::bit_cast<std::uint32_t>(v) != 0; };
   if ((p.spacing.scale != LocalScale::kObjectExtent &&
        (set(c.spacing_extent_divisions()) || set(c.spacing_resample_factor()))) ||
-      (c.gsh_range() == static_cast<int>(GshDistanceRange::kDiameter) && set(c.gsh_range_extents()))) {
+      (c.gsh_range() == static_cast<int>(GshDistanceRange::kDiameter) && set(c.gsh_range_extents())) ||
+      (c.soft_neighbours() <= 1 && (c.soft_neighbours() != 0 || set(c.soft_sharpness())))) {
     return MakeError(ErrorCode::kDataLoss, "a pipeline parameter is set for a mode the bundle does not use");
   }
   if (p.spacing.scale == LocalScale::kObjectExtent) {
@@ -158,6 +163,10 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   p.gsh.normalization = static_cast<GshNormalization>(c.gsh_normalization());
   p.gsh.range = static_cast<GshDistanceRange>(c.gsh_range());
   if (p.gsh.range != GshDistanceRange::kDiameter) p.gsh.range_extents = c.gsh_range_extents();
+  if (c.soft_neighbours() > 1) {
+    p.types.neighbours = c.soft_neighbours();
+    p.types.sharpness = c.soft_sharpness();
+  }
   return p;
 }
 

@@ -19,6 +19,8 @@ struct PipelineFlags {
   std::string gsh_norm = "joint";    // row | joint (GshNormalization)
   std::string gsh_range = "extent";  // diameter | extent (GshDistanceRange)
   float range_extents = GshParams{}.range_extents;
+  int soft_types = SoftAssignParams{}.neighbours;          // SoftAssignParams::neighbours
+  float soft_sharpness = SoftAssignParams{}.sharpness;
   bool separate_sampling = false;    // TrainOptions::shared_sampling off
   bool codebook_from_views = false;  // TrainOptions::codebook_from_views
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
@@ -38,6 +40,12 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
                  "extents, longer in the last bin)")
       ->capture_default_str();
   app.add_option("--range-extents", flags.range_extents, "with --gsh-range extent: the binned range")
+      ->capture_default_str();
+  app.add_option("--soft-types", flags.soft_types,
+                 "BOW and GSH: each point weighted over its nearest this many surface types (1 = hard, the paper)")
+      ->capture_default_str();
+  app.add_option("--soft-sharpness", flags.soft_sharpness,
+                 "with --soft-types > 1: the k-th nearest type weighs exp(-this x (d_k - d_1) / d_1)")
       ->capture_default_str();
   app.add_flag("--separate-sampling", flags.separate_sampling,
                "complete clouds sampled apart from the views (--points), as before issue 13");
@@ -81,6 +89,8 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   }
   p.spacing.extent_divisions = flags.extent_divisions;
   p.gsh.range_extents = flags.range_extents;
+  p.types.neighbours = flags.soft_types;
+  p.types.sharpness = flags.soft_sharpness;
   options.shared_sampling = !flags.separate_sampling;
   options.codebook_from_views = flags.codebook_from_views;
   options.select_weights_on_views = flags.select_weights_on_views;

@@ -655,5 +655,121 @@ TEST(ComputeBow, RejectsBadInput) {
   EXPECT_EQ(ComputeBow(std::vector<int>{0, -1}, 2).error().code, ErrorCode::kInvalidArgument);
 }
 
+// ---- Soft assignment ---------------------------------------------------------------------------
+
+Codebook RandomCodebook(int types, Index dims, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  Codebook codebook{DescriptorMatrix(types, dims), 1e-6f};
+  for (Index j = 0; j < types; ++j) {
+    const auto h = RandomHistogram(rng, static_cast<std::size_t>(dims));
+    for (Index i = 0; i < dims; ++i) codebook.centres(j, i) = h[static_cast<std::size_t>(i)];
+  }
+  return codebook;
+}
+
+DescriptorMatrix RandomRows(int rows, Index dims, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  DescriptorMatrix points(rows, dims);
+  for (Index p = 0; p < rows; ++p) {
+    const auto h = RandomHistogram(rng, static_cast<std::size_t>(dims));
+    for (Index i = 0; i < dims; ++i) points(p, i) = h[static_cast<std::size_t>(i)];
+  }
+  return points;
+}
+
+TEST(AssignSoftTypes, OneNeighbourIsAssignTypes) {
+  const Codebook codebook = RandomCodebook(7, 33, 40);
+  const DescriptorMatrix points = RandomRows(200, 33, 41);
+  auto labels = AssignTypes(codebook, points);
+  auto soft = AssignSoftTypes(codebook, points, {.neighbours = 1});
+  ASSERT_TRUE(labels.has_value() && soft.has_value());
+  EXPECT_EQ(soft->per_point, 1);
+  EXPECT_EQ(soft->types, *labels);
+  EXPECT_EQ(soft->weights, std::vector<std::uint16_t>(200, kTypeWeightUnit));
+  auto hard_bow = ComputeBow(*labels, 7);
+  auto soft_bow = ComputeBow(*soft);
+  ASSERT_TRUE(hard_bow.has_value() && soft_bow.has_value());
+  EXPECT_EQ(*soft_bow, *hard_bow);
+}
+
+TEST(AssignSoftTypes, NearestFirstWeightsFollowDistanceAndSumToOneUnit) {
+  const Codebook codebook = RandomCodebook(7, 33, 42);
+  const DescriptorMatrix points = RandomRows(300, 33, 43);
+  auto labels = AssignTypes(codebook, points);
+  auto soft = AssignSoftTypes(codebook, points, {.neighbours = 3, .sharpness = 5.0f});
+  ASSERT_TRUE(labels.has_value() && soft.has_value());
+  ASSERT_EQ(soft->per_point, 3);
+  ASSERT_TRUE(ValidateTypeWeights(*soft, 300).has_value());
+  int spread = 0;
+  for (Index p = 0; p < 300; ++p) {
+    const auto at = static_cast<std::size_t>(p) * 3;
+    EXPECT_EQ(soft->types[at], (*labels)[static_cast<std::size_t>(p)]);
+    const double d1 = Distance(RowSpan(points, p), RowSpan(codebook.centres, soft->types[at]));
+    for (std::size_t j = 1; j < 3; ++j) {
+      const double dj = Distance(RowSpan(points, p), RowSpan(codebook.centres, soft->types[at + j]));
+      const double dprev = Distance(RowSpan(points, p), RowSpan(codebook.centres, soft->types[at + j - 1]));
+      EXPECT_GE(dj, dprev);
+      // The stated rule, to the rounding of whole units.
+      const double ratio = std::exp(-5.0 * (dj - d1) / d1);
+      EXPECT_NEAR(static_cast<double>(soft->weights[at + j]) / soft->weights[at], ratio, 2.0 / soft->weights[at]);
+      if (soft->weights[at + j] > 0) ++spread;
+    }
+  }
+  EXPECT_GT(spread, 300);  // random rows sit between centres: weight really is spread
+  auto bow = ComputeBow(*soft);
+  ASSERT_TRUE(bow.has_value());
+  EXPECT_NEAR(std::accumulate(bow->begin(), bow->end(), 0.0), 1.0, 1e-6);
+}
+
+TEST(AssignSoftTypes, MidpointSplitsEvenlyAndSharpnessTendsToHard) {
+  Codebook codebook{DescriptorMatrix(2, 2), 1e-6f};
+  codebook.centres << 100.0f, 0.0f, 0.0f, 100.0f;
+  DescriptorMatrix points(2, 2);
+  points << 50.0f, 50.0f, 60.0f, 40.0f;
+  auto even = AssignSoftTypes(codebook, points, {.neighbours = 2, .sharpness = 5.0f});
+  ASSERT_TRUE(even.has_value());
+  EXPECT_EQ(even->types[0], 0);  // tie to the lower label
+  EXPECT_EQ(even->weights[0], kTypeWeightUnit / 2);
+  EXPECT_EQ(even->weights[1], kTypeWeightUnit / 2);
+  EXPECT_GT(even->weights[2], even->weights[3]);
+  EXPECT_GT(even->weights[3], 0);
+  auto sharp = AssignSoftTypes(codebook, points, {.neighbours = 2, .sharpness = 1000.0f});
+  ASSERT_TRUE(sharp.has_value());
+  EXPECT_EQ(sharp->weights[2], kTypeWeightUnit);
+  EXPECT_EQ(sharp->weights[3], 0);
+  // On a centre: that type alone, whatever the sharpness.
+  DescriptorMatrix on(1, 2);
+  on << 100.0f, 0.0f;
+  auto exact = AssignSoftTypes(codebook, on, {.neighbours = 2, .sharpness = 0.001f});
+  ASSERT_TRUE(exact.has_value());
+  EXPECT_EQ(exact->weights[0], kTypeWeightUnit);
+  // More neighbours than types: all of them.
+  auto all = AssignSoftTypes(codebook, points, {.neighbours = 5});
+  ASSERT_TRUE(all.has_value());
+  EXPECT_EQ(all->per_point, 2);
+}
+
+TEST(AssignSoftTypes, RefusesBadParamsAndWeights) {
+  const Codebook codebook = RandomCodebook(3, 4, 44);
+  const DescriptorMatrix points = RandomRows(5, 4, 45);
+  for (SoftAssignParams bad : {SoftAssignParams{.neighbours = 0}, SoftAssignParams{.neighbours = kMaxSoftNeighbours + 1},
+                               SoftAssignParams{.neighbours = 2, .sharpness = 0.0f},
+                               SoftAssignParams{.neighbours = 2, .sharpness = std::nanf("")}}) {
+    auto soft = AssignSoftTypes(codebook, points, bad);
+    ASSERT_FALSE(soft.has_value());
+    EXPECT_EQ(soft.error().code, ErrorCode::kInvalidArgument);
+  }
+  auto soft = AssignSoftTypes(codebook, points, {.neighbours = 2});
+  ASSERT_TRUE(soft.has_value());
+  TypeWeights broken = *soft;
+  broken.weights[0] += 1;
+  EXPECT_FALSE(ValidateTypeWeights(broken, 5).has_value());
+  EXPECT_FALSE(ComputeBow(broken).has_value());
+  broken = *soft;
+  broken.types[3] = 3;
+  EXPECT_FALSE(ValidateTypeWeights(broken, 5).has_value());
+  EXPECT_FALSE(ValidateTypeWeights(*soft, 4).has_value());
+}
+
 }  // namespace
 }  // namespace gsh

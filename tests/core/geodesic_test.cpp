@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numeric>
@@ -552,6 +553,130 @@ TEST(WeightedHistogramErrorTest, RejectsBadInput) {
             ErrorCode::kResourceExhausted);
   const SurfaceGraph disconnected = MustGraph(3, {{0, 1}}, {1.0f});
   EXPECT_EQ(HistogramPairDistances(disconnected, labels, 1).error().code, ErrorCode::kFailedPrecondition);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Soft type weights.
+
+// Random weights over `per_point` distinct types per vertex, summing to one unit each.
+TypeWeights RandomWeights(int n, int num_types, int per_point, std::mt19937& rng) {
+  TypeWeights w;
+  w.num_types = num_types;
+  w.per_point = per_point;
+  for (int v = 0; v < n; ++v) {
+    std::vector<int> types(static_cast<std::size_t>(num_types));
+    std::iota(types.begin(), types.end(), 0);
+    std::shuffle(types.begin(), types.end(), rng);
+    int left = kTypeWeightUnit;
+    for (int j = 0; j < per_point; ++j) {
+      const int weight = j + 1 == per_point ? left : static_cast<int>(rng() % static_cast<unsigned>(left + 1));
+      w.types.push_back(types[static_cast<std::size_t>(j)]);
+      w.weights.push_back(static_cast<std::uint16_t>(weight));
+      left -= weight;
+    }
+  }
+  return w;
+}
+
+// Brute force: all-pairs BFS and the definition, pair by pair.
+std::vector<std::vector<std::uint64_t>> SoftOracle(const SurfaceGraph& graph, const TypeWeights& w) {
+  const int n = graph.num_vertices();
+  std::vector<std::vector<std::uint64_t>> table(static_cast<std::size_t>(NumTypePairs(w.num_types)),
+                                                std::vector<std::uint64_t>(static_cast<std::size_t>(n), 0));
+  for (int s = 0; s < n; ++s) {
+    std::vector<int> depth(static_cast<std::size_t>(n), -1);
+    std::vector<int> queue{s};
+    depth[s] = 0;
+    for (std::size_t head = 0; head < queue.size(); ++head) {
+      for (int e = graph.offsets[queue[head]]; e < graph.offsets[queue[head] + 1]; ++e) {
+        if (depth[graph.neighbors[e]] < 0) {
+          depth[graph.neighbors[e]] = depth[queue[head]] + 1;
+          queue.push_back(graph.neighbors[e]);
+        }
+      }
+    }
+    for (int t = s + 1; t < n; ++t) {
+      for (int i = 0; i < w.per_point; ++i) {
+        for (int j = 0; j < w.per_point; ++j) {
+          const auto a = static_cast<std::size_t>(s * w.per_point + i), b = static_cast<std::size_t>(t * w.per_point + j);
+          table[TypePairIndex(w.types[a], w.types[b], w.num_types)][depth[t]] +=
+              std::uint64_t{w.weights[a]} * w.weights[b];
+        }
+      }
+    }
+  }
+  return table;
+}
+
+TEST(SoftHopCountsTest, MatchBruteForce) {
+  for (const RandomCase c : {RandomCase{2, 0, 2, 1}, RandomCase{40, 10, 5, 2}, RandomCase{150, 300, 7, 3},
+                             RandomCase{300, 50, 7, 4}}) {
+    std::mt19937 rng(c.seed);
+    const SurfaceGraph graph = MustGraph(c.n, RandomConnectedEdges(c.n, c.extra_edges, rng));
+    for (int per_point : {1, 2, 3}) {
+      const TypeWeights w = RandomWeights(c.n, c.num_types, std::min(per_point, c.num_types), rng);
+      auto counts = CountPairHopDistances(graph, w);
+      ASSERT_TRUE(counts.has_value()) << counts.error().message;
+      const auto oracle = SoftOracle(graph, w);
+      std::uint64_t total = 0;
+      for (int pair = 0; pair < NumTypePairs(c.num_types); ++pair) {
+        for (int h = 0; h <= counts->max_hops; ++h) {
+          EXPECT_EQ(counts->Row(pair)[h], oracle[pair][h]) << "n " << c.n << " pair " << pair << " h " << h;
+          total += counts->Row(pair)[h];
+        }
+      }
+      EXPECT_EQ(total, AllPairs(c.n) * kTypeWeightUnit * kTypeWeightUnit);
+    }
+  }
+}
+
+TEST(SoftHopCountsTest, HardWeightsScaleTheHardCounts) {
+  const SyntheticView view = MakeSyntheticView(500, 8, 3);
+  const PairDistanceCounts hard = MustCount(view.graph, view.labels, 8);
+  auto soft = CountPairHopDistances(view.graph, HardTypeWeights(view.labels, 8));
+  ASSERT_TRUE(soft.has_value()) << soft.error().message;
+  EXPECT_EQ(soft->max_hops, hard.max_hops);
+  ASSERT_EQ(soft->counts.size(), hard.counts.size());
+  for (std::size_t i = 0; i < hard.counts.size(); ++i) {
+    EXPECT_EQ(soft->counts[i], hard.counts[i] * kTypeWeightUnit * kTypeWeightUnit);
+  }
+}
+
+TEST(SoftHistogramTest, HardWeightsScaleTheHardHistogram) {
+  std::mt19937 rng(31);
+  const int n = 120;
+  const Edges edges = RandomConnectedEdges(n, 200, rng);
+  std::vector<float> lengths;
+  for (std::size_t i = 0; i < edges.size(); ++i) lengths.push_back(0.5f + static_cast<float>(rng() % 100) / 50.0f);
+  const SurfaceGraph graph = MustGraph(n, edges, lengths);
+  const std::vector<int> labels = RandomLabels(n, 4, rng);
+  for (double fixed : {0.0, 3.0}) {
+    auto hard = HistogramPairDistances(graph, labels, 4, {.num_bins = 12, .fixed_range = fixed});
+    auto soft = HistogramPairDistances(graph, HardTypeWeights(labels, 4), {.num_bins = 12, .fixed_range = fixed});
+    ASSERT_TRUE(hard.has_value() && soft.has_value());
+    EXPECT_EQ(soft->max_distance, hard->max_distance);
+    for (std::size_t i = 0; i < hard->counts.size(); ++i) {
+      EXPECT_EQ(soft->counts[i], hard->counts[i] * kTypeWeightUnit * kTypeWeightUnit);
+    }
+  }
+  const TypeWeights spread = RandomWeights(n, 4, 2, rng);
+  auto soft = HistogramPairDistances(graph, spread, {.num_bins = 12});
+  ASSERT_TRUE(soft.has_value());
+  EXPECT_EQ(Total(soft->counts), AllPairs(n) * kTypeWeightUnit * kTypeWeightUnit);
+}
+
+TEST(SoftHopCountsTest, RefusesMalformedWeightsAndGraphs) {
+  const SurfaceGraph path = MustGraph(4, PathEdges(4));
+  TypeWeights w = HardTypeWeights(std::vector<int>{0, 1, 0, 1}, 2);
+  w.weights[2] = 255;
+  EXPECT_EQ(CountPairHopDistances(path, w).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(CountPairHopDistances(path, HardTypeWeights(std::vector<int>{0, 1, 0}, 2)).error().code,
+            ErrorCode::kInvalidArgument);
+  EXPECT_EQ(CountPairHopDistances(path, HardTypeWeights(std::vector<int>{0, 1, 0, 2}, 2)).error().code,
+            ErrorCode::kInvalidArgument);
+  const SurfaceGraph disconnected = MustGraph(4, {{0, 1}, {2, 3}});
+  EXPECT_EQ(CountPairHopDistances(disconnected, HardTypeWeights(std::vector<int>{0, 0, 0, 0}, 1)).error().code,
+            ErrorCode::kFailedPrecondition);
 }
 
 }  // namespace

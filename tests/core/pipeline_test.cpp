@@ -132,6 +132,34 @@ TEST_F(PipelineTest, WeightedGeodesicsGiveTheSameShape) {
   EXPECT_GT(d.diagnostics.max_geodesic_length, 0.0);
 }
 
+TEST_F(PipelineTest, SoftAssignmentSpreadsTypesAndKeepsTheShape) {
+  const Cloud torus = MakeTorus(1500);
+  const Descriptor hard = Compute(torus, DescriptorKind::kGsh);
+  for (bool weighted : {false, true}) {
+    PipelineParams params;
+    params.weighted_geodesics = weighted;
+    params.types = {.neighbours = 3, .sharpness = 2.0f};
+    const Descriptor soft = Compute(torus, DescriptorKind::kGsh, params);
+    ASSERT_EQ(soft.values.size(), hard.values.size());
+    EXPECT_NEAR(std::accumulate(soft.values.begin(), soft.values.end(), 0.0f), 1.0f, 1e-4f);
+    EXPECT_EQ(soft.labels, hard.labels);  // the nearest type is still each point's label
+    int populated_hard = 0, populated_soft = 0;
+    for (std::size_t i = 0; i < hard.values.size(); ++i) {
+      populated_hard += hard.values[i] > 0.0f;
+      populated_soft += soft.values[i] > 0.0f;
+    }
+    EXPECT_GE(populated_soft, populated_hard);
+  }
+  PipelineParams soft;
+  soft.types = {.neighbours = 3, .sharpness = 2.0f};
+  const Descriptor bow = Compute(torus, DescriptorKind::kBow, soft);
+  EXPECT_NEAR(std::accumulate(bow.values.begin(), bow.values.end(), 0.0f), 1.0f, 1e-5f);
+  EXPECT_NE(bow.values, Compute(torus, DescriptorKind::kBow).values);
+  PipelineParams bad;
+  bad.types.neighbours = 0;
+  EXPECT_FALSE(ValidatePipelineParams(bad));
+}
+
 // GP3 and the budget depend on point order and on float rounding, so invariance is approximate;
 // the tolerance is relative to how far apart two different shapes are.
 TEST_F(PipelineTest, GshInvariantToRigidMotionScaleAndOrder) {

@@ -89,6 +89,25 @@ TEST(Bundle, TheViewConsistentPipelineChoicesRoundTrip) {
   EXPECT_EQ(PipelineFingerprint(p), PipelineFingerprint(original.pipeline));
 }
 
+TEST(Bundle, SoftAssignmentRoundTrips) {
+  ModelBundle original = SmallBundle();
+  original.pipeline.spacing.scale = LocalScale::kObjectExtent;
+  original.pipeline.gsh.range = GshDistanceRange::kExtent;
+  original.pipeline.types = {.neighbours = 3, .sharpness = 2.5f};
+  auto decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->pipeline.types.neighbours, 3);
+  EXPECT_EQ(decoded->pipeline.types.sharpness, 2.5f);
+  EXPECT_EQ(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(original.pipeline));
+  // Hard assignment writes neither field, so older bundles (and their fingerprints) read as hard.
+  ModelBundle hard = original;
+  hard.pipeline.types = {};
+  auto plain = DecodeBundle(EncodeBundle(hard));
+  ASSERT_TRUE(plain) << plain.error().message;
+  EXPECT_EQ(plain->pipeline.types.neighbours, 1);
+  EXPECT_LT(EncodeBundle(hard).size(), EncodeBundle(original).size());
+}
+
 TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   // Bundles written before the object-extent scale carry none of its fields (proto3 writes no
   // zero): they must decode to the point-spacing scale, per-row normalisation and the diameter
@@ -128,6 +147,13 @@ TEST(Bundle, AFieldOfAModeTheBundleDoesNotUseIsRefused) {
   }
   v1::ModelBundle edited = message;
   edited.mutable_pipeline()->set_gsh_range_extents(1.5f);
+  EXPECT_FALSE(DecodeBundle(FrameBundlePayload(edited.SerializeAsString())));
+  // A sharpness without soft assignment, or soft assignment spelled as 1, is not ours either.
+  edited = message;
+  edited.mutable_pipeline()->set_soft_sharpness(5.0f);
+  EXPECT_FALSE(DecodeBundle(FrameBundlePayload(edited.SerializeAsString())));
+  edited = message;
+  edited.mutable_pipeline()->set_soft_neighbours(1);
   EXPECT_FALSE(DecodeBundle(FrameBundlePayload(edited.SerializeAsString())));
 }
 

@@ -114,4 +114,48 @@ Result<std::vector<int>> AssignTypes(const Codebook& codebook, const DescriptorM
 // Fails on num_types < 1, no labels or a label outside [0, num_types).
 Result<std::vector<float>> ComputeBow(std::span<const int> labels, int num_types);
 
+// ---- Soft assignment of surface types ----------------------------------------------------------
+//
+// Hard assignment gives a point on the border between two types to one of them, and a small shift
+// of its descriptor (a partial neighbourhood at a view's rim, another sampling) to the other.
+// Soft assignment (after van Gemert et al. 2010's kernel codebook, restricted to the nearest few
+// centres) spreads each point over its `neighbours` nearest types: the j-th nearest at eq.-1
+// distance d_j weighs exp(-sharpness (d_j - d_1) / d_1), normalised per point. A pair of points
+// then adds w_a * w_b to type pair (a, b) (geodesic.h), and BOW sums the weights.
+
+inline constexpr int kMaxSoftNeighbours = 8;
+// Weights are whole units, kTypeWeightUnit per point, so that pair counts stay exact integers.
+inline constexpr int kTypeWeightUnit = 256;
+
+struct SoftAssignParams {
+  int neighbours = 1;      // types per point, [1, kMaxSoftNeighbours]; 1 = hard (the paper)
+  float sharpness = 5.0f;  // (0, 1000]: larger is closer to hard assignment
+};
+
+// Per point, per_point (type, weight) entries, nearest type first; each point's weights sum to
+// kTypeWeightUnit. types[p * per_point] is AssignTypes' label for point p.
+struct TypeWeights {
+  int num_types = 0;
+  int per_point = 1;
+  std::vector<int> types;              // points x per_point
+  std::vector<std::uint16_t> weights;  // points x per_point
+};
+
+Status ValidateParams(const SoftAssignParams& params);
+
+// Checks sizes for `points` points, types in range and every point's sum.
+Status ValidateTypeWeights(const TypeWeights& weights, std::size_t points);
+
+// Hard labels as weights (one type per point, full weight).
+TypeWeights HardTypeWeights(std::span<const int> labels, int num_types);
+
+// per_point = min(neighbours, n_C). neighbours = 1 gives exactly AssignTypes' labels. Fails as
+// AssignTypes, or on invalid params.
+Result<TypeWeights> AssignSoftTypes(const Codebook& codebook, const DescriptorMatrix& descriptors,
+                                    const SoftAssignParams& params);
+
+// BOW of weighted labels: each type's share of the total weight. Equals ComputeBow(labels) for
+// hard weights.
+Result<std::vector<float>> ComputeBow(const TypeWeights& weights);
+
 }  // namespace gsh

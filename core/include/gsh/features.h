@@ -106,6 +106,9 @@ struct FpfhParams {
 };
 
 inline constexpr int kFpfhColumns = 33;  // 3 angle histograms x 11 bins, each summing to 100
+// (Tried and dropped: folding each angle histogram about its middle bin, so that surfaces whose
+// normals point the other way look alike. GSH (b)/(c) 0.634/0.357, BOW 0.423/0.228, against
+// 0.646/0.377 and 0.462/0.288 unfolded: the normals' sign carries shape, README "Results".)
 
 // FPFH (Rusu et al. 2009) of every point, by pcl::FPFHEstimation with a radius search: one row
 // per point, kFpfhColumns columns. FPFH is built from angles between normals, so it is

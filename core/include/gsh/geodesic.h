@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "gsh/codebook.h"
 #include "gsh/error.h"
 #include "gsh/surface_graph.h"
 
@@ -73,6 +74,8 @@ struct PairDistanceCounts {
   int num_types = 0;
   int max_hops = 0;                    // the graph's diameter in hops (0 for a single vertex)
   std::vector<std::uint64_t> counts;  // NumTypePairs(num_types) rows x (max_hops + 1), row-major
+  int num_vertices = 0;               // the graph's vertex count
+  std::uint64_t pair_weight = 1;      // what one pair adds in all: 1, or kTypeWeightUnit^2 (soft)
 
   int num_columns() const { return max_hops + 1; }
   std::span<const std::uint64_t> Row(int type_pair) const {
@@ -126,6 +129,17 @@ struct PairDistanceHistogram {
 // two or more vertices has no lengths, or num_bins < 1.
 Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, std::span<const int> labels,
                                                      int num_types, const WeightedGeodesicParams& params = {});
+
+// Soft type weights (codebook.h): a pair {u, v} adds w_u[a] * w_v[b] to type pair (a, b), over
+// every combination of the two points' types, so every count is in units of
+// kTypeWeightUnit^2 and the table sums to kTypeWeightUnit^2 x n(n-1)/2 (the GSH normalisations
+// divide it out). One BFS (or Dijkstra) per vertex instead of the bitset search: about 10x the
+// hard path's time. Hard weights (HardTypeWeights) give kTypeWeightUnit^2 x the hard counts.
+// Errors as the label versions, plus kInvalidArgument for malformed weights.
+Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, const TypeWeights& weights,
+                                                 const GeodesicParams& params = {});
+Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, const TypeWeights& weights,
+                                                     const WeightedGeodesicParams& params = {});
 
 // Reference implementations (the paper's Floyd-Warshall), kept as test oracles and benchmark
 // baselines only: O(V^2) memory, O(V^3) time; refuse more than 8192 vertices

@@ -17,6 +17,9 @@ enum class GshNormalization {
   // The whole matrix divided by the number of point pairs: rows weighted by how often their
   // type pair occurs, so a type a view hides or a rim adds moves the matrix only by its share.
   kJoint = 1,
+  // (Tried and dropped: dividing by the point count with the pairs beyond the range left out,
+  // so that short-range values would not grow when the rest of the object is hidden: protocol
+  // (c) fell to 0.264-0.272 from joint's 0.377, README "Results".)
 };
 
 // What the distances are divided by before binning.
