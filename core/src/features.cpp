@@ -261,10 +261,10 @@ Result<float> EstimatePointSpacing(const Cloud& cloud, const SpacingParams& para
   return spacing;
 }
 
-Result<float> EstimateObjectExtent(const Cloud& cloud) {
-  constexpr std::string_view kStage = "EstimateObjectExtent";
-  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
-  if (!max_abs) return std::unexpected(max_abs.error());
+namespace {
+
+// EstimateObjectExtent on a checked cloud.
+Result<float> ObjectExtentOf(const Cloud& cloud, std::string_view stage) {
   Eigen::Vector3d mean;
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(internal::CentredScatter(cloud, &mean));
   // Percentile ranks; on a handful of points they are the extreme points themselves.
@@ -283,9 +283,19 @@ Result<float> EstimateObjectExtent(const Cloud& cloud) {
     extent = std::max(extent, *hi - low);
   }
   if (!(extent > 0.0)) {
-    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": all points are identical");
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     std::string(stage) + ": the object has no extent (at least 98% of its points coincide)");
   }
   return static_cast<float>(extent);
+}
+
+}  // namespace
+
+Result<float> EstimateObjectExtent(const Cloud& cloud) {
+  constexpr std::string_view kStage = "EstimateObjectExtent";
+  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
+  if (!max_abs) return std::unexpected(max_abs.error());
+  return ObjectExtentOf(cloud, kStage);
 }
 
 Result<float> EstimateLocalScale(const Cloud& cloud, const SpacingParams& params) {
@@ -295,15 +305,13 @@ Result<float> EstimateLocalScale(const Cloud& cloud, const SpacingParams& params
   const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
   if (!max_abs) return std::unexpected(max_abs.error());
   // The floor EstimatePointSpacing sets, so that both scales refuse the same tiny clouds.
-  const std::vector<int> first = internal::FirstOccurrence(cloud);
-  std::size_t distinct = 0;
-  for (std::size_t i = 0; i < cloud.size(); ++i) distinct += first[i] == static_cast<int>(i) ? 1 : 0;
-  if (distinct <= static_cast<std::size_t>(params.neighbor_rank)) {
-    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": " + std::to_string(distinct) +
+  if (!internal::MoreDistinctThan(cloud, static_cast<std::size_t>(params.neighbor_rank))) {
+    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": " +
+                                                         std::to_string(internal::CountDistinct(cloud)) +
                                                          " distinct points, more than " +
                                                          std::to_string(params.neighbor_rank) + " needed");
   }
-  const Result<float> extent = EstimateObjectExtent(cloud);
+  const Result<float> extent = ObjectExtentOf(cloud, "EstimateObjectExtent");
   if (!extent) return extent;
   const float scale = *extent / params.extent_divisions;
   if (Status s = internal::CheckSpacing(scale, *max_abs, kStage); !s) {

@@ -174,6 +174,21 @@ inline Result<ObjectGeometry> CheckObjectCloud(const Cloud& cloud, bool need_nor
   return out;
 }
 
+// Whether the cloud has more than `count` distinct points, stopping at the (count + 1)-th: O(n x
+// count), without FirstOccurrence's sort (which costs O(n log n) on a million points).
+inline bool MoreDistinctThan(const Cloud& cloud, std::size_t count) {
+  std::vector<Eigen::Vector3f> seen;
+  for (const Eigen::Vector3f& p : cloud.points) {
+    if (std::find(seen.begin(), seen.end(), p) != seen.end()) continue;
+    seen.push_back(p);
+    if (seen.size() > count) return true;
+  }
+  return false;
+}
+
+// The number of distinct points (for messages; O(n log n)).
+inline std::size_t CountDistinct(const Cloud& cloud);
+
 // For each point, the lowest index of a point with exactly the same coordinates (itself when
 // it is the first). O(n log n).
 inline std::vector<int> FirstOccurrence(const Cloud& cloud) {
@@ -195,6 +210,13 @@ inline std::vector<int> FirstOccurrence(const Cloud& cloud) {
     first[order[i]] = same ? first[order[i - 1]] : order[i];
   }
   return first;
+}
+
+inline std::size_t CountDistinct(const Cloud& cloud) {
+  const std::vector<int> first = FirstOccurrence(cloud);
+  std::size_t distinct = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) distinct += first[i] == static_cast<int>(i) ? 1 : 0;
+  return distinct;
 }
 
 }  // namespace gsh::internal

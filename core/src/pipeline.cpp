@@ -41,6 +41,9 @@ class StageRunner {
     return result;
   }
 
+  // For the stages that check it inside their own loops.
+  const StopCheck& stop() const { return stop_; }
+
  private:
   PipelineDiagnostics& diagnostics_;
   const StopCheck& stop_;
@@ -93,7 +96,7 @@ Result<Prepared> Prepare(const Cloud& cloud, const PipelineParams& params, bool 
     diag.spacing = *spacing;
   }
   const float min_distance = extent ? params.spacing.resample_factor * *spacing : 0.0f;
-  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget, min_distance); });
+  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget, min_distance, run.stop()); });
   if (!budgeted) return std::unexpected(budgeted.error());
   diag.points_used = budgeted->size();
   if (!normals) return Prepared{std::move(*budgeted), *spacing};

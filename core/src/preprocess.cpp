@@ -1,18 +1,15 @@
 #include "gsh/preprocess.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <numeric>
 #include <random>
-#include <unordered_map>
+#include <string>
 
 namespace gsh {
 namespace {
-
-bool AllFinite(const Cloud& cloud) {
-  return std::all_of(cloud.points.begin(), cloud.points.end(), [](const auto& p) { return p.allFinite(); });
-}
 
 Cloud Subset(const Cloud& cloud, const std::vector<std::size_t>& indices) {
   Cloud out;
@@ -27,13 +24,18 @@ Cloud Subset(const Cloud& cloud, const std::vector<std::size_t>& indices) {
 
 // Farthest-point sampling from a random first point: O(n * k) distance updates. Stops early
 // once the farthest remaining point is nearer than sqrt(stop_squared) to the chosen ones.
-std::vector<std::size_t> FarthestPoints(const Cloud& cloud, const std::vector<std::size_t>& pool, std::size_t k,
-                                        std::mt19937_64& rng, float stop_squared = 0.0f) {
+Result<std::vector<std::size_t>> FarthestPoints(const Cloud& cloud, const std::vector<std::size_t>& pool,
+                                                std::size_t k, std::mt19937_64& rng, float stop_squared,
+                                                const StopCheck& stop) {
+  constexpr std::size_t kStopEvery = 64;
   std::vector<float> nearest(pool.size(), std::numeric_limits<float>::infinity());
   std::vector<std::size_t> chosen;
   chosen.reserve(k);
   std::size_t current = rng() % pool.size();
   for (std::size_t step = 0; step < k; ++step) {
+    if (stop && step % kStopEvery == kStopEvery - 1) {
+      if (auto ok = stop(); !ok) return std::unexpected(ok.error());
+    }
     chosen.push_back(pool[current]);
     const Eigen::Vector3f c = cloud.points[pool[current]];
     std::size_t best = 0;
@@ -52,34 +54,103 @@ std::vector<std::size_t> FarthestPoints(const Cloud& cloud, const std::vector<st
   return chosen;
 }
 
-struct VoxelKeyHash {
-  std::size_t operator()(const Eigen::Vector3i& k) const {
-    return (static_cast<std::size_t>(k.x()) * 73856093u) ^ (static_cast<std::size_t>(k.y()) * 19349663u) ^
-           (static_cast<std::size_t>(k.z()) * 83492791u);
-  }
+struct Box {
+  Eigen::Vector3f lo = Eigen::Vector3f::Zero();
+  Eigen::Vector3f hi = Eigen::Vector3f::Zero();
+  double Extent() const { return (hi.cast<double>() - lo.cast<double>()).maxCoeff(); }  // no float overflow
 };
+
+// One pass: the bounding box of every point; fails on a non-finite coordinate.
+Result<Box> BoundsOf(const Cloud& cloud) {
+  Box box{cloud.points.front(), cloud.points.front()};
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f& p = cloud.points[i];
+    if (!p.allFinite()) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "point budget: point " + std::to_string(i) + " has a non-finite coordinate");
+    }
+    box.lo = box.lo.cwiseMin(p);
+    box.hi = box.hi.cwiseMax(p);
+  }
+  return box;
+}
+
+// Voxel keys are 3 x 21 bits, so a leaf is never finer than the box / 2^20 (coordinates then
+// fit, with room for rounding).
+constexpr double kFinestLeafFraction = 0x1.0p-20;
 
 struct Voxels {
   std::vector<std::size_t> first;  // the first input point of each occupied voxel, in input order
-  std::vector<std::size_t> slot;   // the voxel of each input point
+  std::vector<std::uint32_t> slot;  // the voxel of each point of `indices` (when asked for)
+  std::size_t visited = 0;          // points looked at: all, unless the pass gave up early
+  bool complete = true;             // false: more than the table's limit, pass abandoned
 };
 
-Voxels Voxelise(const Cloud& cloud, const std::vector<std::size_t>& indices, double leaf) {
-  const Eigen::Vector3f origin = cloud.points[indices.front()];
-  std::unordered_map<Eigen::Vector3i, std::size_t, VoxelKeyHash> slot_of;
-  slot_of.reserve(indices.size());
-  Voxels voxels;
-  voxels.slot.reserve(indices.size());
-  for (std::size_t i : indices) {
-    const Eigen::Vector3d rel = (cloud.points[i] - origin).cast<double>() / leaf;
-    const Eigen::Vector3i key(static_cast<int>(std::floor(rel.x())), static_cast<int>(std::floor(rel.y())),
-                              static_cast<int>(std::floor(rel.z())));
-    auto [it, inserted] = slot_of.try_emplace(key, voxels.first.size());
-    if (inserted) voxels.first.push_back(i);
-    voxels.slot.push_back(it->second);
+// An open-addressing set of 64-bit voxel keys, sized once and reused, so that a pass is one hash
+// probe per point and no allocation. A pass that finds more than max_voxels voxels stops there
+// (complete = false): its grid is far too fine, and what it saw says by how much.
+class VoxelTable {
+ public:
+  explicit VoxelTable(std::size_t max_voxels) : max_voxels_(max_voxels) {
+    std::size_t capacity = 16;
+    while (capacity < 2 * (max_voxels + 1)) capacity *= 2;
+    keys_.resize(capacity);
+    slots_.resize(capacity);
+    mask_ = capacity - 1;
   }
-  return voxels;
-}
+
+  Voxels Voxelise(const Cloud& cloud, const std::vector<std::size_t>* indices, const Box& box, double leaf,
+                  bool with_slots) {
+    std::fill(keys_.begin(), keys_.end(), kEmpty);
+    Voxels voxels;
+    const std::size_t n = indices ? indices->size() : cloud.size();
+    if (with_slots) voxels.slot.reserve(n);
+    const Eigen::Vector3d lo = box.lo.cast<double>();
+    const double inverse = 1.0 / leaf;
+    for (std::size_t j = 0; j < n; ++j) {
+      const std::size_t i = indices ? (*indices)[j] : j;
+      const Eigen::Vector3d rel = (cloud.points[i].cast<double>() - lo) * inverse;
+      std::uint64_t key = 0;
+      for (int axis = 0; axis < 3; ++axis) {
+        const double cell = std::clamp(std::floor(rel[axis]), 0.0, static_cast<double>(kAxisMask));
+        key = (key << 21) | static_cast<std::uint64_t>(cell);
+      }
+      std::size_t at = Mix(key) & mask_;
+      while (keys_[at] != kEmpty && keys_[at] != key) at = (at + 1) & mask_;
+      if (keys_[at] == kEmpty) {
+        if (voxels.first.size() == max_voxels_) {
+          voxels.visited = j;
+          voxels.complete = false;
+          return voxels;
+        }
+        keys_[at] = key;
+        slots_[at] = static_cast<std::uint32_t>(voxels.first.size());
+        voxels.first.push_back(i);
+      }
+      if (with_slots) voxels.slot.push_back(slots_[at]);
+    }
+    voxels.visited = n;
+    return voxels;
+  }
+
+ private:
+  static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // never a key: keys use 63 bits
+  static constexpr std::uint64_t kAxisMask = (std::uint64_t{1} << 21) - 1;
+
+  // splitmix64's finaliser: lattice keys spread over the whole table.
+  static std::uint64_t Mix(std::uint64_t x) {
+    x ^= x >> 30;
+    x *= 0xbf58476d1ce4e5b9ULL;
+    x ^= x >> 27;
+    x *= 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+  }
+
+  std::size_t max_voxels_;
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint32_t> slots_;
+  std::size_t mask_ = 0;
+};
 
 std::vector<std::size_t> AllIndices(std::size_t n) {
   std::vector<std::size_t> all(n);
@@ -96,35 +167,64 @@ std::vector<std::size_t> RandomIndices(std::size_t n, std::size_t k, std::mt1993
   return pool;
 }
 
-// The voxel leaf giving about `target` occupied voxels, found by bisection (log scale) on a random
-// subset, then grown until the whole cloud fits: each pass costs O(n), with n bounded.
-double LeafForCount(const Cloud& cloud, std::size_t target, std::mt19937_64& rng) {
-  const std::size_t probe_size = std::min<std::size_t>(cloud.size(), std::max<std::size_t>(4 * target, 20000));
-  const auto probe = RandomIndices(cloud.size(), probe_size, rng);
-  Eigen::Vector3f lo = cloud.points[probe.front()], hi = lo;
-  for (std::size_t i : probe) {
-    lo = lo.cwiseMin(cloud.points[i]);
-    hi = hi.cwiseMax(cloud.points[i]);
-  }
-  double fits = std::max(static_cast<double>((hi - lo).maxCoeff()), 1e-30) * 2.0;
-  double too_fine = fits / 4096.0;
+// A first guess at the leaf giving about `target` voxels: bisection (log scale) on a random probe
+// of fixed size, so its cost does not grow with the cloud. Only a guess: the probe may be
+// unrepresentative (by chance, or built to be), and the full passes below correct it.
+double ProbeLeaf(const Cloud& cloud, const Box& box, std::size_t target, std::mt19937_64& rng, VoxelTable& table) {
+  const auto probe = RandomIndices(cloud.size(), internal::BudgetProbeSize(cloud.size(), target), rng);
+  const double finest = box.Extent() * kFinestLeafFraction;
+  double fits = box.Extent() * 2.0;
+  double too_fine = std::max(fits / 4096.0, finest);
   for (int iteration = 0; iteration < 20 && fits / too_fine > 1.02; ++iteration) {
     const double leaf = std::sqrt(fits * too_fine);
-    (Voxelise(cloud, probe, leaf).first.size() <= target ? fits : too_fine) = leaf;
+    (table.Voxelise(cloud, &probe, box, leaf, false).first.size() <= target ? fits : too_fine) = leaf;
   }
-  const auto all = AllIndices(cloud.size());
-  while (Voxelise(cloud, all, fits).first.size() > target) fits *= 1.05;
   return fits;
 }
 
+// A voxel grid over every point with at most `target` occupied voxels, in at most
+// kMaxGridPasses passes. A pass gives up once it has seen kGiveUpFactor x target voxels, so a
+// far too fine guess costs a fraction of a pass; the leaf then grows by what the pass saw,
+// extrapolated to the whole cloud. When no pass fits, a random `target` of the points.
+constexpr std::size_t kGiveUpFactor = 8;
+
+Result<Voxels> GridForCount(const Cloud& cloud, const Box& box, std::size_t target, bool with_slots,
+                            std::mt19937_64& rng, const StopCheck& stop) {
+  VoxelTable table(std::min(cloud.size(), kGiveUpFactor * target));
+  double leaf = std::max(ProbeLeaf(cloud, box, target, rng, table), box.Extent() * kFinestLeafFraction);
+  for (int pass = 0; pass < kMaxGridPasses; ++pass) {
+    if (stop) {
+      if (auto ok = stop(); !ok) return std::unexpected(ok.error());
+    }
+    Voxels voxels = table.Voxelise(cloud, nullptr, box, leaf, with_slots);
+    if (voxels.complete && voxels.first.size() <= target) return voxels;
+    // A surface's voxel count falls with the square of the leaf; grow at least 1.25x a pass.
+    const double seen = static_cast<double>(voxels.first.size()) * static_cast<double>(cloud.size()) /
+                        static_cast<double>(std::max<std::size_t>(voxels.visited, 1));
+    leaf *= std::clamp(1.05 * std::sqrt(seen / static_cast<double>(target)), 1.25, 16.0);
+  }
+  // No grid fitted (a clump that never thins): a random `target` of the points, each its own
+  // voxel, in input order.
+  Voxels random;
+  random.first = RandomIndices(cloud.size(), target, rng);
+  if (with_slots) {
+    random.slot.assign(cloud.size(), std::numeric_limits<std::uint32_t>::max());
+    for (std::size_t v = 0; v < random.first.size(); ++v) random.slot[random.first[v]] = static_cast<std::uint32_t>(v);
+  }
+  return random;
+}
+
+// Points whose slot is the uint32 maximum (a voxel the fallback dropped) are skipped.
 Cloud VoxelCentroids(const Cloud& cloud, const Voxels& voxels) {
   const std::size_t n = voxels.first.size();
   std::vector<Eigen::Vector3d> sums(n, Eigen::Vector3d::Zero()), normal_sums(n, Eigen::Vector3d::Zero());
   std::vector<int> counts(n, 0);
   for (std::size_t i = 0; i < cloud.size(); ++i) {
-    sums[voxels.slot[i]] += cloud.points[i].cast<double>();
-    if (cloud.HasNormals()) normal_sums[voxels.slot[i]] += cloud.normals[i].cast<double>();
-    ++counts[voxels.slot[i]];
+    const std::uint32_t slot = voxels.slot[i];
+    if (slot == std::numeric_limits<std::uint32_t>::max()) continue;
+    sums[slot] += cloud.points[i].cast<double>();
+    if (cloud.HasNormals()) normal_sums[slot] += cloud.normals[i].cast<double>();
+    ++counts[slot];
   }
   Cloud out;
   for (std::size_t v = 0; v < n; ++v) {
@@ -140,6 +240,22 @@ Cloud VoxelCentroids(const Cloud& cloud, const Voxels& voxels) {
 }
 
 }  // namespace
+
+namespace internal {
+
+std::size_t BudgetProbeSize(std::size_t n, std::size_t target) {
+  return std::min<std::size_t>(n, std::max<std::size_t>(4 * target, 20000));
+}
+
+std::vector<std::size_t> BudgetProbe(std::size_t n, const BudgetParams& params) {
+  std::mt19937_64 rng(params.seed);
+  const std::size_t target = params.method == BudgetMethod::kVoxelGrid
+                                 ? params.max_points
+                                 : std::max(params.max_points, params.max_points * params.presample_factor);
+  return RandomIndices(n, BudgetProbeSize(n, target), rng);
+}
+
+}  // namespace internal
 
 Cloud RemoveNonFinite(const Cloud& cloud) {
   std::vector<std::size_t> keep;
@@ -164,31 +280,41 @@ Cloud Centre(const Cloud& cloud) {
   return out;
 }
 
-Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params, float min_distance) {
-  if (!AllFinite(cloud)) return MakeError(ErrorCode::kInvalidArgument, "point budget: the cloud has non-finite points");
+Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params, float min_distance,
+                             const StopCheck& stop) {
   if (!std::isfinite(min_distance) || min_distance < 0.0f) {
     return MakeError(ErrorCode::kInvalidArgument, "point budget: min_distance must be finite and >= 0");
   }
-  const bool thin = min_distance > 0.0f && params.method == BudgetMethod::kFarthestPoint && !cloud.empty();
+  if (cloud.empty()) return cloud;
+  auto box = BoundsOf(cloud);
+  if (!box) return std::unexpected(box.error());
+  const bool thin = min_distance > 0.0f && params.method == BudgetMethod::kFarthestPoint;
   if (!thin && (params.max_points == 0 || cloud.size() <= params.max_points)) return cloud;
   std::mt19937_64 rng(params.seed);
   if (params.method == BudgetMethod::kVoxelGrid) {
-    const double leaf = LeafForCount(cloud, params.max_points, rng);
-    return VoxelCentroids(cloud, Voxelise(cloud, AllIndices(cloud.size()), leaf));
+    auto voxels = GridForCount(cloud, *box, params.max_points, true, rng, stop);
+    if (!voxels) return std::unexpected(voxels.error());
+    return VoxelCentroids(cloud, *voxels);
   }
   // Farthest-point sampling over one representative point per voxel of a grid holding about
   // presample_factor x max_points voxels: bounded cost, and unlike a random presample it keeps
   // sparse thin parts.
   // Without a budget (max_points 0) the thinning alone bounds nothing: the pool is the cloud.
   const std::size_t budget = params.max_points == 0 ? cloud.size() : params.max_points;
-  std::vector<std::size_t> pool = AllIndices(cloud.size());
+  std::vector<std::size_t> pool;
   const std::size_t pool_size = std::max<std::size_t>(budget, budget * params.presample_factor);
-  if (params.max_points != 0 && pool.size() > pool_size) {
-    pool = Voxelise(cloud, pool, LeafForCount(cloud, pool_size, rng)).first;
+  if (params.max_points != 0 && cloud.size() > pool_size) {
+    auto voxels = GridForCount(cloud, *box, pool_size, false, rng, stop);
+    if (!voxels) return std::unexpected(voxels.error());
+    pool = std::move(voxels->first);
     std::sort(pool.begin(), pool.end());
+  } else {
+    pool = AllIndices(cloud.size());
   }
   if (!thin && pool.size() <= budget) return Subset(cloud, pool);
-  return Subset(cloud, FarthestPoints(cloud, pool, std::min(budget, pool.size()), rng, min_distance * min_distance));
+  auto chosen = FarthestPoints(cloud, pool, std::min(budget, pool.size()), rng, min_distance * min_distance, stop);
+  if (!chosen) return std::unexpected(chosen.error());
+  return Subset(cloud, *chosen);
 }
 
 }  // namespace gsh

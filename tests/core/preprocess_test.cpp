@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -152,6 +154,101 @@ TEST(ReduceToBudget, ThinningToADistanceGivesOneDensityWhateverTheInputs) {
   EXPECT_EQ(ReduceToBudget(dense, {.max_points = 0}, min_distance)->size(), a.size());
   EXPECT_FALSE(ReduceToBudget(dense, params, -1.0f));
   EXPECT_FALSE(ReduceToBudget(dense, params, std::numeric_limits<float>::quiet_NaN()));
+}
+
+// ---- Bounded work whatever the distribution (issue 14) --------------------------------------------
+
+// The number of times the budget stage asks whether to stop: once before every voxel pass and
+// every 64 farthest points, so it bounds the passes without timing anything.
+struct CountingStop {
+  int calls = 0;
+  StopCheck Check() {
+    return [this]() -> Status {
+      ++calls;
+      return {};
+    };
+  }
+};
+
+// 28^3 clumps of identical points on a lattice, and the probe the seed will draw all at one spot:
+// the first guess is as fine as the grid allows and no leaf short of the clumps' spacing merges
+// them, so the passes cannot fit 16384 voxels and the random fallback answers.
+Cloud ClumpsAroundTheProbe(const BudgetParams& params) {
+  Cloud cloud;
+  for (int copy = 0; copy < 4; ++copy)
+    for (int x = 0; x < 28; ++x)
+      for (int y = 0; y < 28; ++y)
+        for (int z = 0; z < 28; ++z) cloud.points.emplace_back(x / 27.0f, y / 27.0f, z / 27.0f);
+  for (std::size_t i : internal::BudgetProbe(cloud.size(), params)) cloud.points[i] = {0.5f, 0.5f, 0.5f};
+  return cloud;
+}
+
+TEST(ReduceToBudget, AdversarialCloudsTakeABoundedNumberOfPasses) {
+  const BudgetParams params;  // 2048 points from a pool of 16384 voxels
+  std::vector<std::pair<const char*, Cloud>> cases;
+  cases.emplace_back("uniform", RandomCloud(200000, 30));
+  Cloud spot = RandomCloud(40000, 31);
+  spot.points.resize(200000, Eigen::Vector3f(0.5f, 0.5f, 0.5f));
+  cases.emplace_back("spot", std::move(spot));
+  Cloud probe = RandomCloud(200000, 32);
+  for (std::size_t i : internal::BudgetProbe(probe.size(), params)) probe.points[i] = {0.5f, 0.5f, 0.5f};
+  cases.emplace_back("around the probe", std::move(probe));
+  cases.emplace_back("clumps", ClumpsAroundTheProbe(params));
+  for (const auto& [name, cloud] : cases) {
+    CountingStop stop;
+    auto out = ReduceToBudget(cloud, params, 0.0f, stop.Check());
+    ASSERT_TRUE(out) << name << ": " << out.error().message;
+    EXPECT_LE(out->size(), params.max_points) << name;
+    EXPECT_GE(out->size(), 100u) << name;
+    EXPECT_LE(stop.calls, kMaxGridPasses + static_cast<int>(params.max_points) / 64) << name;
+    auto again = ReduceToBudget(cloud, params, 0.0f);
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->points, out->points) << name << ": not deterministic";
+  }
+}
+
+TEST(ReduceToBudget, AStopCheckEndsTheStage) {
+  const Cloud cloud = RandomCloud(100000, 33);
+  int calls = 0;
+  const StopCheck stop = [&calls]() -> Status {
+    if (++calls == 2) return MakeError(ErrorCode::kDeadlineExceeded, "deadline");
+    return {};
+  };
+  auto out = ReduceToBudget(cloud, {}, 0.0f, stop);
+  ASSERT_FALSE(out);
+  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_EQ(calls, 2);
+}
+
+TEST(ReduceToBudget, HugeExtentsAndOutliersNeedNoOverflowingKeys) {
+  // All points identical but one 10^30 away (and one at -10^30): a grid of int keys over that
+  // box overflows; the stage must still answer within its budget.
+  for (float far : {1e30f, 3e38f}) {
+    Cloud cloud = RandomCloud(30000, 34);
+    for (auto& p : cloud.points) p *= 1e-6f;
+    cloud.points[5] = {far, far, -far};
+    cloud.points[7] = {-far, 0.0f, far};
+    auto out = ReduceToBudget(cloud, {.max_points = 500});
+    ASSERT_TRUE(out) << out.error().message;
+    EXPECT_LE(out->size(), 500u);
+    auto voxel = ReduceToBudget(cloud, {.max_points = 500, .method = BudgetMethod::kVoxelGrid});
+    ASSERT_TRUE(voxel) << voxel.error().message;
+    EXPECT_LE(voxel->size(), 500u);
+    for (const auto& p : voxel->points) EXPECT_TRUE(p.allFinite());
+  }
+}
+
+TEST(ReduceToBudget, TheVoxelGridFallbackKeepsTheBudgetAndItsNormals) {
+  BudgetParams params{.max_points = 2048, .method = BudgetMethod::kVoxelGrid};
+  Cloud cloud = ClumpsAroundTheProbe(params);
+  cloud.normals.assign(cloud.size(), Eigen::Vector3f(0.0f, 0.0f, 1.0f));
+  CountingStop stop;
+  auto out = ReduceToBudget(cloud, params, 0.0f, stop.Check());
+  ASSERT_TRUE(out) << out.error().message;
+  EXPECT_LE(out->size(), 2048u);
+  EXPECT_GE(out->size(), 1000u);
+  EXPECT_TRUE(out->HasNormals());
+  EXPECT_EQ(stop.calls, kMaxGridPasses);  // every pass ran, none fitted: the fallback answered
 }
 
 }  // namespace

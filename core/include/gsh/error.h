@@ -2,6 +2,7 @@
 // Errors are values: every fallible core function returns Result<T>.
 
 #include <expected>
+#include <functional>
 #include <string>
 #include <string_view>
 
@@ -34,5 +35,9 @@ inline std::unexpected<Error> MakeError(ErrorCode code, std::string message) {
 }
 
 std::string_view ErrorCodeName(ErrorCode code);
+
+// Asked between pipeline stages and inside the long ones; a non-OK status stops the work and is
+// returned as is (the server's deadlines and cancellation). Empty: never stop.
+using StopCheck = std::function<Status()>;
 
 }  // namespace gsh

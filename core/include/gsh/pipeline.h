@@ -69,9 +69,8 @@ struct PipelineDiagnostics {
   double TotalMilliseconds() const;
 };
 
-// Called between stages; a non-OK status stops the pipeline and is returned as is (the server
-// uses it for client deadlines and cancellation).
-using StopCheck = std::function<Status()>;
+// StopCheck (error.h) is called between stages, and inside the long ones; a non-OK status
+// stops the pipeline and is returned as is (the server uses it for deadlines and cancellation).
 
 // What the codebook is trained on: the budgeted cloud with its normals and one local descriptor
 // row per point.

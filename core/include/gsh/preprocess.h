@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "gsh/cloud.h"
 #include "gsh/error.h"
@@ -24,8 +25,8 @@ enum class BudgetMethod {
 struct BudgetParams {
   std::size_t max_points = 2048;  // 0 = no budget
   BudgetMethod method = BudgetMethod::kFarthestPoint;
-  // Farthest-point sampling first draws this many times max_points at random, so its cost is
-  // bounded whatever the input size.
+  // Farthest-point sampling runs over one point per voxel of a grid of about this many times
+  // max_points voxels, so its cost is bounded whatever the input size.
   std::size_t presample_factor = 8;
   std::uint64_t seed = 1;
 };
@@ -37,6 +38,23 @@ struct BudgetParams {
 // farthest-point sampling stops once every remaining point lies within min_distance of a chosen
 // one, whatever the input's size, so a dense and a sparse sampling of one surface come out at
 // the same density (the max_points cap still applies).
-Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params = {}, float min_distance = 0.0f);
+//
+// Cost, whatever the distribution of the points: one pass for the bounding box, at most
+// kMaxGridPasses voxel passes over all points (64-bit voxel keys, leaves no finer than the
+// box / 2^20), then farthest-point sampling over at most presample_factor x max_points voxel
+// representatives. A grid that still holds too many voxels after the last pass (a clump that
+// never thins) gives a random choice of its representatives instead. `stop` is asked before
+// every pass and every 64 farthest points.
+inline constexpr int kMaxGridPasses = 4;
+Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params = {}, float min_distance = 0.0f,
+                             const StopCheck& stop = {});
+
+namespace internal {
+// The random sample of an n-point cloud from which the budget stage first estimates its voxel
+// leaf: drawn from the bundle's (public) seed, so an attacker can know it. Exposed for the
+// adversarial benchmark and tests, which build clouds around it.
+std::size_t BudgetProbeSize(std::size_t n, std::size_t target);
+std::vector<std::size_t> BudgetProbe(std::size_t n, const BudgetParams& params);
+}  // namespace internal
 
 }  // namespace gsh
