@@ -163,10 +163,9 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   p.gsh.normalization = static_cast<GshNormalization>(c.gsh_normalization());
   p.gsh.range = static_cast<GshDistanceRange>(c.gsh_range());
   if (p.gsh.range != GshDistanceRange::kDiameter) p.gsh.range_extents = c.gsh_range_extents();
-  if (c.soft_neighbours() > 1) {
-    p.types.neighbours = c.soft_neighbours();
-    p.types.sharpness = c.soft_sharpness();
-  }
+  // Absent: hard assignment, as every bundle before soft assignment was made.
+  p.types.neighbours = c.soft_neighbours() > 1 ? c.soft_neighbours() : 1;
+  if (c.soft_neighbours() > 1) p.types.sharpness = c.soft_sharpness();
   return p;
 }
 

@@ -57,10 +57,12 @@ BENCHMARK(BM_GshPipeline)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
 
 // The defaults of new models (object-extent scale): the cloud is first thinned to the scale's
 // density, so a denser input of the same surface costs little more.
+// Second argument: surface types per point (1 hard, 3 soft assignment).
 void BM_GshPipelineExtentScale(benchmark::State& state) {
   const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
   PipelineParams params;
   params.budget.max_points = 0;
+  params.types = {.neighbours = static_cast<int>(state.range(1)), .sharpness = 2.0f};
   const Codebook& codebook = BenchCodebook();
   for (auto _ : state) {
     auto d = ComputeDescriptor(cloud, DescriptorKind::kGsh, &codebook, params);
@@ -69,7 +71,7 @@ void BM_GshPipelineExtentScale(benchmark::State& state) {
     state.counters["points_used"] = static_cast<double>(d->diagnostics.points_used);
   }
 }
-BENCHMARK(BM_GshPipelineExtentScale)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GshPipelineExtentScale)->ArgsProduct({{2000, 10000}, {1, 3}})->Unit(benchmark::kMillisecond);
 
 void BM_PclReferenceStages(benchmark::State& state) {
   const Cloud cloud = BenchView(static_cast<int>(state.range(0)));

@@ -134,7 +134,9 @@ TEST_F(PipelineTest, WeightedGeodesicsGiveTheSameShape) {
 
 TEST_F(PipelineTest, SoftAssignmentSpreadsTypesAndKeepsTheShape) {
   const Cloud torus = MakeTorus(1500);
-  const Descriptor hard = Compute(torus, DescriptorKind::kGsh);
+  PipelineParams hard_params;
+  hard_params.types.neighbours = 1;
+  const Descriptor hard = Compute(torus, DescriptorKind::kGsh, hard_params);
   for (bool weighted : {false, true}) {
     PipelineParams params;
     params.weighted_geodesics = weighted;
@@ -154,7 +156,7 @@ TEST_F(PipelineTest, SoftAssignmentSpreadsTypesAndKeepsTheShape) {
   soft.types = {.neighbours = 3, .sharpness = 2.0f};
   const Descriptor bow = Compute(torus, DescriptorKind::kBow, soft);
   EXPECT_NEAR(std::accumulate(bow.values.begin(), bow.values.end(), 0.0f), 1.0f, 1e-5f);
-  EXPECT_NE(bow.values, Compute(torus, DescriptorKind::kBow).values);
+  EXPECT_NE(bow.values, Compute(torus, DescriptorKind::kBow, hard_params).values);
   PipelineParams bad;
   bad.types.neighbours = 0;
   EXPECT_FALSE(ValidatePipelineParams(bad));

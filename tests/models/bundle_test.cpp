@@ -101,7 +101,7 @@ TEST(Bundle, SoftAssignmentRoundTrips) {
   EXPECT_EQ(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(original.pipeline));
   // Hard assignment writes neither field, so older bundles (and their fingerprints) read as hard.
   ModelBundle hard = original;
-  hard.pipeline.types = {};
+  hard.pipeline.types.neighbours = 1;
   auto plain = DecodeBundle(EncodeBundle(hard));
   ASSERT_TRUE(plain) << plain.error().message;
   EXPECT_EQ(plain->pipeline.types.neighbours, 1);
@@ -116,6 +116,7 @@ TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   legacy.pipeline.spacing.scale = LocalScale::kPointSpacing;
   legacy.pipeline.gsh.normalization = GshNormalization::kPerRow;
   legacy.pipeline.gsh.range = GshDistanceRange::kDiameter;
+  legacy.pipeline.types.neighbours = 1;
   legacy.pipeline.spacing.extent_divisions = 99.0f;  // meaningless here: not written
   const std::string bytes = EncodeBundle(legacy);
   auto decoded = DecodeBundle(bytes);
@@ -123,6 +124,7 @@ TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   EXPECT_EQ(decoded->pipeline.spacing.scale, LocalScale::kPointSpacing);
   EXPECT_EQ(decoded->pipeline.gsh.normalization, GshNormalization::kPerRow);
   EXPECT_EQ(decoded->pipeline.gsh.range, GshDistanceRange::kDiameter);
+  EXPECT_EQ(decoded->pipeline.types.neighbours, 1);
   EXPECT_EQ(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(legacy.pipeline));
   ModelBundle extent = legacy;
   extent.pipeline.spacing.scale = LocalScale::kObjectExtent;
@@ -135,6 +137,7 @@ TEST(Bundle, AFieldOfAModeTheBundleDoesNotUseIsRefused) {
   ModelBundle b = SmallBundle();
   b.pipeline.spacing.scale = LocalScale::kPointSpacing;
   b.pipeline.gsh.range = GshDistanceRange::kDiameter;
+  b.pipeline.types.neighbours = 1;
   v1::ModelBundle message;
   const std::string bytes = EncodeBundle(b);
   ASSERT_TRUE(message.ParseFromString(bytes.substr(8 + 4 + 4 + 8)));  // after the header (bundle.h)

@@ -127,9 +127,12 @@ inline constexpr int kMaxSoftNeighbours = 8;
 // Weights are whole units, kTypeWeightUnit per point, so that pair counts stay exact integers.
 inline constexpr int kTypeWeightUnit = 256;
 
+// The defaults are new models' (README "Results": +2.8 / +3.7 / -0.6 points for GSH in
+// protocols (a) / (b) / (c), sharpness 2 of 2, 5 and 15 tried); a bundle without these fields is
+// hard, as it was made.
 struct SoftAssignParams {
-  int neighbours = 1;      // types per point, [1, kMaxSoftNeighbours]; 1 = hard (the paper)
-  float sharpness = 5.0f;  // (0, 1000]: larger is closer to hard assignment
+  int neighbours = 3;      // types per point, [1, kMaxSoftNeighbours]; 1 = hard (the paper)
+  float sharpness = 2.0f;  // (0, 1000]: larger is closer to hard assignment
 };
 
 // Per point, per_point (type, weight) entries, nearest type first; each point's weights sum to

@@ -36,7 +36,7 @@ struct PipelineParams {
   RsdParams rsd;
   SurfaceParams surface;
   SurfaceGraphParams graph;
-  // BOW and GSH: each point over its nearest types (codebook.h); neighbours = 1 is the paper's
+  // BOW and GSH: each point over its nearest 3 types (codebook.h); neighbours = 1 is the paper's
   // hard assignment, and what a bundle without these fields means. GFPFH stays hard.
   SoftAssignParams types;
   bool weighted_geodesics = false;     // false: hop counts (the paper); true: edge lengths
