@@ -18,7 +18,8 @@ namespace {
 
 constexpr std::string_view kMagic = "GSHMODEL";
 constexpr std::size_t kHeaderSize = 8 + 4 + 4 + 8;
-constexpr std::uint64_t kMaxPayload = std::uint64_t{1} << 31;  // 2 GiB: protobuf's own limit
+// protobuf parses at most INT_MAX bytes (its size argument is an int): 2^31 itself would wrap.
+constexpr std::uint64_t kMaxPayload = (std::uint64_t{1} << 31) - 1;
 
 // CRC-32 (IEEE 802.3, reflected, as zlib computes it).
 std::uint32_t Crc32(std::string_view bytes) {
@@ -238,7 +239,10 @@ Result<SvmModel> FromProto(const v1::SvmData& d) {
     m.support_vectors.emplace_back(d.support_vectors().begin() + i * dim, d.support_vectors().begin() + (i + 1) * dim);
   }
   m.num_support_vectors.assign(d.num_support_vectors().begin(), d.num_support_vectors().end());
-  if (m.num_classes < 2 || d.coefficients_size() != (m.num_classes - 1) * l) {
+  // In 64 bits: (num_classes - 1) * l in int wraps for a crafted bundle (2^30 + 2 classes and 4
+  // support vectors claim 4 coefficients), and the copy below would read far past them.
+  if (m.num_classes < 2 ||
+      static_cast<std::int64_t>(d.coefficients_size()) != static_cast<std::int64_t>(m.num_classes - 1) * l) {
     return MakeError(ErrorCode::kDataLoss, "the SVM coefficients do not match its classes and support vectors");
   }
   for (int k = 0; k + 1 < m.num_classes; ++k) {

@@ -1,5 +1,8 @@
 // Every broken file gives a clear error that names the file, and never crashes.
 #include <pcl/io/pcd_io.h>
+
+#include <cstdint>
+#include <cstring>
 #include <pcl/point_types.h>
 
 #include <gtest/gtest.h>
@@ -219,6 +222,8 @@ TEST(Malformed, ObjAndStlEveryRefusalSaysWhatAndWhere) {
       {tri + "f 1 0 2\n", "face corner '0' is not a vertex index"},
       {tri + "f 1 x/1 2\n", "face corner 'x/1' is not a vertex index"},
       {tri + "f -1 -2 -4\n", "face corner '-4' refers back past the first vertex (3 defined so far)"},
+      // LLONG_MIN: negating it to compare with the vertex count was undefined behaviour.
+      {tri + "f -9223372036854775808 1 2\n", "refers back past the first vertex (3 defined so far)"},
       {tri + "f 1 2 \\\n 9\n", "line 4: a face refers to vertex 9 of 3"},
   };
   const std::pair<std::string, std::string> stl_cases[] = {
@@ -355,6 +360,29 @@ TEST(PcdBinaryCompressed, ReadsAndRejectsTruncation) {
   auto truncated = LoadCloud(cut);
   ASSERT_FALSE(truncated);
   EXPECT_NE(truncated.error().message.find(cut.string()), std::string::npos);
+}
+
+TEST(PcdBinaryCompressed, AClaimBeyondWhatLzfCanExpandToIsRefusedBeforeAllocating) {
+  // 10000 points (120,000 bytes) claimed from a 1000-byte block: LZF reaches at most 88x
+  // (264 bytes from a 3-byte reference), so this is refused before the buffers are made.
+  TempDir dir;
+  std::string block(8, '\0');
+  const std::uint32_t compressed = 1000, raw = 120000;
+  std::memcpy(block.data(), &compressed, 4);
+  std::memcpy(block.data() + 4, &raw, 4);
+  block += std::string(compressed, '\x1f');
+  const auto path = dir.Write("claims.pcd",
+                              "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 10000\n"
+                              "HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 10000\nDATA binary_compressed\n" + block);
+  ExpectError(LoadCloud(path), path, ErrorCode::kDataLoss, "the compressed block claims too much data");
+  // The most compressible cloud PCL writes (every point the same) stays within the bound.
+  pcl::PointCloud<pcl::PointNormal> same;
+  for (int i = 0; i < 40000; ++i) same.push_back(testing::MakePointNormal(1.0f, 2.0f, 3.0f, 0.0f, 0.0f, 1.0f));
+  const auto flat = dir.path() / "same.pcd";
+  ASSERT_EQ(pcl::io::savePCDFileBinaryCompressed(flat.string(), same), 0);
+  auto cloud = LoadCloud(flat);
+  ASSERT_TRUE(cloud) << cloud.error().message;
+  EXPECT_EQ(cloud->size(), 40000u);
 }
 
 }  // namespace

@@ -160,6 +160,26 @@ TEST(Bundle, AFieldOfAModeTheBundleDoesNotUseIsRefused) {
   EXPECT_FALSE(DecodeBundle(FrameBundlePayload(edited.SerializeAsString())));
 }
 
+TEST(Bundle, SvmCoefficientCountsAreCheckedWithoutIntOverflow) {
+  // 2^30 + 2 classes x 4 support vectors: (num_classes - 1) * l = 2^32 + 4 wraps to 4 in int, so
+  // 4 coefficients looked right and the copy read a billion rows past them (a crash, not the
+  // promised refusal).
+  v1::ModelBundle message;
+  const std::string bytes = EncodeBundle(SmallBundle());
+  ASSERT_TRUE(message.ParseFromString(bytes.substr(8 + 4 + 4 + 8)));
+  v1::SvmData* svm = message.mutable_svm();
+  svm->set_num_classes((1 << 30) + 2);
+  svm->set_dimension(1);
+  svm->clear_support_vectors();
+  for (int i = 0; i < 4; ++i) svm->add_support_vectors(1.0f);
+  svm->clear_coefficients();
+  for (int i = 0; i < 4; ++i) svm->add_coefficients(0.5f);
+  auto decoded = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
+  ASSERT_FALSE(decoded);
+  EXPECT_EQ(decoded.error().code, ErrorCode::kDataLoss);
+  EXPECT_NE(decoded.error().message.find("coefficients"), std::string::npos) << decoded.error().message;
+}
+
 TEST(Bundle, TheOodCalibrationRoundTripsAndAMalformedOneIsRefused) {
   ModelBundle original = SmallBundle();
   original.ood = OodCalibration{3, {0.1f, 0.5f, 0.9f}, 0.9};

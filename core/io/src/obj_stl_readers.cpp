@@ -93,7 +93,7 @@ Result<Geometry> ReadObj(const std::filesystem::path& path) {
         if (!ParseCorner(word, index) || index == 0) {
           return bad(statement_line, "face corner " + Quote(word) + " is not a vertex index (1-based or negative)");
         }
-        if (index < 0 && -index > defined) {
+        if (index < 0 && index < -defined) {  // not -index: LLONG_MIN has no negation
           return bad(statement_line, "face corner " + Quote(word) + " refers back past the first vertex (" +
                                          std::to_string(defined) + " defined so far)");
         }

@@ -286,8 +286,10 @@ Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
     std::memcpy(&raw, p + 4, 4);
     if (compressed > body - 8) return bad("the compressed block is longer than the file");
     if (raw != points * step) return bad("the compressed block does not hold WIDTH x HEIGHT points");
-    // LZF expands at most ~100-fold: a larger claim is garbage, refused before allocating.
-    if (raw > 1000 * std::uint64_t{compressed} + 1024) return bad("the compressed block claims too much data");
+    // LZF's longest back reference writes 264 bytes from 3, so no block expands more than 88-fold:
+    // a larger claim is garbage, refused before allocating (a 1000x bound let a 4 MB file
+    // zero-fill two 4 GB buffers before the decompression failed).
+    if (raw > 88 * std::uint64_t{compressed} + 264) return bad("the compressed block claims too much data");
   }
   blob.width = static_cast<std::uint32_t>(width);
   blob.height = static_cast<std::uint32_t>(height);
