@@ -50,8 +50,18 @@ std::string Number(double value) { return fmt::format("{}", value); }
 
 }  // namespace
 
+std::string TagForLog(std::string_view tag) {
+  constexpr std::size_t kShown = 64;
+  if (tag.size() <= kShown) return std::string(tag);
+  return std::string(tag.substr(0, kShown)) + "... (" + std::to_string(tag.size()) + " bytes)";
+}
+
 Result<ClassifyJob> PrepareClassify(const ModelBundle& bundle, const v1::ClassifyCloudRequest& request,
                                     std::size_t max_points) {
+  if (request.client_tag().size() > kMaxClientTagBytes) {
+    return MakeError(ErrorCode::kInvalidArgument, "client_tag is " + std::to_string(request.client_tag().size()) +
+                                                      " bytes; at most " + std::to_string(kMaxClientTagBytes));
+  }
   const int classes = static_cast<int>(bundle.classes.size());
   if (request.top_k() < 0 || request.top_k() > classes) {
     return MakeError(ErrorCode::kInvalidArgument, "top_k is " + std::to_string(request.top_k()) +

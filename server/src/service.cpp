@@ -62,7 +62,7 @@ void LogCall(const ServiceContext& service, const CallInfo& call, const grpc::St
                       {"code", GrpcCodeName(status.error_code())},
                       {"points", call.points},
                       {"total_ms", seconds * 1000.0},
-                      {"client_tag", client_tag},
+                      {"client_tag", TagForLog(client_tag)},
                       {"message", status.error_message()}});
 }
 
@@ -206,7 +206,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   void EndMessage(const grpc::Status& status) {
     LogCall(service_, message_call_, status, SecondsSince(message_call_.start), request_.client_tag());
     Finish(grpc::Status(status.error_code(), "stream message " + std::to_string(messages_ - 1) + " (client_tag '" +
-                                                 request_.client_tag() + "'): " + status.error_message()));
+                                                 TagForLog(request_.client_tag()) + "'): " + status.error_message()));
   }
 
   void Finish(const grpc::Status& status) {

@@ -184,6 +184,16 @@ inline std::vector<HostileCase> HostileCases() {
     c.also_describe = false;
     cases.push_back(std::move(c));
   }
+  {
+    HostileCase c;
+    c.name = "LongClientTag";
+    c.description = "a 10,000-byte `client_tag`";
+    *c.classify.mutable_cloud() = SphereCloud(1200);
+    c.classify.set_client_tag(std::string(10000, 't'));
+    c.message_has = {"client_tag is 10000 bytes; at most 256"};
+    c.also_describe = false;
+    cases.push_back(std::move(c));
+  }
   return cases;
 }
 

@@ -36,7 +36,14 @@ struct DescribeJob {
   DescriptorKind kind = DescriptorKind::kGsh;  // resolved: UNSPECIFIED is the model's first
 };
 
-// top_k in 0..classes (0 = all), the cloud valid and at most max_points points.
+// A client_tag is logged and echoed: longer ones are refused.
+inline constexpr std::size_t kMaxClientTagBytes = 256;
+
+// What logs and error messages show of a client_tag: at most 64 bytes, marked when cut.
+std::string TagForLog(std::string_view tag);
+
+// top_k in 0..classes (0 = all), client_tag at most kMaxClientTagBytes, the cloud valid and at
+// most max_points points.
 Result<ClassifyJob> PrepareClassify(const ModelBundle& bundle, const v1::ClassifyCloudRequest& request,
                                     std::size_t max_points);
 // The kind known and computable with this model (GSH, BOW and GFPFH need its codebook).
