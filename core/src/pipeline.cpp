@@ -63,10 +63,6 @@ Status CheckInputCloud(const Cloud& cloud) {
   return {};
 }
 
-bool NeedsCodebook(DescriptorKind kind) {
-  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
-}
-
 Descriptor Vector(DescriptorKind kind, std::vector<float> values) {
   Descriptor d;
   d.kind = kind;

@@ -254,10 +254,6 @@ Result<SvmModel> FromProto(const v1::SvmData& d) {
   return m;
 }
 
-bool NeedsCodebook(DescriptorKind kind) {
-  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
-}
-
 }  // namespace
 
 Result<int> DescriptorLength(DescriptorKind kind, const PipelineParams& params, const Codebook* codebook) {

@@ -37,10 +37,6 @@ struct ObjectResult {
   std::string first_error;                                  // why the first skipped slot failed
 };
 
-bool NeedsCodebook(DescriptorKind kind) {
-  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
-}
-
 // The partial views in use: options.viewpoints, or all of PaperViewpoints().
 std::vector<Viewpoint> SelectedViewpoints(const TrainOptions& options) {
   const std::vector<Viewpoint> all = PaperViewpoints();

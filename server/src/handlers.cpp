@@ -12,10 +12,6 @@
 namespace gsh::server {
 namespace {
 
-bool NeedsCodebook(DescriptorKind kind) {
-  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
-}
-
 std::string ComputableKinds(const ModelBundle& bundle) {
   std::string out;
   for (DescriptorKind kind :

@@ -33,6 +33,11 @@ enum class DescriptorKind { kGsh, kBow, kVfh, kEsf, kGfpfh };
 // "gsh", "bow", "vfh", "esf", "gfpfh".
 std::string_view DescriptorKindName(DescriptorKind kind);
 
+// GSH, BOW and GFPFH are built on the codebook's surface types; VFH and ESF need none.
+constexpr bool NeedsCodebook(DescriptorKind kind) {
+  return kind == DescriptorKind::kGsh || kind == DescriptorKind::kBow || kind == DescriptorKind::kGfpfh;
+}
+
 // The inverse of DescriptorKindName (exact, lower case); kInvalidArgument on any other name.
 Result<DescriptorKind> ParseDescriptorKind(std::string_view name);
 
