@@ -4,7 +4,8 @@
 #   bash scripts/setup.sh build    what compiling gsh-server, gsh-client, gsh-train needs (image build)
 #   bash scripts/setup.sh fuzz     test + clang-19 with libFuzzer (`make fuzz`)
 #   bash scripts/setup.sh image    test + podman, debootstrap, nginx (docker/test-image.sh)
-# Idempotent: prints nothing and touches nothing when all is present.
+# The test profiles also install buf (@bufbuild/buf, from the npm registry) for the reflection
+# e2e test. Idempotent: prints nothing and touches nothing when all is present.
 set -euo pipefail
 
 profile="${1:-test}"
@@ -27,13 +28,32 @@ case "$profile" in
   *) echo "setup: unknown profile '$profile' (build, test, fuzz or image)" >&2; exit 2 ;;
 esac
 
+# buf for the e2e reflection test: from npm (Debian has no package), pinned.
+install_buf() {
+  [ "$profile" = build ] && return 0
+  command -v buf >/dev/null && return 0
+  command -v npm >/dev/null || return 0  # installed below with the Debian packages when missing
+  echo "setup: installing buf (npm @bufbuild/buf@1.76.0)"
+  local sudo_npm=""
+  [ "$(id -u)" -ne 0 ] && sudo_npm="sudo"
+  $sudo_npm npm install -g --silent @bufbuild/buf@1.76.0 >/dev/null 2>&1 ||
+    echo "setup: could not install buf from npm; the buf reflection e2e test will not be registered" >&2
+}
+
+if [ "$profile" != build ] && ! command -v npm >/dev/null; then
+  packages+=(npm)
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
     missing+=("$p")
   fi
 done
-[ ${#missing[@]} -eq 0 ] && exit 0
+if [ ${#missing[@]} -eq 0 ]; then
+  install_buf
+  exit 0
+fi
 
 echo "setup: installing ${missing[*]}"
 sudo=""
@@ -46,4 +66,5 @@ export DEBIAN_FRONTEND=noninteractive
 lock=(-o DPkg::Lock::Timeout=600)
 $sudo apt-get "${lock[@]}" update -qq
 $sudo apt-get "${lock[@]}" install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+install_buf
 echo "setup: done"

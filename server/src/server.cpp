@@ -10,6 +10,8 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+
+#include "grpc/health/v1/health.pb.h"
 #include <prometheus/exposer.h>
 #include <prometheus/registry.h>
 
@@ -132,7 +134,10 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
     impl->metrics_port = ports.empty() ? 0 : ports.front();
   }
 
-  // Both are process-wide switches read by the next ServerBuilder.
+  // Both are process-wide switches read by the next ServerBuilder. The health service's protobuf
+  // descriptor (gsh_proto compiles grpc/health/v1/health.proto) is referenced here so that the
+  // linker keeps it and reflection can describe the service it lists.
+  (void)grpc::health::v1::HealthCheckRequest::descriptor();
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

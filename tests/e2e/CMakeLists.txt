@@ -71,3 +71,15 @@ if(NOT python_grpc_missing AND GSH_GRPC_PYTHON_PLUGIN AND EXISTS ${grpc_protos}/
 else()
   message(STATUS "e2e: no /usr/bin/python3 with grpc, grpc_python_plugin or grpc protos; Python e2e test not registered")
 endif()
+
+# buf curl (@bufbuild/buf from npm, installed by scripts/setup.sh): a foreign client that works
+# through server reflection alone.
+find_program(GSH_BUF buf)
+if(GSH_BUF)
+  add_test(NAME e2e_buf_reflection
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/buf_reflection_test.sh $<TARGET_FILE:gsh-server> ${GSH_E2E_MODEL}
+                   ${GSH_BUF})
+  set_tests_properties(e2e_buf_reflection PROPERTIES LABELS e2e TIMEOUT 900 ENVIRONMENT "${GSH_TEST_ENV}")
+else()
+  message(STATUS "e2e: no buf on PATH (npm install -g @bufbuild/buf); buf reflection test not registered")
+endif()

@@ -232,6 +232,25 @@ class ReflectionTest(unittest.TestCase):
         methods = {m.name for s in gsh_file[0].service for m in s.method}
         self.assertEqual(methods, {"ClassifyCloud", "ClassifyStream", "ComputeDescriptor", "GetModelInfo"})
 
+    def test_describes_every_listed_service(self):
+        # grpcurl and buf call a method through reflection alone: every service the server lists
+        # must come with its descriptor (the health service's did not: gRPC's default health
+        # service has no protobuf descriptor of its own).
+        for name in [s.name for s in self.reflect(list_services="").list_services_response.service]:
+            response = self.reflect(file_containing_symbol=name)
+            self.assertFalse(response.HasField("error_response"),
+                             f"{name}: {response.error_response.error_message}")
+            files = [descriptor_pb2.FileDescriptorProto.FromString(b)
+                     for b in response.file_descriptor_response.file_descriptor_proto]
+            package, _, service = name.rpartition(".")
+            found = [s for f in files if f.package == package for s in f.service if s.name == service]
+            self.assertTrue(found, f"{name}: not in {[f.name for f in files]}")
+        health = self.reflect(file_containing_symbol="grpc.health.v1.Health")
+        files = [descriptor_pb2.FileDescriptorProto.FromString(b)
+                 for b in health.file_descriptor_response.file_descriptor_proto]
+        methods = {m.name for f in files for s in f.service if s.name == "Health" for m in s.method}
+        self.assertEqual(methods, {"Check", "Watch"})
+
 
 class ShutdownTest(unittest.TestCase):
     # Stops the shared server, so main() runs it last.
