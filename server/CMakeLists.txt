@@ -5,6 +5,7 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 # Debian ships no pkg-config file for the reflection library, only the library itself.
 find_library(GSH_GRPCPP_REFLECTION grpc++_reflection REQUIRED)
+find_package(OpenSSL REQUIRED)  # only to check that a TLS key fits its certificate before serving
 
 file(GLOB GSH_SERVICE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(REMOVE_ITEM GSH_SERVICE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
@@ -12,7 +13,7 @@ add_library(gsh_service STATIC ${GSH_SERVICE_SOURCES})
 target_include_directories(gsh_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gsh_service
   PUBLIC gsh_models gsh_rpc gsh_proto spdlog::spdlog  # spdlog: a test may pass its own log sink
-  PRIVATE prometheus-cpp::core prometheus-cpp::pull ${GSH_GRPCPP_REFLECTION})
+  PRIVATE prometheus-cpp::core prometheus-cpp::pull ${GSH_GRPCPP_REFLECTION} OpenSSL::Crypto)
 gsh_target_warnings(gsh_service)
 
 add_executable(gsh-server src/main.cpp)

@@ -2,9 +2,12 @@
 // Exit codes: 0 after a graceful shutdown, 2 for a bad bundle, flag or start-up failure.
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
+#include <string>
 #include <thread>
+#include <utility>
 
 #include <CLI/CLI.hpp>
 #include <pcl/console/print.h>
@@ -27,6 +30,7 @@ struct Flags {
   std::string log_format = "text";
   std::string log_level = "info";
   std::string tls_cert, tls_key, tls_client_ca;
+  bool require_tls = false;
 };
 
 void AddFlags(CLI::App& app, Flags& f) {
@@ -71,6 +75,23 @@ void AddFlags(CLI::App& app, Flags& f) {
   app.add_option("--tls-key", f.tls_key, "server private key (PEM)")->envname("GSH_TLS_KEY");
   app.add_option("--tls-client-ca", f.tls_client_ca, "CA (PEM) that client certificates must chain to: mutual TLS")
       ->envname("GSH_TLS_CLIENT_CA");
+  app.add_flag("--require-tls", f.require_tls, "refuse to start without --tls-cert and --tls-key")
+      ->envname("GSH_REQUIRE_TLS");
+}
+
+// A deployment that sets GSH_TLS_CERT to an empty value (a missing secret) meant TLS: CLI11 reads
+// an empty variable as unset, which would serve plaintext. Refused, naming the variable.
+bool EmptyTlsVariable(const Flags& f, std::string& which) {
+  const std::pair<const char*, const std::string*> vars[] = {
+      {"GSH_TLS_CERT", &f.tls_cert}, {"GSH_TLS_KEY", &f.tls_key}, {"GSH_TLS_CLIENT_CA", &f.tls_client_ca}};
+  for (const auto& [name, value] : vars) {
+    const char* env = std::getenv(name);
+    if (env != nullptr && *env == '\0' && value->empty()) {
+      which = name;
+      return true;
+    }
+  }
+  return false;
 }
 
 }  // namespace
@@ -92,6 +113,12 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
+  }
+
+  if (std::string empty; EmptyTlsVariable(flags, empty)) {
+    std::cerr << "gsh-server: " << empty << " is set but empty: give it the PEM file's path, or unset it to "
+              << "serve without TLS\n";
+    return 2;
   }
 
   // Third-party noise off once, process-wide (the libraries themselves never do this).
@@ -117,6 +144,7 @@ int main(int argc, char** argv) {
   config.tls_cert = flags.tls_cert;
   config.tls_key = flags.tls_key;
   config.tls_client_ca = flags.tls_client_ca;
+  config.require_tls = flags.require_tls;
 
   auto server = gsh::server::Server::Start(std::move(config),
                                            std::make_shared<const gsh::ModelBundle>(std::move(*bundle)));

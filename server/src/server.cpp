@@ -10,6 +10,11 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <openssl/bio.h>
+#include <openssl/err.h>
+#include <openssl/evp.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 
 #include "grpc/health/v1/health.pb.h"
 #include <prometheus/exposer.h>
@@ -36,12 +41,48 @@ Result<std::string> ReadPem(const std::string& path, std::string_view flag) {
   return text.str();
 }
 
+// gRPC reports a key that does not fit its certificate only as a failed bind ("address in use"
+// or nothing at all): check the pair first and name the files.
+Status CheckKeyPair(const std::string& cert_pem, const std::string& key_pem, const ServerConfig& config) {
+  const auto bio = [](const std::string& pem) {
+    return std::unique_ptr<BIO, decltype(&BIO_free)>(BIO_new_mem_buf(pem.data(), static_cast<int>(pem.size())),
+                                                     &BIO_free);
+  };
+  auto cert_bio = bio(cert_pem);
+  std::unique_ptr<X509, decltype(&X509_free)> cert(PEM_read_bio_X509(cert_bio.get(), nullptr, nullptr, nullptr),
+                                                   &X509_free);
+  if (!cert) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "the --tls-cert file '" + config.tls_cert + "' holds no readable PEM certificate");
+  }
+  auto key_bio = bio(key_pem);
+  std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> key(
+      PEM_read_bio_PrivateKey(key_bio.get(), nullptr, nullptr, const_cast<char*>("")), &EVP_PKEY_free);
+  ERR_clear_error();  // OpenSSL's queue is per thread; gRPC's own TLS code reads it later
+  if (!key) {
+    return MakeError(ErrorCode::kInvalidArgument, "the --tls-key file '" + config.tls_key +
+                                                      "' holds no readable PEM private key (an encrypted key is "
+                                                      "not supported)");
+  }
+  if (X509_check_private_key(cert.get(), key.get()) != 1) {
+    ERR_clear_error();
+    return MakeError(ErrorCode::kInvalidArgument, "the --tls-key file '" + config.tls_key +
+                                                      "' does not match the certificate in the --tls-cert file '" +
+                                                      config.tls_cert + "'");
+  }
+  return {};
+}
+
 // Insecure without a certificate; TLS with one; mutual TLS (client certificates required and
 // verified against the CA) with a client CA as well.
 Result<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerConfig& config) {
   if (config.tls_cert.empty() && config.tls_key.empty()) {
     if (!config.tls_client_ca.empty()) {
       return MakeError(ErrorCode::kInvalidArgument, "--tls-client-ca needs --tls-cert and --tls-key");
+    }
+    if (config.require_tls) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "--require-tls: no --tls-cert and --tls-key (GSH_TLS_CERT, GSH_TLS_KEY) given");
     }
     return grpc::InsecureServerCredentials();
   }
@@ -52,6 +93,7 @@ Result<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerCon
   if (!cert) return std::unexpected(cert.error());
   Result<std::string> key = ReadPem(config.tls_key, "--tls-key");
   if (!key) return std::unexpected(key.error());
+  if (auto ok = CheckKeyPair(*cert, *key, config); !ok) return std::unexpected(ok.error());
   grpc::SslServerCredentialsOptions options;
   options.pem_key_cert_pairs.push_back({*key, *cert});
   if (!config.tls_client_ca.empty()) {

@@ -99,5 +99,49 @@ TEST_F(TlsE2eTest, MutualTlsNeedsTheClientCertificate) {
   EXPECT_EQ(server.Terminate(), 0) << server.Log();
 }
 
+// TLS mistakes stop the server at start-up (exit 2) with a message that names the problem,
+// instead of serving plaintext or failing later as a bind error.
+TEST_F(TlsE2eTest, MistakesInTheTlsSetUpRefuseToStart) {
+  const auto start = [&](std::vector<std::string> args, std::vector<std::string> env = {}) {
+    args.insert(args.begin(), {kServerBinary, "--model", kDefaultModel, "--address", "127.0.0.1:0"});
+    return RunProcess(args, env);
+  };
+  // The client's key with the server's certificate.
+  ProcessResult r = start({"--tls-cert", pki_.Path("server.pem"), "--tls-key", pki_.Path("client.key")});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("the --tls-key file '" + pki_.Path("client.key") + "' does not match the certificate in the "
+                       "--tls-cert file '" + pki_.Path("server.pem") + "'"),
+            std::string::npos)
+      << r.err;
+  // A key where the certificate should be.
+  r = start({"--tls-cert", pki_.Path("server.key"), "--tls-key", pki_.Path("server.key")});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("holds no readable PEM certificate"), std::string::npos) << r.err;
+  // Half a configuration.
+  r = start({"--tls-cert", pki_.Path("server.pem")});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("TLS needs both --tls-cert and --tls-key"), std::string::npos) << r.err;
+  // A deployment that sets the variable but leaves it empty (a missing secret) meant TLS.
+  r = start({}, {"GSH_TLS_CERT="});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("GSH_TLS_CERT is set but empty"), std::string::npos) << r.err;
+  // --require-tls (or GSH_REQUIRE_TLS) without certificates.
+  r = start({"--require-tls"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--require-tls"), std::string::npos) << r.err;
+  r = start({}, {"GSH_REQUIRE_TLS=1"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+}
+
+TEST_F(TlsE2eTest, RequireTlsServesWithCertificates) {
+  ServerProcess server(kServerBinary, kDefaultModel,
+                       {"--workers", "1", "--require-tls", "--tls-cert", pki_.Path("server.pem"), "--tls-key",
+                        pki_.Path("server.key")},
+                       Probe(pki_, false));
+  const ProcessResult r = RunClient(server.address(), {"--tls-ca", pki_.Path("ca.pem"), "health"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(server.Terminate(), 0) << server.Log();
+}
+
 }  // namespace
 }  // namespace gsh::e2e

@@ -36,6 +36,7 @@ struct ServerConfig {
   std::string tls_cert;                       // PEM file; with tls_key enables TLS
   std::string tls_key;                        // PEM file
   std::string tls_client_ca;                  // PEM file; requires and verifies client certificates
+  bool require_tls = false;                   // refuse to start without tls_cert and tls_key
   std::string metrics_address;                // host:port of /metrics; "" = off (gsh-server: localhost:9464)
   LogFormat log_format = LogFormat::kText;
   LogLevel log_level = LogLevel::kInfo;
