@@ -6,22 +6,25 @@ find_program(GSH_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
 set(src ${CMAKE_CURRENT_SOURCE_DIR})
 set(out ${CMAKE_CURRENT_BINARY_DIR})
-# grpc.health.v1's messages too (from Debian's grpc-proto): gRPC's default health service is
-# not built on protobuf, so without them server reflection lists grpc.health.v1.Health but cannot
-# describe it, and grpcurl or buf cannot call it.
+# grpc.health.v1 too (from Debian's grpc-proto, which has no compiled copy): the client's stub,
+# and the descriptor the server needs because gRPC's default health service is not built on
+# protobuf: without it server reflection lists grpc.health.v1.Health but cannot describe it, and
+# grpcurl or buf cannot call it.
 set(grpc_protos /usr/share/grpc-proto)
 if(NOT EXISTS ${grpc_protos}/grpc/health/v1/health.proto)
   message(FATAL_ERROR "grpc/health/v1/health.proto not found under ${grpc_protos} (Debian package grpc-proto)")
 endif()
 set(generated ${out}/gsh/v1/gsh.pb.cc ${out}/gsh/v1/gsh.pb.h ${out}/gsh/v1/gsh.grpc.pb.cc ${out}/gsh/v1/gsh.grpc.pb.h
               ${out}/gsh/v1/bundle.pb.cc ${out}/gsh/v1/bundle.pb.h
-              ${out}/grpc/health/v1/health.pb.cc ${out}/grpc/health/v1/health.pb.h)
+              ${out}/grpc/health/v1/health.pb.cc ${out}/grpc/health/v1/health.pb.h
+              ${out}/grpc/health/v1/health.grpc.pb.cc ${out}/grpc/health/v1/health.grpc.pb.h)
 add_custom_command(
   OUTPUT ${generated}
   COMMAND protobuf::protoc --proto_path=${src} --cpp_out=${out} --grpc_out=${out}
           --plugin=protoc-gen-grpc=${GSH_GRPC_CPP_PLUGIN} ${src}/gsh/v1/gsh.proto
   COMMAND protobuf::protoc --proto_path=${src} --cpp_out=${out} ${src}/gsh/v1/bundle.proto
-  COMMAND protobuf::protoc --proto_path=${grpc_protos} --cpp_out=${out} ${grpc_protos}/grpc/health/v1/health.proto
+  COMMAND protobuf::protoc --proto_path=${grpc_protos} --cpp_out=${out} --grpc_out=${out}
+          --plugin=protoc-gen-grpc=${GSH_GRPC_CPP_PLUGIN} ${grpc_protos}/grpc/health/v1/health.proto
   DEPENDS ${src}/gsh/v1/gsh.proto ${src}/gsh/v1/bundle.proto ${grpc_protos}/grpc/health/v1/health.proto
   COMMENT "protoc gsh/v1/gsh.proto gsh/v1/bundle.proto grpc/health/v1/health.proto")
 
