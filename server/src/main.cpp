@@ -1,6 +1,8 @@
 // gsh-server: loads a model bundle and serves gsh.v1.Classifier until SIGTERM or SIGINT.
 // Exit codes: 0 after a graceful shutdown, 2 for a bad bundle, flag or start-up failure.
+#include <cerrno>
 #include <csignal>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -26,6 +28,7 @@ struct Flags {
   std::size_t max_points = 1'000'000;
   std::size_t max_message_bytes = 64u << 20;
   double drain_seconds = 10.0;
+  double lame_duck_seconds = 0.0;
   std::string metrics_address = "localhost:9464";
   std::string log_format = "text";
   std::string log_level = "info";
@@ -58,6 +61,12 @@ void AddFlags(CLI::App& app, Flags& f) {
   app.add_option("--drain-seconds", f.drain_seconds, "on SIGTERM/SIGINT, time in-flight requests get to finish")
       ->envname("GSH_DRAIN_SECONDS")
       ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  app.add_option("--lame-duck-seconds", f.lame_duck_seconds,
+                 "on SIGTERM/SIGINT, first report NOT_SERVING for this long while still serving (so that load "
+                 "balancers move away), then drain; a second signal ends it early")
+      ->envname("GSH_LAME_DUCK_SECONDS")
+      ->check(CLI::Range(0.0, 3600.0))
       ->capture_default_str();
   app.add_option("--metrics-address", f.metrics_address, "host:port of the Prometheus /metrics endpoint; 'off' or '' = none")
       ->envname("GSH_METRICS_ADDRESS")
@@ -154,9 +163,19 @@ int main(int argc, char** argv) {
   }
 
   const auto drain = std::chrono::milliseconds(static_cast<long long>(flags.drain_seconds * 1000.0));
+  const auto lame_duck = std::chrono::milliseconds(static_cast<long long>(flags.lame_duck_seconds * 1000.0));
   std::thread stopper([&] {
     int signal = 0;
     sigwait(&signals, &signal);
+    if (lame_duck.count() > 0) {
+      // Lame duck: health says NOT_SERVING, calls are still accepted and served, until the
+      // period ends or another signal comes.
+      (*server)->MarkNotServing();
+      const auto secs = std::chrono::duration_cast<std::chrono::seconds>(lame_duck);
+      timespec wait{static_cast<time_t>(secs.count()), static_cast<long>((lame_duck - secs).count() * 1000000)};
+      while (sigtimedwait(&signals, nullptr, &wait) < 0 && errno == EINTR) {
+      }
+    }
     (*server)->Shutdown(drain);
   });
   (*server)->Wait();

@@ -118,6 +118,24 @@ TEST(FaultsE2e, SigtermUnderLoadFinishesEveryAcceptedRequestRefusesNewOnesAndExi
   EXPECT_EQ(server.WaitForExit(seconds(300)), 0) << server.Log();
 }
 
+// --lame-duck-seconds: after SIGTERM health says NOT_SERVING at once, but calls are still
+// served (a load balancer has time to move away before anything is refused); then the server
+// drains and exits 0. A second signal ends the period early.
+TEST(FaultsE2e, LameDuckReportsNotServingAndStillServesUntilItEnds) {
+  ServerProcess server(kServerBinary, kDefaultModel, {"--workers", "1", "--lame-duck-seconds", "600"});
+  v1::ComputeDescriptorRequest request;
+  *request.mutable_cloud() = SphereCloud(1200);
+  request.set_kind(v1::DESCRIPTOR_KIND_ESF);
+  server.Signal(SIGTERM);
+  WaitNotServing(server.address());
+  for (int i = 0; i < 3; ++i) {
+    auto during = client::ComputeDescriptor(*MakeStub(server.address()), request, 60.0);
+    EXPECT_TRUE(during) << "call " << i << " in the lame-duck period: " << client::FormatError(during.error());
+  }
+  server.Signal(SIGTERM);  // ends the 600 s period now
+  EXPECT_EQ(server.WaitForExit(seconds(120)), 0) << server.Log();
+}
+
 TEST(FaultsE2e, SigtermWithAShortDrainCancelsWhatIsLeftAndExitsZero) {
   constexpr int kCalls = 6;
   const int metrics_port = FreePort();
