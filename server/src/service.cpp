@@ -156,7 +156,12 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
     }
     message_call_ = CallInfo{call_.request_id + "." + std::to_string(messages_), "ClassifyStream"};
     ++messages_;
+    tag_ = request_.client_tag();
     Result<ClassifyJob> job = PrepareClassify(*service_.bundle, request_, service_.limits.max_points);
+    // The job holds its own copy of the cloud: the message (up to --max-message-bytes) is freed
+    // now rather than held while the stream waits for the client's next one. (Clear() would keep
+    // the repeated fields' capacity.)
+    request_ = v1::ClassifyCloudRequest();
     if (!job) {
       EndMessage(rpc::ToGrpcStatus(job.error()));
       return;
@@ -204,9 +209,9 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
 
   // A failed message ends the stream; its message says which one.
   void EndMessage(const grpc::Status& status) {
-    LogCall(service_, message_call_, status, SecondsSince(message_call_.start), request_.client_tag());
+    LogCall(service_, message_call_, status, SecondsSince(message_call_.start), tag_);
     Finish(grpc::Status(status.error_code(), "stream message " + std::to_string(messages_ - 1) + " (client_tag '" +
-                                                 TagForLog(request_.client_tag()) + "'): " + status.error_message()));
+                                                 TagForLog(tag_) + "'): " + status.error_message()));
   }
 
   void Finish(const grpc::Status& status) {
@@ -232,6 +237,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   CallInfo message_call_;
   int messages_ = 0;
   v1::ClassifyCloudRequest request_;
+  std::string tag_;  // the current message's client_tag, kept after request_ is freed
   v1::ClassifyCloudResponse response_;
 };
 
