@@ -851,6 +851,85 @@ void Bfs(const SurfaceGraph& graph, int source, std::vector<int>& depth, std::ve
   }
 }
 
+// Soft hop counts, 64 sources at a time: one bit per source in every vertex's frontier word, so a
+// hop's pass over the frontier's edges serves the whole batch (as the hard search does, without
+// its per-type counting). Each vertex a source reaches at hop h adds its weights to that
+// source's (h, type) sums, if its index is above the source's (each pair once); then one outer
+// product per source and hop with the source's own weights. Sources are batched in BFS order
+// from vertex 0, so a batch's sources are close and a vertex is in its frontier for few hops.
+void SoftHopSearch(const SurfaceGraph& graph, const TypeWeights& w, HopTable& table) {
+  const int n = graph.num_vertices();
+  const auto types = static_cast<std::size_t>(w.num_types);
+  const auto k = static_cast<std::size_t>(w.per_point);
+  std::vector<int> order;
+  {
+    std::vector<int> depth;
+    Bfs(graph, 0, depth, order);
+  }
+  std::vector<std::uint64_t> seen(static_cast<std::size_t>(n), 0), cur(seen.size(), 0), reached(seen.size(), 0);
+  std::vector<std::uint8_t> marked(seen.size(), 0);
+  std::vector<int> frontier, touched;
+  std::vector<std::vector<std::uint64_t>> sums(64);  // per batch source: (hop, type) weight sums
+  for (std::size_t first = 0; first < order.size(); first += 64) {
+    const std::size_t count = std::min<std::size_t>(64, order.size() - first);
+    std::fill(seen.begin(), seen.end(), 0);
+    frontier.clear();
+    for (std::size_t i = 0; i < count; ++i) {
+      const int s = order[first + i];
+      cur[s] = seen[s] = std::uint64_t{1} << i;
+      frontier.push_back(s);
+      sums[i].clear();
+    }
+    for (std::size_t h = 1; !frontier.empty(); ++h) {
+      touched.clear();
+      for (int u : frontier) {
+        const std::uint64_t bits = cur[u];
+        for (int e = graph.offsets[u]; e < graph.offsets[u + 1]; ++e) {
+          const int v = graph.neighbors[e];
+          if (!marked[v]) {
+            marked[v] = 1;
+            touched.push_back(v);
+          }
+          reached[v] |= bits;
+        }
+      }
+      for (int u : frontier) cur[u] = 0;
+      frontier.clear();
+      for (int v : touched) {
+        marked[v] = 0;
+        std::uint64_t fresh = reached[v] & ~seen[v];
+        reached[v] = 0;
+        if (fresh == 0) continue;
+        seen[v] |= fresh;
+        cur[v] = fresh;
+        frontier.push_back(v);
+        const std::size_t row = static_cast<std::size_t>(v) * k;
+        for (; fresh != 0; fresh &= fresh - 1) {
+          const auto i = static_cast<std::size_t>(std::countr_zero(fresh));
+          if (v < order[first + i]) continue;  // the pair is counted from its lower end
+          std::vector<std::uint64_t>& at = sums[i];
+          if (at.size() < (h + 1) * types) at.resize((h + 1) * types, 0);
+          for (std::size_t j = row; j < row + k; ++j) at[h * types + static_cast<std::size_t>(w.types[j])] += w.weights[j];
+        }
+      }
+    }
+    for (std::size_t i = 0; i < count; ++i) {
+      const std::size_t self = static_cast<std::size_t>(order[first + i]) * k;
+      const std::vector<std::uint64_t>& at = sums[i];
+      for (std::size_t h = 1; h * types < at.size(); ++h) {
+        for (std::size_t j = self; j < self + k; ++j) {
+          const int a = w.types[j];
+          const std::uint64_t wa = w.weights[j];
+          for (std::size_t b = 0; b < types; ++b) {
+            const std::uint64_t sum = at[h * types + b];
+            if (sum != 0) table.Add(table.Pair(a, static_cast<int>(b)), static_cast<int>(h), wa * sum);
+          }
+        }
+      }
+    }
+  }
+}
+
 // What one pair adds to a soft table in all; the table sums to this x n(n-1)/2.
 constexpr std::uint64_t kSoftPairWeight = std::uint64_t{kTypeWeightUnit} * kTypeWeightUnit;
 
@@ -863,13 +942,9 @@ Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, cons
                                                  const GeodesicParams& params) {
   constexpr std::string_view kWhere = "CountPairHopDistances";
   if (auto ok = ValidateSoftInputs(kWhere, graph, weights, params.max_vertices); !ok) return std::unexpected(ok.error());
-  SoftTable table(weights);
-  std::vector<int> depth, queue;
-  for (int source = 0; source + 1 < graph.num_vertices(); ++source) {
-    Bfs(graph, source, depth, queue);
-    table.AddSource(source, depth);
-  }
-  return TableToCounts(table.table(), weights.num_types, graph.num_vertices(), kSoftPairWeight);
+  HopTable table(weights.num_types);
+  SoftHopSearch(graph, weights, table);
+  return TableToCounts(table, weights.num_types, graph.num_vertices(), kSoftPairWeight);
 }
 
 Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, const TypeWeights& weights,

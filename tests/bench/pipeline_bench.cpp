@@ -31,6 +31,7 @@ PipelineParams BenchParams() {
   params.budget.max_points = 0;
   params.spacing.scale = LocalScale::kPointSpacing;
   params.gsh.range = GshDistanceRange::kDiameter;
+  params.types.neighbours = 1;  // hard types, as before soft assignment: the soft cost is in BM_GshPipelineExtentScale/*/3
   return params;
 }
 
