@@ -27,6 +27,9 @@ struct Flags {
   int queue = -1;
   std::size_t max_points = 1'000'000;
   std::size_t max_message_bytes = 64u << 20;
+  int max_concurrent_streams = 100;
+  double max_connection_age_seconds = 1800.0;
+  double max_connection_age_grace_seconds = 30.0;
   double drain_seconds = 10.0;
   double lame_duck_seconds = 0.0;
   std::string metrics_address = "localhost:9464";
@@ -57,6 +60,22 @@ void AddFlags(CLI::App& app, Flags& f) {
                  "largest request message, in bytes (larger: RESOURCE_EXHAUSTED from gRPC)")
       ->envname("GSH_MAX_MESSAGE_BYTES")
       ->check(CLI::Range(std::size_t{1}, std::size_t{2147483647}))
+      ->capture_default_str();
+  app.add_option("--max-concurrent-streams", f.max_concurrent_streams,
+                 "calls at once on one client connection (HTTP/2); more wait on the client's side")
+      ->envname("GSH_MAX_CONCURRENT_STREAMS")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+  app.add_option("--max-connection-age-seconds", f.max_connection_age_seconds,
+                 "after this, a connection is asked to reconnect (GOAWAY), so clients spread over new replicas; "
+                 "0 = never")
+      ->envname("GSH_MAX_CONNECTION_AGE_SECONDS")
+      ->check(CLI::Range(0.0, 31536000.0))
+      ->capture_default_str();
+  app.add_option("--max-connection-age-grace-seconds", f.max_connection_age_grace_seconds,
+                 "time the calls of an aged connection get to finish before it is closed")
+      ->envname("GSH_MAX_CONNECTION_AGE_GRACE_SECONDS")
+      ->check(CLI::Range(0.0, 31536000.0))
       ->capture_default_str();
   app.add_option("--drain-seconds", f.drain_seconds, "on SIGTERM/SIGINT, time in-flight requests get to finish")
       ->envname("GSH_DRAIN_SECONDS")
@@ -146,6 +165,9 @@ int main(int argc, char** argv) {
   config.queue_capacity = flags.queue;
   config.max_points = flags.max_points;
   config.max_message_bytes = flags.max_message_bytes;
+  config.max_concurrent_streams = flags.max_concurrent_streams;
+  config.max_connection_age_seconds = flags.max_connection_age_seconds;
+  config.max_connection_age_grace_seconds = flags.max_connection_age_grace_seconds;
   // "off" too, because an empty environment variable reads as unset.
   config.metrics_address = flags.metrics_address == "off" ? "" : flags.metrics_address;
   config.log_format = *gsh::server::ParseLogFormat(flags.log_format);  // checked by CLI11

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <climits>
+#include <cmath>
 #include <fstream>
 #include <mutex>
 #include <sstream>
@@ -105,6 +106,11 @@ Result<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerCon
   return grpc::SslServerCredentials(options);
 }
 
+// Channel arguments are int milliseconds.
+int Milliseconds(double seconds) {
+  return static_cast<int>(std::min(seconds * 1000.0, static_cast<double>(INT_MAX)));
+}
+
 // civetweb does not resolve host names; "localhost" is the one a user is likely to write.
 std::string CivetwebAddress(std::string address) {
   if (address.starts_with("localhost:")) address.replace(0, 9, "127.0.0.1");
@@ -146,6 +152,13 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   if (!bundle) return MakeError(ErrorCode::kInvalidArgument, "no model bundle");
   if (Status s = ValidateBundle(*bundle); !s) return std::unexpected(s.error());
   if (config.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
+  if (config.max_concurrent_streams < 1) {
+    return MakeError(ErrorCode::kInvalidArgument, "max_concurrent_streams must be at least 1");
+  }
+  const auto seconds_ok = [](double s) { return std::isfinite(s) && s >= 0.0 && s <= 86400.0 * 365; };
+  if (!seconds_ok(config.max_connection_age_seconds) || !seconds_ok(config.max_connection_age_grace_seconds)) {
+    return MakeError(ErrorCode::kInvalidArgument, "connection age and grace must be in [0, 1 year] seconds");
+  }
   if (config.max_message_bytes == 0 || config.max_message_bytes > static_cast<std::size_t>(INT_MAX)) {
     return MakeError(ErrorCode::kInvalidArgument, "max message bytes must be 1.." + std::to_string(INT_MAX));
   }
@@ -188,6 +201,11 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   // share its traffic instead of failing to start.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.SetMaxReceiveMessageSize(static_cast<int>(c.max_message_bytes));
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, c.max_concurrent_streams);
+  if (c.max_connection_age_seconds > 0.0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, Milliseconds(c.max_connection_age_seconds));
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, Milliseconds(c.max_connection_age_grace_seconds));
+  }
   builder.RegisterService(impl->service.get());
   impl->server = builder.BuildAndStart();
   if (!impl->server || impl->port == 0) {

@@ -136,6 +136,27 @@ TEST(FaultsE2e, LameDuckReportsNotServingAndStillServesUntilItEnds) {
   EXPECT_EQ(server.WaitForExit(seconds(120)), 0) << server.Log();
 }
 
+// --max-connection-age-seconds: an old connection gets GOAWAY and is closed after the grace (the
+// channel leaves READY), and the next call reconnects; clients thus spread over new replicas.
+TEST(FaultsE2e, AnAgedConnectionIsClosedAndTheNextCallReconnects) {
+  ServerProcess server(kServerBinary, kDefaultModel,
+                       {"--workers", "1", "--max-connection-age-seconds", "0.5", "--max-connection-age-grace-seconds",
+                        "0.5", "--max-concurrent-streams", "4"});
+  auto channel = client::MakeChannel(ConnectionTo(server.address()));
+  ASSERT_TRUE(channel);
+  ASSERT_TRUE(client::CheckHealth(*channel, "", 30.0));
+  const auto end = std::chrono::steady_clock::now() + seconds(60);
+  bool aged = false;
+  while (!aged && std::chrono::steady_clock::now() < end) {
+    aged = (*channel)->GetState(false) != GRPC_CHANNEL_READY;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(aged) << "the connection was still open after 60 s";
+  auto again = client::CheckHealth(*channel, "", 30.0);
+  EXPECT_TRUE(again) << client::FormatError(again.error());
+  EXPECT_EQ(server.Terminate(), 0) << server.Log();
+}
+
 TEST(FaultsE2e, SigtermWithAShortDrainCancelsWhatIsLeftAndExitsZero) {
   constexpr int kCalls = 6;
   const int metrics_port = FreePort();

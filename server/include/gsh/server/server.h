@@ -33,6 +33,11 @@ struct ServerConfig {
   int queue_capacity = -1;                    // tasks waiting for a worker; < 0 = 2 x workers
   std::size_t max_points = 1'000'000;         // larger clouds: INVALID_ARGUMENT
   std::size_t max_message_bytes = 64u << 20;  // larger requests: RESOURCE_EXHAUSTED from gRPC itself
+  int max_concurrent_streams = 100;           // per connection (HTTP/2 SETTINGS); more wait on the client
+  // A connection older than this gets GOAWAY and max_connection_age_grace for its calls to
+  // finish, so that clients reconnect and spread over replicas an autoscaler added. 0 = never.
+  double max_connection_age_seconds = 1800.0;
+  double max_connection_age_grace_seconds = 30.0;
   std::string tls_cert;                       // PEM file; with tls_key enables TLS
   std::string tls_key;                        // PEM file
   std::string tls_client_ca;                  // PEM file; requires and verifies client certificates
