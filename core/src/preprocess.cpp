@@ -280,6 +280,12 @@ Cloud Centre(const Cloud& cloud) {
   return out;
 }
 
+Cloud RandomSubset(const Cloud& cloud, std::size_t max_points, std::uint64_t seed) {
+  if (cloud.size() <= max_points) return cloud;
+  std::mt19937_64 rng(seed);
+  return Subset(cloud, RandomIndices(cloud.size(), max_points, rng));
+}
+
 Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params, float min_distance,
                              const StopCheck& stop) {
   if (!std::isfinite(min_distance) || min_distance < 0.0f) {

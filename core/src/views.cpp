@@ -13,6 +13,7 @@
 #include <pcl/surface/convex_hull.h>
 #include <Eigen/Eigenvalues>
 
+#include "gsh/preprocess.h"
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -255,6 +256,65 @@ Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewPar
     views.push_back(std::move(*view));
   }
   return views;
+}
+
+float HprRadiusExponentFor(std::size_t num_points) {
+  if (num_points == 0) return 1.5f;
+  const double doublings = std::log2(static_cast<double>(num_points) / static_cast<double>(kDenseViewSamples));
+  return static_cast<float>(std::clamp(2.25 + 0.25 * doublings, 1.5, 3.0));
+}
+
+namespace {
+
+// The largest visible fraction, the origin's camera first; it stops as soon as one exceeds
+// stop_above (LooksComplete needs no more).
+Result<double> LargestVisibleFraction(const Cloud& cloud, const CompletenessParams& params, double stop_above) {
+  if (params.max_points < 4 || params.directions < 1 || params.directions > 10000) {
+    return MakeError(ErrorCode::kInvalidArgument, "completeness test: max_points " + std::to_string(params.max_points) +
+                                                      " below 4 or directions " + std::to_string(params.directions) +
+                                                      " not in [1, 10000]");
+  }
+  const Cloud subset = RandomSubset(cloud, params.max_points, params.seed);
+  ViewParams view;
+  view.hpr.radius_exponent = HprRadiusExponentFor(subset.size());
+  const auto fraction = [&](const std::vector<int>& visible) {
+    return static_cast<double>(visible.size()) / static_cast<double>(subset.size());
+  };
+  double best = 0.0;
+  // The sensor of a cloud in its frame; refused (and left out) when the origin is inside or on
+  // the cloud's hull or at a point, as for a whole object centred on it.
+  if (auto visible = HiddenPointRemoval(subset, Eigen::Vector3f::Zero(), view.hpr); visible) {
+    best = fraction(*visible);
+  }
+  // A Fibonacci sphere: direction k at height z_k = 1 - (2k + 1) / n, turned by the golden angle.
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  for (int k = 0; k < params.directions && best <= stop_above; ++k) {
+    const double z = 1.0 - (2.0 * k + 1.0) / params.directions;
+    const Viewpoint viewpoint{static_cast<float>(std::asin(z) / kDegToRad),
+                              static_cast<float>(std::fmod(golden * k, 2.0 * std::numbers::pi) / kDegToRad)};
+    auto camera = CameraPosition(subset, viewpoint, view);
+    if (!camera) return std::unexpected(camera.error());
+    auto visible = HiddenPointRemoval(subset, *camera, view.hpr);
+    if (!visible) return std::unexpected(visible.error());
+    best = std::max(best, fraction(*visible));
+  }
+  return best;
+}
+
+}  // namespace
+
+Result<double> MaxVisibleFraction(const Cloud& cloud, const CompletenessParams& params) {
+  return LargestVisibleFraction(cloud, params, 1.0);
+}
+
+Result<bool> LooksComplete(const Cloud& cloud, const CompletenessParams& params) {
+  if (!(params.max_visible_fraction >= 0.0 && params.max_visible_fraction <= 1.0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "completeness test: max_visible_fraction " +
+                                                      G(params.max_visible_fraction) + " is not in [0, 1]");
+  }
+  auto fraction = LargestVisibleFraction(cloud, params, params.max_visible_fraction);
+  if (!fraction) return std::unexpected(fraction.error());
+  return *fraction <= params.max_visible_fraction;
 }
 
 Result<std::vector<Cloud>> RenderPaperViews(const Mesh& mesh, const ViewParams& params, const SampleParams& sample) {

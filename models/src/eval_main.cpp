@@ -101,6 +101,9 @@ int EvaluateModel(const Args& args) {
   gsh::EvalOptions options;
   options.views = *mode;
   options.threads = args.threads;
+  gsh::TrainOptions flag_options;  // only --point-files applies to a bundle's evaluation
+  if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, flag_options); !ok) return Fail(ok.error().message);
+  options.point_files = flag_options.point_files;
   gsh::ProgressLine progress;
   auto predictions = gsh::EvaluateBundle(*bundle, mapping.items, options,
                                          [&](const gsh::TrainingProgress& p) { progress(p); });

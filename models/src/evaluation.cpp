@@ -32,7 +32,7 @@ struct Sample {
 
 std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, const EvalOptions& options) {
   std::vector<Sample> samples;
-  if (!item.is_mesh) {
+  if (!models_detail::RendersViews(item, options.views)) {
     samples.push_back({"", LoadCloud(item.path)});
     return samples;
   }
@@ -40,19 +40,17 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
   if (viewpoints.empty()) {
     for (int v = 0; v < static_cast<int>(PaperViewpoints().size()); ++v) viewpoints.push_back(v);
   }
-  Result<Mesh> mesh = LoadMesh(item.path);
-  const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
   // As the trainer's shared sampling: the complete cloud and the views are one dense sampling.
-  const Result<Cloud> dense =
-      mesh ? SampleSurface(*mesh, {.num_points = std::max(options.num_points, kDenseViewSamples), .seed = seed})
-           : Result<Cloud>(std::unexpected(mesh.error()));
-  if (options.views != ViewMode::kPartial) samples.push_back({"", dense});
+  const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
+  const models_detail::DenseObject object =
+      models_detail::DenseObjectCloud(item, seed, options.num_points, options.view_params);
+  if (options.views != ViewMode::kPartial) samples.push_back({"", object.cloud});
   if (options.views == ViewMode::kComplete) return samples;
   const std::vector<Viewpoint> all = PaperViewpoints();
   for (int v : viewpoints) {
     samples.push_back({"#view" + std::to_string(v),
-                       dense ? RenderPartialView(*dense, all[static_cast<std::size_t>(v)], options.view_params)
-                             : Result<Cloud>(std::unexpected(dense.error()))});
+                       object.cloud ? RenderPartialView(*object.cloud, all[static_cast<std::size_t>(v)], object.view_params)
+                                    : Result<Cloud>(std::unexpected(object.cloud.error()))});
   }
   return samples;
 }
@@ -132,9 +130,11 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
                                                         item.path.string() + " outside the model's classes");
     }
   }
+  std::vector<DatasetItem> resolved = items;
+  if (options.views != ViewMode::kComplete) ResolvePointFiles(resolved, options.point_files, options.threads);
   std::vector<std::vector<Prediction>> per_item(items.size());
   ParallelFor(items.size(), ResolveThreads(options.threads), "evaluate", progress, [&](std::size_t i) {
-    for (Sample& sample : MakeEvalSamples(items[i], i, options)) {
+    for (Sample& sample : MakeEvalSamples(resolved[i], i, options)) {
       Prediction p;
       p.path = items[i].path.string() + sample.suffix;
       p.true_label = items[i].label;
@@ -156,7 +156,9 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
 Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem& item, std::size_t index,
                                    DescriptorKind kind, const EvalOptions& options) {
   if (Status s = ValidateViewpoints(options.viewpoints); !s) return std::unexpected(s.error());
-  std::vector<Sample> samples = MakeEvalSamples(item, index, options);
+  std::vector<DatasetItem> resolved{item};
+  if (options.views != ViewMode::kComplete) ResolvePointFiles(resolved, options.point_files, 1);
+  std::vector<Sample> samples = MakeEvalSamples(resolved.front(), index, options);
   if (samples.empty()) return MakeError(ErrorCode::kInvalidArgument, "no sample of " + item.path.string());
   if (!samples.front().cloud) return std::unexpected(samples.front().cloud.error());
   return ComputeDescriptor(*samples.front().cloud, kind, bundle.codebook ? &*bundle.codebook : nullptr,
@@ -615,7 +617,9 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
   sampling.views = ViewMode::kBoth;
   sampling.viewpoints = {};
   sampling.seed = options.seed;
-  const std::vector<DatasetItem>& items = dataset.train;
+  // Point files of whole objects give views as meshes do (the protocols need them).
+  std::vector<DatasetItem> items = dataset.train;
+  ResolvePointFiles(items, options.train.point_files, threads);
   std::vector<PreparedObject> prepared(items.size());
   auto forward_prepare = [&](const TrainingProgress& p) {
     if (progress) progress({-1, options.descriptors.front(), p});

@@ -25,6 +25,7 @@ struct PipelineFlags {
   bool separate_sampling = false;    // TrainOptions::shared_sampling off
   bool codebook_from_views = false;  // TrainOptions::codebook_from_views
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
+  std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
 };
 
 inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
@@ -56,6 +57,10 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
                "train the codebook on the complete cloud and all views of each training mesh");
   app.add_flag("--select-weights-on-views", flags.select_weights_on_views,
                "with complete clouds only: choose a combination's kernel weights on views of the training meshes");
+  app.add_option("--point-files", flags.point_files,
+                 "point files (no faces): as-is (one sample each), complete (whole objects: views rendered as for "
+                 "meshes) or auto (decided per file by how much of it the paper's 8 cameras see)")
+      ->capture_default_str();
 }
 
 // The value a word names, from a list of (word, value); kInvalidArgument naming the flag and
@@ -87,7 +92,12 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
         PickWord<GshDistanceRange>("--gsh-range", flags.gsh_range,
                                    {{"diameter", GshDistanceRange::kDiameter},
                                     {"extent", GshDistanceRange::kExtent}},
-                                   p.gsh.range)}) {
+                                   p.gsh.range),
+        PickWord<PointFileMode>("--point-files", flags.point_files,
+                                {{"as-is", PointFileMode::kAsIs},
+                                 {"complete", PointFileMode::kComplete},
+                                 {"auto", PointFileMode::kAuto}},
+                                options.point_files)}) {
     if (!ok) return ok;
   }
   p.spacing.extent_divisions = flags.extent_divisions;

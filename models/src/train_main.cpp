@@ -109,6 +109,9 @@ int main(int argc, char** argv) {
   for (const auto& [name, n] : s.samples_per_class) {
     std::printf("  %-20s %d objects, %d samples\n", name.c_str(), s.objects_per_class.at(name), n);
   }
+  if (auto points = s.notes.find("point_files"); points != s.notes.end()) {
+    std::printf("points     %s\n", points->second.c_str());
+  }
   if (auto reason = s.notes.find("first_skip_reason"); reason != s.notes.end()) {
     std::printf("first skip %s\n", reason->second.c_str());
   }

@@ -18,6 +18,7 @@
 #include "gsh/classify.h"
 #include "gsh/feature_cache.h"
 #include "gsh/io.h"
+#include "gsh/preprocess.h"
 
 namespace gsh {
 namespace {
@@ -67,6 +68,7 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   key.Add(static_cast<std::uint64_t>(std::filesystem::file_size(item.path, ec)));
   key.Add(static_cast<std::uint64_t>(std::filesystem::last_write_time(item.path, ec).time_since_epoch().count()));
   key.Add(static_cast<std::uint64_t>(item.is_mesh)).Add(ViewModeName(options.views));
+  if (item.complete_points) key.Add("complete points");  // (mesh keys as before)
   key.Add(static_cast<std::uint64_t>(options.viewpoints.size()));
   for (int v : options.viewpoints) key.Add(static_cast<std::uint64_t>(v));
   key.Add(static_cast<std::uint64_t>(options.num_points)).Add(static_cast<std::uint64_t>(kDenseViewSamples));
@@ -201,8 +203,31 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
 
 namespace models_detail {
 
+bool RendersViews(const DatasetItem& item, ViewMode views) {
+  return item.is_mesh || (item.complete_points && views != ViewMode::kComplete);
+}
+
+DenseObject DenseObjectCloud(const DatasetItem& item, std::uint64_t seed, std::size_t num_points,
+                             const ViewParams& view_params) {
+  DenseObject out{MakeError(ErrorCode::kInternal, "unset"), view_params};
+  if (item.is_mesh) {
+    Result<Mesh> mesh = LoadMesh(item.path);
+    out.cloud = mesh ? SampleSurface(*mesh, {.num_points = std::max(num_points, kDenseViewSamples), .seed = seed})
+                     : Result<Cloud>(std::unexpected(mesh.error()));
+    return out;
+  }
+  Result<Cloud> points = LoadCloud(item.path);
+  if (!points) {
+    out.cloud = std::unexpected(points.error());
+    return out;
+  }
+  out.cloud = RandomSubset(*points, kDenseViewSamples, seed);
+  out.view_params.hpr.radius_exponent = HprRadiusExponentFor(out.cloud->size());
+  return out;
+}
+
 std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options) {
-  if (!item.is_mesh) return 1;
+  if (!RendersViews(item, options.views)) return 1;
   const std::size_t views = options.viewpoints.empty() ? PaperViewpoints().size() : options.viewpoints.size();
   switch (options.views) {
     case ViewMode::kComplete: return 1;
@@ -216,25 +241,25 @@ std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options)
 std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
   const std::size_t count = SlotsPerObject(item, options);
   std::vector<Slot> slots(count);
-  if (!item.is_mesh) {
+  if (!RendersViews(item, options.views)) {
     slots[0].cloud = LoadCloud(item.path);
+    return slots;
+  }
+  const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
+  std::size_t next = 0;
+  if (options.shared_sampling || !item.is_mesh) {
+    const DenseObject object = DenseObjectCloud(item, seed, options.num_points, options.view_params);
+    if (options.views != ViewMode::kPartial) slots[next++].cloud = object.cloud;
+    if (options.views == ViewMode::kComplete) return slots;
+    for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
+      slots[next++].cloud = object.cloud ? RenderPartialView(*object.cloud, viewpoint, object.view_params)
+                                         : std::unexpected(object.cloud.error());
+    }
     return slots;
   }
   Result<Mesh> mesh = LoadMesh(item.path);
   if (!mesh) {
     for (Slot& slot : slots) slot.cloud = std::unexpected(mesh.error());
-    return slots;
-  }
-  const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
-  std::size_t next = 0;
-  if (options.shared_sampling) {
-    const Result<Cloud> dense =
-        SampleSurface(*mesh, {.num_points = std::max(options.num_points, kDenseViewSamples), .seed = seed});
-    if (options.views != ViewMode::kPartial) slots[next++].cloud = dense;
-    if (options.views == ViewMode::kComplete) return slots;
-    for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
-      slots[next++].cloud = dense ? RenderPartialView(*dense, viewpoint, options.view_params) : std::unexpected(dense.error());
-    }
     return slots;
   }
   if (options.views != ViewMode::kPartial) {
@@ -418,6 +443,44 @@ Result<ViewMode> ParseViewMode(std::string_view name) {
                    "unknown views '" + std::string(name) + "' (complete, partial or both)");
 }
 
+std::string_view PointFileModeName(PointFileMode mode) {
+  switch (mode) {
+    case PointFileMode::kAsIs: return "as-is";
+    case PointFileMode::kComplete: return "complete";
+    case PointFileMode::kAuto: return "auto";
+  }
+  return "unknown";
+}
+
+Result<PointFileMode> ParsePointFileMode(std::string_view name) {
+  for (PointFileMode mode : {PointFileMode::kAsIs, PointFileMode::kComplete, PointFileMode::kAuto}) {
+    if (name == PointFileModeName(mode)) return mode;
+  }
+  return MakeError(ErrorCode::kInvalidArgument,
+                   "unknown point-file mode '" + std::string(name) + "' (as-is, complete or auto)");
+}
+
+std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads) {
+  std::vector<char> complete(items.size(), 0);
+  ParallelFor(items.size(), ResolveThreads(threads), "point files", {}, [&](std::size_t i) {
+    if (items[i].is_mesh || mode == PointFileMode::kAsIs) return;
+    if (mode == PointFileMode::kComplete) {
+      complete[i] = 1;
+      return;
+    }
+    const Result<Cloud> cloud = LoadCloud(items[i].path);
+    if (!cloud) return;
+    const Result<bool> whole = LooksComplete(*cloud);
+    complete[i] = whole && *whole ? 1 : 0;
+  });
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    items[i].complete_points = complete[i] != 0;
+    count += complete[i];
+  }
+  return count;
+}
+
 Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list) {
   std::vector<DescriptorKind> kinds;
   std::size_t start = 0;
@@ -442,11 +505,17 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
   const FeatureCache cache = options.cache_dir.empty() ? FeatureCache() : FeatureCache(options.cache_dir);
   const int threads = ResolveThreads(options.threads);
-  const std::vector<DatasetItem>& items = dataset.train;
+  // Point files of whole objects give views too, when any stage asks for views.
+  Dataset resolved = dataset;
+  const bool wants_views =
+      options.views != ViewMode::kComplete || options.codebook_from_views || options.select_weights_on_views;
+  const std::size_t complete_points =
+      wants_views ? ResolvePointFiles(resolved.train, options.point_files, threads) : 0;
+  const std::vector<DatasetItem>& items = resolved.train;
 
   std::optional<Codebook> codebook;
   if (options.always_codebook || std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook)) {
-    Result<Codebook> trained = TrainPooledCodebook(dataset, options, threads, progress, cache);
+    Result<Codebook> trained = TrainPooledCodebook(resolved, options, threads, progress, cache);
     if (!trained) return std::unexpected(trained.error());
     codebook = std::move(*trained);
   }
@@ -487,7 +556,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
     view_options.views = ViewMode::kPartial;
     std::vector<ObjectResult> view_objects(items.size());
     ParallelFor(items.size(), threads, "views for the kernel weights", progress, [&](std::size_t i) {
-      if (items[i].is_mesh) view_objects[i] = DescribeObject(items[i], i, view_options, codebook_ptr, cache);
+      if (models_detail::RendersViews(items[i], ViewMode::kPartial)) view_objects[i] = DescribeObject(items[i], i, view_options, codebook_ptr, cache);
     });
     std::vector<std::vector<float>> views;
     std::vector<int> view_labels, view_groups;
@@ -535,6 +604,14 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   summary.gsh_version = GSH_VERSION;
 #endif
   summary.notes["skipped_samples"] = std::to_string(skipped);
+  const auto point_files = static_cast<std::size_t>(
+      std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
+  if (point_files > 0) {
+    summary.notes["point_files"] = std::to_string(point_files) + " (--point-files " +
+                                   std::string(PointFileModeName(options.point_files)) + "): " +
+                                   std::to_string(complete_points) + " whole objects, views rendered; " +
+                                   std::to_string(point_files - complete_points) + " used as they are";
+  }
   std::string weights;
   for (double w : best.weights) weights += (weights.empty() ? "" : ",") + std::to_string(w);
   summary.notes["kernel_weights"] = weights;

@@ -18,7 +18,20 @@ struct Slot {
   Result<Cloud> cloud = MakeError(ErrorCode::kInternal, "unset");
 };
 
-// Slots per object under options.views / options.viewpoints (1 for a point file).
+// A mesh, or a point file of a whole object when views are asked for.
+bool RendersViews(const DatasetItem& item, ViewMode views);
+
+// The one cloud an object's complete sample and views come from, and the view parameters for it:
+// a mesh sampled to max(num_points, kDenseViewSamples) points (view_params as given), or a
+// complete point file's random subset of kDenseViewSamples points (HPR's gamma for its density).
+struct DenseObject {
+  Result<Cloud> cloud;
+  ViewParams view_params;
+};
+DenseObject DenseObjectCloud(const DatasetItem& item, std::uint64_t seed, std::size_t num_points,
+                             const ViewParams& view_params);
+
+// Slots per object under options.views / options.viewpoints (1 for a point file used as it is).
 std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options);
 
 // The object's samples, regenerated identically on every call (seeds derive from options.seed

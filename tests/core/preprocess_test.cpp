@@ -253,3 +253,30 @@ TEST(ReduceToBudget, TheVoxelGridFallbackKeepsTheBudgetAndItsNormals) {
 
 }  // namespace
 }  // namespace gsh
+
+namespace gsh {
+namespace {
+
+TEST(RandomSubset, KeepsOrderAndNormalsAndIsDeterministic) {
+  const Cloud sphere = test::MakeSphere(5000);
+  const Cloud a = RandomSubset(sphere, 1000, 7);
+  ASSERT_EQ(a.size(), 1000u);
+  ASSERT_TRUE(a.HasNormals());
+  const Cloud b = RandomSubset(sphere, 1000, 7);
+  EXPECT_EQ(a.points, b.points);
+  EXPECT_NE(a.points, RandomSubset(sphere, 1000, 8).points);
+  // In input order, each point with its own normal, no point twice.
+  std::size_t next = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    while (next < sphere.size() && sphere.points[next] != a.points[i]) ++next;
+    ASSERT_LT(next, sphere.size()) << "point " << i << " out of order or not in the cloud";
+    EXPECT_EQ(a.normals[i], sphere.normals[next]);
+    ++next;
+  }
+  EXPECT_EQ(RandomSubset(sphere, 5000, 1).points, sphere.points);
+  EXPECT_EQ(RandomSubset(sphere, 9000, 1).points, sphere.points);
+  EXPECT_EQ(RandomSubset(sphere, 0, 1).size(), 0u);
+}
+
+}  // namespace
+}  // namespace gsh

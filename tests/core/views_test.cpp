@@ -487,3 +487,58 @@ TEST(CameraPositionErrors, BadParametersAndObjects) {
 
 }  // namespace
 }  // namespace gsh
+
+namespace gsh {
+namespace {
+
+TEST(HprRadiusExponentFor, FollowsTheDensityOfTheMeasuredOptimum) {
+  EXPECT_FLOAT_EQ(HprRadiusExponentFor(kDenseViewSamples), 2.25f);
+  EXPECT_FLOAT_EQ(HprRadiusExponentFor(4000), 2.0f);
+  EXPECT_FLOAT_EQ(HprRadiusExponentFor(16000), 2.5f);
+  EXPECT_FLOAT_EQ(HprRadiusExponentFor(10), 1.5f);
+  EXPECT_FLOAT_EQ(HprRadiusExponentFor(0), 1.5f);
+  EXPECT_FLOAT_EQ(HprRadiusExponentFor(10'000'000), 3.0f);
+}
+
+// A closed object shows each camera a part of itself; one view of it shows nearly all of its
+// points to every camera (a thin sheet seen from either side).
+TEST(LooksComplete, TellsWholeObjectsFromViews) {
+  const std::vector<Cloud> whole{test::MakeSphere(kPoints), test::MakeBoxSurface(kPoints), test::MakeTorus(kPoints),
+                                 test::MakeCylinder(kPoints)};
+  for (std::size_t s = 0; s < whole.size(); ++s) {
+    SCOPED_TRACE(s);
+    auto fraction = MaxVisibleFraction(whole[s]);
+    ASSERT_TRUE(fraction) << fraction.error().message;
+    EXPECT_GT(*fraction, 0.2);
+    EXPECT_LT(*fraction, 0.6);
+    EXPECT_TRUE(LooksComplete(whole[s]).value());
+    for (const Viewpoint& viewpoint : {PaperViewpoints()[0], PaperViewpoints()[6]}) {
+      auto view = RenderPartialView(whole[s], viewpoint, SensorFrameViews());
+      ASSERT_TRUE(view) << view.error().message;
+      auto view_fraction = MaxVisibleFraction(*view);
+      ASSERT_TRUE(view_fraction) << view_fraction.error().message;
+      EXPECT_GT(*view_fraction, 0.7);
+      EXPECT_FALSE(LooksComplete(*view).value());
+    }
+  }
+  EXPECT_FALSE(LooksComplete(test::MakePlanePatch(3000)).value_or(true));  // all of it seen from above
+}
+
+TEST(LooksComplete, DoesNotDependOnDensityOrPlacement) {
+  const Cloud sphere = test::MakeSphere(20000, 3.0f, Eigen::Vector3f(100.0f, -40.0f, 7.0f));
+  const double dense = MaxVisibleFraction(sphere).value();
+  const double sparse = MaxVisibleFraction(test::MakeSphere(1500)).value();
+  EXPECT_NEAR(dense, sparse, 0.08);
+}
+
+TEST(LooksComplete, RefusesBadParametersAndClouds) {
+  test::ExpectError(LooksComplete(test::MakeSphere(500), {.max_visible_fraction = 1.5}), ErrorCode::kInvalidArgument,
+                    "max_visible_fraction");
+  test::ExpectError(MaxVisibleFraction(test::MakeSphere(500), {.max_points = 3}), ErrorCode::kInvalidArgument,
+                    "max_points");
+  EXPECT_FALSE(MaxVisibleFraction(Cloud{}));
+  EXPECT_FALSE(MaxVisibleFraction(test::MakeLine(100)));
+}
+
+}  // namespace
+}  // namespace gsh

@@ -2,6 +2,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <set>
+#include <string>
 #include <vector>
 
 #include <pcl/common/io.h>
@@ -14,6 +16,9 @@
 #include "data/data_dir.h"
 #include "gsh/io.h"
 #include "gsh/pipeline.h"
+#include "gsh/preprocess.h"
+#include "gsh/sampling.h"
+#include "gsh/views.h"
 #include "support/synthetic_codebook.h"
 #include "support/synthetic_shapes.h"
 
@@ -114,6 +119,73 @@ TEST(SharedData, EveryRealCaptureGivesEveryDescriptor) {
       auto d = ComputeDescriptor(*cloud, kind, &*codebook);
       ASSERT_TRUE(d) << path.filename() << " " << DescriptorKindName(kind) << ": " << d.error().message;
       for (float v : d->values) ASSERT_TRUE(std::isfinite(v)) << path.filename() << " " << DescriptorKindName(kind);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gsh
+
+namespace gsh {
+namespace {
+
+double Quantile(std::vector<double> values, double q) {
+  std::sort(values.begin(), values.end());
+  return values[static_cast<std::size_t>(q * static_cast<double>(values.size() - 1) + 0.5)];
+}
+
+// The trainer's --point-files auto: complete samplings of psb-dev objects are whole objects and
+// their paper views are not (every sixth mesh, to keep the suite short), and no real capture
+// (sensor frames and scans of one side) is taken for a whole object.
+TEST(SharedData, LooksCompleteTellsPsbObjectsFromTheirViews) {
+  const auto dir = SharedDataDir() / "psb-dev";
+  GSH_REQUIRE_DATA_DIR(dir);
+  const auto files = FilesUnder(dir);
+  std::vector<double> whole, views;
+  std::size_t whole_missed = 0, views_missed = 0;
+  for (std::size_t f = 0; f < files.size(); f += 6) {
+    auto mesh = LoadMesh(files[f]);
+    ASSERT_TRUE(mesh) << mesh.error().message;
+    auto dense = SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = f});
+    ASSERT_TRUE(dense) << dense.error().message;
+    auto fraction = MaxVisibleFraction(*dense);
+    ASSERT_TRUE(fraction) << files[f] << ": " << fraction.error().message;
+    whole.push_back(*fraction);
+    whole_missed += *fraction > CompletenessParams{}.max_visible_fraction;
+    if (*fraction > CompletenessParams{}.max_visible_fraction) std::printf("  whole %s %.3f\n", files[f].c_str(), *fraction);
+    auto rendered = RenderPaperViews(*dense, SensorFrameViews());
+    ASSERT_TRUE(rendered) << rendered.error().message;
+    for (const Cloud& view : *rendered) {
+      // Centred, so that the test finds the view's camera among its directions, not at the origin.
+      auto view_fraction = MaxVisibleFraction(Centre(view));
+      ASSERT_TRUE(view_fraction) << files[f] << ": " << view_fraction.error().message;
+      views.push_back(*view_fraction);
+      views_missed += *view_fraction <= CompletenessParams{}.max_visible_fraction;
+    }
+  }
+  std::printf("whole objects %zu: largest visible fraction min %.3f, median %.3f, 95%% %.3f, max %.3f; %zu taken for views\n",
+              whole.size(), Quantile(whole, 0.0), Quantile(whole, 0.5), Quantile(whole, 0.95), Quantile(whole, 1.0),
+              whole_missed);
+  std::printf("views %zu: min %.3f, 5%% %.3f, median %.3f, max %.3f; %zu taken for whole objects\n", views.size(),
+              Quantile(views, 0.0), Quantile(views, 0.05), Quantile(views, 0.5), Quantile(views, 1.0), views_missed);
+  // The whole objects taken for views are the nearly flat or open ones (glasses, a spoon, a round
+  // table, a chair: 6 of 79 when measured), whose views hardly differ from them.
+  EXPECT_LE(whole_missed, whole.size() / 8);
+  EXPECT_LE(views_missed, views.size() / 30);
+
+  // Sensor frames and one-sided scans; car6.pcd (provenance unknown) is printed only.
+  const auto captures = SharedDataDir() / "real-captures";
+  GSH_REQUIRE_DATA_DIR(captures);
+  const std::set<std::string> one_sided{"bun0.pcd", "cturtle.pcd", "milk.pcd", "milk_color.pcd",
+                                        "milk_cartoon_all_small_clorox.pcd", "table_scene_mug_stereo_textured.pcd"};
+  for (const auto& path : FilesUnder(captures)) {
+    auto cloud = LoadCloud(path);
+    ASSERT_TRUE(cloud) << cloud.error().message;
+    auto fraction = MaxVisibleFraction(*cloud);
+    ASSERT_TRUE(fraction) << path << ": " << fraction.error().message;
+    std::printf("%s: %zu points, largest visible fraction %.3f\n", path.filename().c_str(), cloud->size(), *fraction);
+    if (one_sided.count(path.filename().string())) {
+      EXPECT_GT(*fraction, CompletenessParams{}.max_visible_fraction) << path;
     }
   }
 }

@@ -15,6 +15,8 @@
 #include <Eigen/Geometry>
 
 #include "gsh/cloud.h"
+#include "gsh/sampling.h"
+#include "gsh/views.h"
 #include "gsh/training.h"
 
 namespace gsh::test {
@@ -141,6 +143,29 @@ inline void WriteDataset(const fs::path& root, int per_class, unsigned seed) {
     fs::create_directories(root / kClasses[static_cast<std::size_t>(c)]);
     for (int i = 0; i < per_class; ++i) {
       WriteObj(RandomShape(c, rng), root / kClasses[static_cast<std::size_t>(c)] / ("obj" + std::to_string(i) + ".obj"));
+    }
+  }
+}
+
+inline void WriteXyz(const Cloud& cloud, const fs::path& path) {
+  std::ofstream out(path);
+  for (const Eigen::Vector3f& p : cloud.points) out << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
+}
+
+// The shapes of WriteDataset as point files: each object's complete surface sampling
+// (obj<i>.xyz) and, with `views`, its paper view 0 in the sensor frame (obj<i>_view.xyz).
+inline void WritePointDataset(const fs::path& root, int per_class, unsigned seed, bool views, int points = 3000) {
+  std::mt19937 rng(seed);
+  for (int c = 0; c < 3; ++c) {
+    const fs::path dir = root / kClasses[static_cast<std::size_t>(c)];
+    fs::create_directories(dir);
+    for (int i = 0; i < per_class; ++i) {
+      const Cloud cloud = SampleSurface(RandomShape(c, rng), {.num_points = static_cast<std::size_t>(points)}).value();
+      WriteXyz(cloud, dir / ("obj" + std::to_string(i) + ".xyz"));
+      if (views) {
+        WriteXyz(RenderPartialView(cloud, PaperViewpoints()[0], SensorFrameViews()).value(),
+                 dir / ("obj" + std::to_string(i) + "_view.xyz"));
+      }
     }
   }
 }

@@ -111,6 +111,62 @@ TEST(ParseTest, DescriptorListsAndViews) {
   EXPECT_FALSE(ParseDescriptorList("sift"));
   EXPECT_EQ(ParseViewMode("partial").value(), ViewMode::kPartial);
   EXPECT_FALSE(ParseViewMode("some"));
+  for (PointFileMode mode : {PointFileMode::kAsIs, PointFileMode::kComplete, PointFileMode::kAuto}) {
+    EXPECT_EQ(ParsePointFileMode(PointFileModeName(mode)).value(), mode);
+  }
+  EXPECT_FALSE(ParsePointFileMode("whole"));
+}
+
+TEST(ResolvePointFilesTest, AutoTellsWholeObjectsFromViewsAndLeavesMeshesAlone) {
+  TempDir dir;
+  WritePointDataset(dir.path(), 2, 3, /*views=*/true);
+  WriteObj(Box({1.0f, 0.7f, 0.5f}), dir.path() / "box" / "mesh.obj");
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  ASSERT_EQ(dataset->train.size(), 13u);
+  std::vector<DatasetItem> items = dataset->train;
+  EXPECT_EQ(ResolvePointFiles(items, PointFileMode::kAuto, 2), 6u);
+  for (const DatasetItem& item : items) {
+    const bool view = item.path.stem().string().ends_with("_view");
+    EXPECT_EQ(item.complete_points, !item.is_mesh && !view) << item.path;
+  }
+  EXPECT_EQ(ResolvePointFiles(items, PointFileMode::kAsIs, 2), 0u);
+  for (const DatasetItem& item : items) EXPECT_FALSE(item.complete_points) << item.path;
+  EXPECT_EQ(ResolvePointFiles(items, PointFileMode::kComplete, 2), 12u);
+  for (const DatasetItem& item : items) EXPECT_EQ(item.complete_points, !item.is_mesh) << item.path;
+  // A file that cannot be read stays as it is (and fails later as a sample).
+  std::vector<DatasetItem> missing{{dir.path() / "box" / "gone.xyz", 0, 0, false}};
+  EXPECT_EQ(ResolvePointFiles(missing, PointFileMode::kAuto, 1), 0u);
+}
+
+TEST(MakeSamplesTest, ACompletePointFileGivesTheSamplesOfAMesh) {
+  TempDir dir;
+  WritePointDataset(dir.path(), 1, 4, /*views=*/false, /*points=*/9000);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  DatasetItem item = dataset->train.front();
+  TrainOptions options = SmallOptions();
+  options.views = ViewMode::kBoth;
+  options.view_params.sensor_frame = false;
+  EXPECT_EQ(models_detail::SlotsPerObject(item, options), 1u);  // not resolved: as it is
+  item.complete_points = true;
+  ASSERT_EQ(models_detail::SlotsPerObject(item, options), 9u);
+  const std::vector<models_detail::Slot> slots = models_detail::MakeSamples(item, 0, options);
+  ASSERT_EQ(slots.size(), 9u);
+  ASSERT_TRUE(slots[0].cloud) << slots[0].cloud.error().message;
+  EXPECT_EQ(slots[0].cloud->size(), kDenseViewSamples);  // a random subset of the file's 9000
+  std::set<std::tuple<float, float, float>> points;
+  for (const auto& p : slots[0].cloud->points) points.emplace(p.x(), p.y(), p.z());
+  for (std::size_t v = 1; v < slots.size(); ++v) {
+    ASSERT_TRUE(slots[v].cloud) << slots[v].cloud.error().message;
+    std::size_t found = 0;
+    for (const auto& p : slots[v].cloud->points) found += points.count({p.x(), p.y(), p.z()});
+    EXPECT_EQ(found, slots[v].cloud->size()) << "view " << v;
+    EXPECT_LT(slots[v].cloud->size(), slots[0].cloud->size() * 3 / 4) << "view " << v;
+  }
+  options.views = ViewMode::kComplete;  // no views asked for: the file as it is
+  EXPECT_EQ(models_detail::SlotsPerObject(item, options), 1u);
+  EXPECT_EQ(models_detail::MakeSamples(item, 0, options).front().cloud->size(), 9000u);
 }
 
 TEST(MakeSamplesTest, ViewsAreSubsetsOfTheCompleteSamplingAsInThePaper) {
@@ -361,6 +417,28 @@ TEST(TrainModelTest, AlwaysCodebookKeepsOneForAnEsfModel) {
   Result<Cloud> cloud = SampleSurface(Box({1.0f, 2.0f, 3.0f}), {.num_points = 600, .seed = 5});
   ASSERT_TRUE(cloud);
   EXPECT_TRUE(ComputeDescriptor(*cloud, DescriptorKind::kGsh, &*bundle->codebook, bundle->pipeline));
+}
+
+TEST(TrainModelTest, WholeObjectPointFilesTrainOnTheirViewsToo) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WritePointDataset(dir.path(), 3, 12, /*views=*/false);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  options.views = ViewMode::kBoth;
+  options.viewpoints = {0, 5};
+  Result<ModelBundle> bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  EXPECT_EQ(bundle->summary.notes.at("point_files"), "9 (--point-files auto): 9 whole objects, views rendered; 0 used as they are");
+  for (const auto& [name, n] : bundle->summary.samples_per_class) EXPECT_EQ(n, 3 * 3) << name;
+
+  options.point_files = PointFileMode::kAsIs;
+  bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  EXPECT_EQ(bundle->summary.notes.at("point_files"), "9 (--point-files as-is): 0 whole objects, views rendered; 9 used as they are");
+  for (const auto& [name, n] : bundle->summary.samples_per_class) EXPECT_EQ(n, 3) << name;
 }
 
 TEST(TrainModelTest, RejectsASingleClass) {

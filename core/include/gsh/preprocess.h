@@ -17,6 +17,10 @@ Cloud RemoveNonFinite(const Cloud& cloud);
 // Translates the cloud so that its centroid is at the origin.
 Cloud Centre(const Cloud& cloud);
 
+// A uniform random subset of max_points of the cloud's points (normals kept), in input order;
+// the cloud itself when it has no more. The same on every platform for a given seed.
+Cloud RandomSubset(const Cloud& cloud, std::size_t max_points, std::uint64_t seed);
+
 enum class BudgetMethod {
   kFarthestPoint,  // farthest-point sampling: even coverage, keeps thin parts
   kVoxelGrid,      // voxel-grid centroids, leaf size searched so the result fits the budget

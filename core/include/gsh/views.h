@@ -52,6 +52,12 @@ struct HprParams {
   float radius_exponent = 2.25f;
 };
 
+// gamma for an n-point cloud: 2.25 at kDenseViewSamples and 0.25 more per doubling of the
+// density, the measured optimum above (2 at 4000 points, 2.5 at 16000), clamped to [1.5, 3].
+// For clouds whose density the caller does not choose (a point file); meshes are sampled to
+// kDenseViewSamples and keep the default.
+float HprRadiusExponentFor(std::size_t num_points);
+
 struct ViewParams {
   // Camera distance from the object's centre, in bounding-sphere radii; > 1 keeps the camera
   // outside the object. The paper gives none; 5 is a tabletop object of 10-20 cm radius seen
@@ -109,6 +115,27 @@ Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoin
 
 // RenderPartialView for each of PaperViewpoints(), in that order.
 Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewParams& params = {});
+
+// Is a bare point cloud a whole object (a CAD sampling, a merged scan) or one view of it? A view
+// has a camera from which nearly all of its points are visible (its own); a whole object shows at
+// most about half of itself to any camera (a convex one (1 - 1/distance_factor) / 2, less where it
+// occludes itself). So the test is the largest visible fraction over cameras spread evenly around
+// the cloud, and the origin, where a sensor's cloud has its camera. Measured on psb-dev and the
+// real captures: README, "Training from point files".
+struct CompletenessParams {
+  std::size_t max_points = 2000;       // the test runs on a random subset of this many points
+  int directions = 26;                 // cameras on a Fibonacci sphere, at ViewParams' distance
+  double max_visible_fraction = 0.6;   // a cloud whose best camera sees no more is a whole object
+  std::uint64_t seed = 1;              // of the subset
+};
+// The largest fraction of the cloud's points that HPR finds visible from one camera: each of
+// params.directions cameras around the cloud, and the origin when it lies outside the cloud's
+// convex hull (on the random subset, with HprRadiusExponentFor its size). Errors as
+// RenderPartialView on a cloud no camera can see (empty, fewer than 4 points, non-finite,
+// collinear or identical points) or bad params.
+Result<double> MaxVisibleFraction(const Cloud& cloud, const CompletenessParams& params = {});
+// MaxVisibleFraction <= params.max_visible_fraction.
+Result<bool> LooksComplete(const Cloud& cloud, const CompletenessParams& params = {});
 
 // SampleSurface(mesh, sample) once, then RenderPaperViews of that cloud.
 Result<std::vector<Cloud>> RenderPaperViews(const Mesh& mesh, const ViewParams& params = {},

@@ -18,6 +18,9 @@ struct DatasetItem {
   int label = 0;         // index into Dataset::classes
   int group = 0;         // object-instance id, unique within its list (train or test)
   bool is_mesh = false;  // faces (views can be rendered) rather than bare points
+  // A point file of a whole object (ResolvePointFiles in gsh/training.h): its views are rendered
+  // like a mesh's, from a random subset of kDenseViewSamples of its points. Not set by the scan.
+  bool complete_points = false;
 };
 
 struct Dataset {

@@ -40,6 +40,8 @@ struct EvalOptions {
   std::size_t num_points = 2048;         // a complete cloud: at least kDenseViewSamples, shared with the views
   ViewParams view_params = SensorFrameViews();  // partial views, as in TrainOptions
   std::uint64_t seed = 1000003;          // surface sampling; differs from TrainOptions' default
+  // Point files: views of whole objects rendered as for meshes (only when `views` asks for them)
+  PointFileMode point_files = PointFileMode::kAuto;
   int threads = 0;                       // 0 = std::thread::hardware_concurrency()
 };
 
@@ -53,8 +55,9 @@ struct Prediction {
   std::string error;            // why it failed
 };
 
-// Classifies every item (labels index the bundle's classes): a point file as it is, a mesh as
-// one complete cloud or as each selected partial view (kBoth gives both). A failing sample is a
+// Classifies every item (labels index the bundle's classes): a point file as it is, a mesh (or a
+// point file of a whole object, options.point_files) as one complete cloud or as each selected
+// partial view (kBoth gives both). A failing sample is a
 // Prediction with predicted_label -1, not an error. Output in item order, views in order.
 // kInvalidArgument on bad options or an item label outside the bundle's classes.
 Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const std::vector<DatasetItem>& items,

@@ -1,7 +1,8 @@
 #pragma once
 // Training a model bundle from a labelled data set (issue 4): samples per object (a complete
-// cloud and/or the paper's 8 partial views of each mesh, point files as they are), local
-// features -> codebook, descriptors, then the chi^2 SVM with folds grouped by object instance.
+// cloud and/or the paper's 8 partial views of each mesh and of each point file of a whole object;
+// other point files as they are), local features -> codebook, descriptors, then the chi^2 SVM
+// with folds grouped by object instance.
 
 #include <cstddef>
 #include <cstdint>
@@ -24,12 +25,30 @@ enum class ViewMode { kComplete, kPartial, kBoth };
 std::string_view ViewModeName(ViewMode mode);
 // The inverse of ViewModeName; kInvalidArgument on any other name.
 Result<ViewMode> ParseViewMode(std::string_view name);
+// Point files (no faces) in a data set: kAsIs, each is one sample whatever `views` says (a set
+// of sensor views); kComplete, each is a whole object and gives the samples a mesh gives (its
+// complete cloud and/or its views, by `views`), from a random subset of kDenseViewSamples of its
+// points, with HPR's gamma for that density; kAuto, LooksComplete (gsh/views.h) decides per file.
+enum class PointFileMode { kAsIs, kComplete, kAuto };
+// "as-is", "complete", "auto".
+std::string_view PointFileModeName(PointFileMode mode);
+Result<PointFileMode> ParsePointFileMode(std::string_view name);
+
+// Sets complete_points on the point files of items that `mode` makes whole objects (kAuto: loads
+// each and runs LooksComplete; a file that fails to load or to test stays as it is, and fails
+// later as a sample). Returns how many were set. Meshes are left alone.
+std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads);
+
 // "gsh,esf" -> {kGsh, kEsf}; kInvalidArgument on an unknown, repeated or missing name.
 Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list);
 
 struct TrainOptions {
   std::vector<DescriptorKind> descriptors = {DescriptorKind::kGsh};  // concatenated, in order
-  ViewMode views = ViewMode::kBoth;  // samples drawn from each mesh
+  ViewMode views = ViewMode::kBoth;  // samples drawn from each mesh (and complete point file)
+  // Whether a point file is a whole object, whose views are rendered too (only when `views` asks
+  // for views): a model trained on complete objects alone knows views poorly (protocols (c)
+  // against (d) in the README).
+  PointFileMode point_files = PointFileMode::kAuto;
   std::size_t num_points = 2048;     // surface samples of a complete cloud
   // Partial views (of a kDenseViewSamples-point sampling), in the camera's frame as a sensor gives
   // them (VFH's viewpoint is the camera). Complete clouds keep the mesh's frame.
