@@ -241,6 +241,12 @@ int RunProtocols(const Args& args) {
   if (!reports) return Fail(reports.error().message);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
+  if (!reports->empty() && reports->front().point_files > 0) {
+    const gsh::ProtocolReport& first = reports->front();
+    std::printf("point files %zu (--point-files %s): %zu whole objects, views rendered; %zu used as they are\n",
+                first.point_files, args.pipeline.point_files.c_str(), first.whole_point_files,
+                first.point_files - first.whole_point_files);
+  }
   for (const gsh::ProtocolReport& report : *reports) {
     std::printf("protocol (%s): %s, %d repeats\n", std::string(gsh::ProtocolName(report.protocol)).c_str(),
                 std::string(gsh::ProtocolDescription(report.protocol)).c_str(), args.repeats);

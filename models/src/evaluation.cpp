@@ -619,7 +619,9 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
   sampling.seed = options.seed;
   // Point files of whole objects give views as meshes do (the protocols need them).
   std::vector<DatasetItem> items = dataset.train;
-  ResolvePointFiles(items, options.train.point_files, threads);
+  const std::size_t whole_point_files = ResolvePointFiles(items, options.train.point_files, threads);
+  const auto point_files = static_cast<std::size_t>(
+      std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
   std::vector<PreparedObject> prepared(items.size());
   auto forward_prepare = [&](const TrainingProgress& p) {
     if (progress) progress({-1, options.descriptors.front(), p});
@@ -651,6 +653,8 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
     report.protocol = protocol;
     report.repeats = options.repeats;
     report.seed = options.seed;
+    report.point_files = point_files;
+    report.whole_point_files = whole_point_files;
     for (int r = 0; r < options.repeats; ++r) {
       const std::uint64_t seed = options.seed + static_cast<std::uint64_t>(r);
       Result<InstanceSplit> split = SplitByInstance(items, seed);

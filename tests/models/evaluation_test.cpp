@@ -347,5 +347,33 @@ TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {
   EXPECT_GT(report->rows[0].mean, 0.0);
 }
 
+// A collection of point files: whole objects give their views as meshes do, so protocol (c) tests
+// views of them; a view in the collection counts as its own complete cloud and view.
+TEST(RunProtocolTest, ProtocolCOnPointFilesTestsTheViewsOfWholeObjects) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WritePointDataset(dir.path(), 4, 32, /*views=*/false);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  ProtocolOptions options;
+  options.protocol = Protocol::kC;
+  options.descriptors = {{DescriptorKind::kEsf}};
+  options.repeats = 1;
+  options.train = SmallOptions();
+  options.eval.viewpoints = {0, 6};
+  for (const PointFileMode mode : {PointFileMode::kAuto, PointFileMode::kAsIs}) {
+    options.train.point_files = mode;
+    Result<ProtocolReport> report = RunProtocol(*dataset, options);
+    ASSERT_TRUE(report) << report.error().message;
+    EXPECT_EQ(report->point_files, 12u);
+    const bool whole = mode == PointFileMode::kAuto;
+    EXPECT_EQ(report->whole_point_files, whole ? 12u : 0u);
+    ASSERT_EQ(report->runs.size(), 1u);
+    EXPECT_TRUE(report->runs[0].error.empty()) << report->runs[0].error;
+    // 2 test objects x 3 classes, 2 views each, or each file once.
+    EXPECT_EQ(report->runs[0].samples + report->runs[0].failed, whole ? 12u : 6u);
+  }
+}
+
 }  // namespace
 }  // namespace gsh

@@ -175,6 +175,10 @@ struct ProtocolReport {
   std::uint64_t seed = 0;
   std::vector<ProtocolRun> runs;
   std::vector<ProtocolRow> rows;  // one per descriptor, in the options' order
+  // The data set's point files, and how many of them --point-files took for whole objects
+  // (views rendered as for meshes); the others count as their own complete cloud and view.
+  std::size_t point_files = 0;
+  std::size_t whole_point_files = 0;
 };
 
 // Progress of the shared preparation (repeat -1, step "prepare samples") and of each
