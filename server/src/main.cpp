@@ -31,6 +31,7 @@ struct Flags {
   std::size_t memory_quota_mb = 256;
   double max_connection_age_seconds = 1800.0;
   double max_connection_age_grace_seconds = 30.0;
+  double stream_idle_timeout_seconds = 300.0;
   double drain_seconds = 10.0;
   double lame_duck_seconds = 0.0;
   std::string metrics_address = "localhost:9464";
@@ -82,6 +83,11 @@ void AddFlags(CLI::App& app, Flags& f) {
   app.add_option("--max-connection-age-grace-seconds", f.max_connection_age_grace_seconds,
                  "time the calls of an aged connection get to finish before it is closed")
       ->envname("GSH_MAX_CONNECTION_AGE_GRACE_SECONDS")
+      ->check(CLI::Range(0.0, 31536000.0))
+      ->capture_default_str();
+  app.add_option("--stream-idle-timeout-seconds", f.stream_idle_timeout_seconds,
+                 "a ClassifyStream that sends no message for this long is ended (DEADLINE_EXCEEDED); 0 = never")
+      ->envname("GSH_STREAM_IDLE_TIMEOUT_SECONDS")
       ->check(CLI::Range(0.0, 31536000.0))
       ->capture_default_str();
   app.add_option("--drain-seconds", f.drain_seconds, "on SIGTERM/SIGINT, time in-flight requests get to finish")
@@ -176,6 +182,7 @@ int main(int argc, char** argv) {
   config.memory_quota_bytes = flags.memory_quota_mb << 20;
   config.max_connection_age_seconds = flags.max_connection_age_seconds;
   config.max_connection_age_grace_seconds = flags.max_connection_age_grace_seconds;
+  config.stream_idle_timeout_seconds = flags.stream_idle_timeout_seconds;
   // "off" too, because an empty environment variable reads as unset.
   config.metrics_address = flags.metrics_address == "off" ? "" : flags.metrics_address;
   config.log_format = *gsh::server::ParseLogFormat(flags.log_format);  // checked by CLI11

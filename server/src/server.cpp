@@ -124,6 +124,7 @@ struct Server::Impl {
   std::shared_ptr<const ModelBundle> bundle;
   EventLog log;
   Metrics metrics;
+  std::unique_ptr<StreamWatchdog> watchdog;  // outlives the gRPC server and its streams
   std::unique_ptr<WorkerPool> pool;
   std::unique_ptr<ClassifierService> service;
   std::unique_ptr<grpc::Server> server;
@@ -159,6 +160,9 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   if (!seconds_ok(config.max_connection_age_seconds) || !seconds_ok(config.max_connection_age_grace_seconds)) {
     return MakeError(ErrorCode::kInvalidArgument, "connection age and grace must be in [0, 1 year] seconds");
   }
+  if (!seconds_ok(config.stream_idle_timeout_seconds)) {
+    return MakeError(ErrorCode::kInvalidArgument, "the stream idle timeout must be in [0, 1 year] seconds");
+  }
   if (config.memory_quota_bytes != 0 && config.memory_quota_bytes < config.max_message_bytes) {
     return MakeError(ErrorCode::kInvalidArgument, "the memory quota (" + std::to_string(config.memory_quota_bytes) +
                                                       " bytes) must hold at least one largest message (" +
@@ -176,9 +180,11 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   auto impl = std::make_unique<Impl>(std::move(config), std::move(bundle));
   const ServerConfig& c = impl->config;
   impl->pool = std::make_unique<WorkerPool>(workers, static_cast<std::size_t>(queue));
+  impl->watchdog = std::make_unique<StreamWatchdog>(
+      std::chrono::milliseconds(static_cast<long long>(std::llround(c.stream_idle_timeout_seconds * 1000.0))));
   impl->service = std::make_unique<ClassifierService>(ServiceContext{
       impl->bundle, ServiceLimits{c.max_points, c.max_message_bytes, workers, queue}, impl->pool.get(),
-      &impl->metrics, &impl->log, c.test_hooks});
+      &impl->metrics, &impl->log, c.test_hooks, impl->watchdog.get()});
 
   // The metrics endpoint comes first: gRPC's default health service answers SERVING from the
   // moment the server starts, so everything else must already be up by then.

@@ -1,12 +1,14 @@
 #include "service.h"
 
 #include <chrono>
+#include <mutex>
 #include <string>
 #include <utility>
 
 #include <grpcpp/grpcpp.h>
 
 #include "gsh/rpc.h"
+#include "gsh/text.h"
 #include "gsh/server/grpc_handoff.h"
 
 namespace gsh::server {
@@ -146,12 +148,18 @@ grpc::ServerUnaryReactor* ServeQueued(const ServiceContext& service, grpc::Callb
 class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyCloudRequest, v1::ClassifyCloudResponse> {
  public:
   ClassifyStreamReactor(const ServiceContext& service, grpc::CallbackServerContext* context)
-      : service_(service), context_(context), call_(BeginCall(service, context, "ClassifyStream")) {
+      : service_(service),
+        context_(context),
+        call_(BeginCall(service, context, "ClassifyStream")),
+        watch_(service.watchdog != nullptr ? service.watchdog->Add() : nullptr) {
+    if (watch_) watch_->on_idle = [this] { EndIdle(); };
     Read();
   }
 
   void OnReadDone(bool ok) override {
     BackFromGrpc(this);
+    StreamWatchdog::MarkBusy(watch_.get());
+    if (Finished()) return;  // ended as idle while this read completed: OnDone follows
     if (!ok) {  // the client closed its side (or the call was cancelled)
       Finish(context_->IsCancelled() ? grpc::Status::CANCELLED : grpc::Status::OK);
       return;
@@ -200,13 +208,32 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
 
   void OnDone() override {
     BackFromGrpc(this);
+    if (watch_) {
+      std::lock_guard lock(watch_->mutex);  // waits for an on_idle running on the watchdog
+      watch_->on_idle = nullptr;
+    }
+    if (service_.watchdog != nullptr) service_.watchdog->Remove(watch_);
     delete this;
   }
 
  private:
   void Read() {
+    StreamWatchdog::MarkIdle(watch_.get());
     HandToGrpc(this);
     StartRead(&request_);
+  }
+
+  // From the watchdog while a read waits: gRPC then completes the read with ok = false.
+  void EndIdle() {
+    const double seconds = std::chrono::duration<double>(service_.watchdog->timeout()).count();
+    Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                        "no message for " + FormatNumber("%g", seconds) +
+                            " s: an idle stream is ended (the server's --stream-idle-timeout-seconds)"));
+  }
+
+  bool Finished() {
+    std::lock_guard lock(finish_mutex_);
+    return finished_;
   }
 
   // A failed message ends the stream; its message says which one.
@@ -216,7 +243,13 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
                                                  TagForLog(tag_) + "'): " + status.error_message()));
   }
 
+  // Once: the watchdog and the stream's own reactions may both try.
   void Finish(const grpc::Status& status) {
+    {
+      std::lock_guard lock(finish_mutex_);
+      if (finished_) return;
+      finished_ = true;
+    }
     const double seconds = SecondsSince(call_.start);
     context_->AddTrailingMetadata(std::string(kRequestIdKey), call_.request_id);
     service_.metrics->InFlightEnd();
@@ -241,6 +274,9 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   v1::ClassifyCloudRequest request_;
   std::string tag_;  // the current message's client_tag, kept after request_ is freed
   v1::ClassifyCloudResponse response_;
+  std::shared_ptr<StreamWatchdog::Watch> watch_;  // null when idle streams are kept
+  std::mutex finish_mutex_;
+  bool finished_ = false;
 };
 
 }  // namespace

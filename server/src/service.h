@@ -11,6 +11,7 @@
 #include "gsh/server/server.h"
 #include "gsh/server/worker_pool.h"
 #include "gsh/v1/gsh.grpc.pb.h"
+#include "stream_watchdog.h"
 
 namespace gsh::server {
 
@@ -22,6 +23,7 @@ struct ServiceContext {
   Metrics* metrics = nullptr;
   const EventLog* log = nullptr;
   TestHooks hooks;
+  StreamWatchdog* watchdog = nullptr;  // null: idle streams are kept
 };
 
 class ClassifierService final : public v1::Classifier::CallbackService {

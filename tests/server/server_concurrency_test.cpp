@@ -3,6 +3,8 @@
 // deterministic; the only waits are hang guards. Label server_concurrency (ThreadSanitizer).
 #include <atomic>
 #include <future>
+#include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -187,6 +189,50 @@ TEST(ServerCancel, CancelledStreamIsAbandoned) {
   held.gate.Release();
   EXPECT_TRUE(test::Eventually(
       [&] { return test::MetricsContain(*held.server, R"(gsh_abandoned_total{reason="cancelled"} 1)"); }));
+}
+
+// Many streams whose idle timeout fires while their clients cancel them, close them or send
+// again, around the same moment: every stream ends once, with one of the statuses that race
+// allows, and the server goes on answering. (Under ThreadSanitizer this is the watchdog's
+// Finish against the streams' own reactions and OnDone.)
+TEST(ServerStreams, IdleTimeoutsRaceWithClientsEndingTheirStreams) {
+  ServerConfig config = test::TestConfig();
+  config.stream_idle_timeout_seconds = 0.2;
+  config.queue_capacity = 32;  // every first message is answered
+  auto server = test::StartServer(config);
+  ASSERT_TRUE(server);
+  auto stub = test::Stub(server->port());
+  constexpr int kStreams = 24;
+  std::vector<std::thread> clients;
+  std::atomic<int> ended{0};
+  for (int i = 0; i < kStreams; ++i) {
+    clients.emplace_back([&, i] {
+      grpc::ClientContext context;
+      test::SetHangGuard(context);
+      auto stream = stub->ClassifyStream(&context);
+      v1::ClassifyCloudResponse response;
+      ASSERT_TRUE(stream->Write(SphereRequest("s" + std::to_string(i))));
+      ASSERT_TRUE(stream->Read(&response)) << stream->Finish().error_message();
+      // Quiet for about the timeout, then each of three ways out.
+      std::this_thread::sleep_for(std::chrono::milliseconds(150 + 10 * (i % 12)));
+      if (i % 3 == 0) context.TryCancel();
+      if (i % 3 == 1) stream->WritesDone();
+      if (i % 3 == 2 && stream->Write(SphereRequest("late"))) stream->Read(&response);
+      while (stream->Read(&response)) {
+      }
+      const grpc::StatusCode code = stream->Finish().error_code();
+      EXPECT_TRUE(code == grpc::StatusCode::OK || code == grpc::StatusCode::CANCELLED ||
+                  code == grpc::StatusCode::DEADLINE_EXCEEDED)
+          << "stream " << i << ": " << code;
+      ++ended;
+    });
+  }
+  for (std::thread& client : clients) client.join();
+  EXPECT_EQ(ended.load(), kStreams);
+  grpc::ClientContext context;
+  test::SetHangGuard(context);
+  v1::ClassifyCloudResponse response;
+  EXPECT_TRUE(stub->ClassifyCloud(&context, SphereRequest("after"), &response).ok());
 }
 
 TEST(ServerShutdown, InFlightRequestFinishesAndNewOnesAreRefused) {

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <limits>
 #include <numeric>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -423,6 +424,63 @@ TEST(ServerLimits, OversizedMessageIsResourceExhaustedFromGrpc) {
   EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << status.error_message();
   EXPECT_NE(status.error_message().find("larger than max"), std::string::npos) << status.error_message();
   EXPECT_FALSE(test::MetricsContain(*server, R"(method="ClassifyCloud")"));  // gRPC refused it before the service
+}
+
+// A stream that sends nothing while the server waits for its next message is ended once
+// stream_idle_timeout_seconds have passed, with a status that says why; one that keeps sending
+// stays open for longer than that.
+TEST(ServerLimits, AnIdleStreamIsEndedAndABusyOneIsNot) {
+  ServerConfig config = test::TestConfig();
+  config.stream_idle_timeout_seconds = 1.0;
+  auto server = test::StartServer(config);
+  ASSERT_TRUE(server);
+  auto stub = test::Stub(server->port());
+  v1::ClassifyCloudRequest request;
+  *request.mutable_cloud() = test::ToProto(test::QuerySphere());
+  v1::ClassifyCloudResponse response;
+  {
+    grpc::ClientContext context;
+    test::SetHangGuard(context);
+    auto stream = stub->ClassifyStream(&context);
+    ASSERT_TRUE(stream->Write(request));
+    ASSERT_TRUE(stream->Read(&response));
+    const auto quiet = std::chrono::steady_clock::now();
+    EXPECT_FALSE(stream->Read(&response));  // the client sends nothing more
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - quiet).count();
+    const grpc::Status status = stream->Finish();
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << status.error_message();
+    EXPECT_NE(status.error_message().find("no message for 1 s: an idle stream is ended"), std::string::npos)
+        << status.error_message();
+    EXPECT_GE(waited, 0.95);
+    EXPECT_LT(waited, 30.0);  // ended by the server, long before the hang guard
+  }
+  {
+    grpc::ClientContext context;
+    test::SetHangGuard(context);
+    auto stream = stub->ClassifyStream(&context);
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < 8; ++i) {  // 8 x 0.25 s: twice the timeout in all
+      ASSERT_TRUE(stream->Write(request)) << "message " << i;
+      ASSERT_TRUE(stream->Read(&response)) << "message " << i;
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    }
+    EXPECT_GT(std::chrono::steady_clock::now() - start, std::chrono::seconds(2));
+    stream->WritesDone();
+    EXPECT_FALSE(stream->Read(&response));
+    const grpc::Status status = stream->Finish();
+    EXPECT_TRUE(status.ok()) << status.error_message();
+  }
+  EXPECT_TRUE(test::MetricsContain(*server, R"(code="DEADLINE_EXCEEDED")"));
+}
+
+TEST(ServerLimits, ABadStreamIdleTimeoutIsRefused) {
+  for (const double seconds : {-1.0, std::numeric_limits<double>::quiet_NaN(), 1e10}) {
+    ServerConfig config = test::TestConfig();
+    config.stream_idle_timeout_seconds = seconds;
+    auto server = Server::Start(config, test::TestBundle());
+    ASSERT_FALSE(server) << seconds;
+    EXPECT_NE(server.error().message.find("stream idle timeout"), std::string::npos) << server.error().message;
+  }
 }
 
 TEST_F(ServerTest, HealthIsServingForTheServerAndTheService) {

@@ -42,6 +42,10 @@ struct ServerConfig {
   // finish, so that clients reconnect and spread over replicas an autoscaler added. 0 = never.
   double max_connection_age_seconds = 1800.0;
   double max_connection_age_grace_seconds = 30.0;
+  // A ClassifyStream that sends no message for this long (while the server waits for one) is
+  // ended with DEADLINE_EXCEEDED, freeing its HTTP/2 stream and its slot in a graceful drain.
+  // Checked timeout / 8 apart (at most 1 s). 0 = never.
+  double stream_idle_timeout_seconds = 300.0;
   std::string tls_cert;                       // PEM file; with tls_key enables TLS
   std::string tls_key;                        // PEM file
   std::string tls_client_ca;                  // PEM file; requires and verifies client certificates
