@@ -258,6 +258,9 @@ void Server::Shutdown(std::chrono::milliseconds drain) {
   impl_->SetServing(false);
   // New calls are refused at once; calls in flight have until the deadline, then are cancelled
   // (their stop checks then end the pipeline work). Returns when every call has finished.
+  // Streams waiting for their client's next message end now (UNAVAILABLE), and the others
+  // once their current message is answered: they have nothing in flight.
+  impl_->watchdog->Drain();
   impl_->server->Shutdown(std::chrono::system_clock::now() + drain);
   impl_->pool->Stop();
   impl_->exposer.reset();

@@ -152,14 +152,17 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
         context_(context),
         call_(BeginCall(service, context, "ClassifyStream")),
         watch_(service.watchdog != nullptr ? service.watchdog->Add() : nullptr) {
-    if (watch_) watch_->on_idle = [this] { EndIdle(); };
+    if (watch_) watch_->on_idle = [this](bool draining) { EndIdle(draining); };
     Read();
   }
 
   void OnReadDone(bool ok) override {
     BackFromGrpc(this);
     StreamWatchdog::MarkBusy(watch_.get());
-    if (Finished()) return;  // ended as idle while this read completed: OnDone follows
+    if (Finished()) {  // ended as idle while this read completed: OnDone follows
+      HandToGrpc(this);
+      return;
+    }
     if (!ok) {  // the client closed its side (or the call was cancelled)
       Finish(context_->IsCancelled() ? grpc::Status::CANCELLED : grpc::Status::OK);
       return;
@@ -218,13 +221,23 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
 
  private:
   void Read() {
+    if (service_.watchdog != nullptr && service_.watchdog->draining()) {
+      EndIdle(true);  // shutting down: no wait for a next message
+      return;
+    }
     StreamWatchdog::MarkIdle(watch_.get());
     HandToGrpc(this);
     StartRead(&request_);
   }
 
-  // From the watchdog while a read waits: gRPC then completes the read with ok = false.
-  void EndIdle() {
+  // From the watchdog while a read waits (gRPC then completes the read with ok = false), or
+  // instead of a read once the server drains.
+  void EndIdle(bool draining) {
+    if (draining) {
+      Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                          "the server is shutting down: the stream is ended between messages (retry elsewhere)"));
+      return;
+    }
     const double seconds = std::chrono::duration<double>(service_.watchdog->timeout()).count();
     Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                         "no message for " + FormatNumber("%g", seconds) +
@@ -247,7 +260,10 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   void Finish(const grpc::Status& status) {
     {
       std::lock_guard lock(finish_mutex_);
-      if (finished_) return;
+      if (finished_) {
+        HandToGrpc(this);  // what this reaction did happens before OnDone
+        return;
+      }
       finished_ = true;
     }
     const double seconds = SecondsSince(call_.start);
@@ -274,7 +290,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   v1::ClassifyCloudRequest request_;
   std::string tag_;  // the current message's client_tag, kept after request_ is freed
   v1::ClassifyCloudResponse response_;
-  std::shared_ptr<StreamWatchdog::Watch> watch_;  // null when idle streams are kept
+  std::shared_ptr<StreamWatchdog::Watch> watch_;  // null only without a watchdog (tests of the service alone)
   std::mutex finish_mutex_;
   bool finished_ = false;
 };

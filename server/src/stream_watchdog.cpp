@@ -19,7 +19,6 @@ StreamWatchdog::~StreamWatchdog() {
 }
 
 std::shared_ptr<StreamWatchdog::Watch> StreamWatchdog::Add() {
-  if (timeout_.count() <= 0) return nullptr;
   auto watch = std::make_shared<Watch>();
   std::lock_guard lock(mutex_);
   watches_.insert(watch);
@@ -45,6 +44,26 @@ void StreamWatchdog::MarkBusy(Watch* watch) {
   watch->idle = false;
 }
 
+void StreamWatchdog::Drain() {
+  draining_ = true;
+  Fire(Clock::now(), true);
+}
+
+void StreamWatchdog::Fire(Clock::time_point cutoff, bool draining) {
+  std::vector<std::shared_ptr<Watch>> watches;
+  {
+    std::lock_guard lock(mutex_);  // released below: a stream ending inline removes itself
+    watches.assign(watches_.begin(), watches_.end());
+  }
+  for (const std::shared_ptr<Watch>& watch : watches) {
+    std::lock_guard watch_lock(watch->mutex);
+    if (!watch->idle || watch->fired || !watch->on_idle || watch->idle_since > cutoff) continue;
+    watch->fired = true;
+    const std::function<void(bool)> on_idle = watch->on_idle;  // the stream may clear it inline
+    on_idle(draining);
+  }
+}
+
 void StreamWatchdog::Run() {
   // A stream is ended between timeout and timeout + period after its last message.
   const auto period = std::clamp<std::chrono::milliseconds>(timeout_ / 8, std::chrono::milliseconds(10),
@@ -53,16 +72,8 @@ void StreamWatchdog::Run() {
   while (!stopping_) {
     wake_.wait_for(lock, period, [this] { return stopping_; });
     if (stopping_) break;
-    const std::vector<std::shared_ptr<Watch>> watches(watches_.begin(), watches_.end());
-    lock.unlock();  // a stream ending inline below removes itself
-    const Clock::time_point now = Clock::now();
-    for (const std::shared_ptr<Watch>& watch : watches) {
-      std::lock_guard watch_lock(watch->mutex);
-      if (!watch->idle || watch->fired || !watch->on_idle || now - watch->idle_since < timeout_) continue;
-      watch->fired = true;
-      const std::function<void()> on_idle = watch->on_idle;  // the stream may clear it inline
-      on_idle();
-    }
+    lock.unlock();
+    Fire(Clock::now() - timeout_, false);
     lock.lock();
   }
 }

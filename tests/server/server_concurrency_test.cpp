@@ -197,7 +197,7 @@ TEST(ServerCancel, CancelledStreamIsAbandoned) {
 // Finish against the streams' own reactions and OnDone.)
 TEST(ServerStreams, IdleTimeoutsRaceWithClientsEndingTheirStreams) {
   ServerConfig config = test::TestConfig();
-  config.stream_idle_timeout_seconds = 0.2;
+  config.stream_idle_timeout_seconds = 1.0;
   config.queue_capacity = 32;  // every first message is answered
   auto server = test::StartServer(config);
   ASSERT_TRUE(server);
@@ -211,10 +211,11 @@ TEST(ServerStreams, IdleTimeoutsRaceWithClientsEndingTheirStreams) {
       test::SetHangGuard(context);
       auto stream = stub->ClassifyStream(&context);
       v1::ClassifyCloudResponse response;
-      ASSERT_TRUE(stream->Write(SphereRequest("s" + std::to_string(i))));
-      ASSERT_TRUE(stream->Read(&response)) << stream->Finish().error_message();
-      // Quiet for about the timeout, then each of three ways out.
-      std::this_thread::sleep_for(std::chrono::milliseconds(150 + 10 * (i % 12)));
+      // (A client slow to send its first message, as under ThreadSanitizer, is idle too.)
+      if (stream->Write(SphereRequest("s" + std::to_string(i))) && stream->Read(&response)) {
+        // Quiet for about the timeout, then each of three ways out.
+        std::this_thread::sleep_for(std::chrono::milliseconds(880 + 20 * (i % 12)));
+      }
       if (i % 3 == 0) context.TryCancel();
       if (i % 3 == 1) stream->WritesDone();
       if (i % 3 == 2 && stream->Write(SphereRequest("late"))) stream->Read(&response);
@@ -233,6 +234,33 @@ TEST(ServerStreams, IdleTimeoutsRaceWithClientsEndingTheirStreams) {
   test::SetHangGuard(context);
   v1::ClassifyCloudResponse response;
   EXPECT_TRUE(stub->ClassifyCloud(&context, SphereRequest("after"), &response).ok());
+}
+
+// A stream waiting for its client's next message has nothing in flight: a graceful shutdown
+// ends it at once (UNAVAILABLE, so the client retries elsewhere) instead of at the end of the
+// drain, whatever the idle timeout.
+TEST(ServerShutdown, AStreamBetweenMessagesEndsAtOnce) {
+  for (const double idle_timeout : {300.0, 0.0}) {
+    ServerConfig config = test::TestConfig();
+    config.stream_idle_timeout_seconds = idle_timeout;
+    auto server = test::StartServer(config);
+    ASSERT_TRUE(server);
+    auto stub = test::Stub(server->port());
+    grpc::ClientContext context;
+    test::SetHangGuard(context);
+    auto stream = stub->ClassifyStream(&context);
+    v1::ClassifyCloudResponse response;
+    ASSERT_TRUE(stream->Write(SphereRequest("first")));
+    ASSERT_TRUE(stream->Read(&response));
+    const auto start = std::chrono::steady_clock::now();
+    server->Shutdown(std::chrono::seconds(50));
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_LT(seconds, 25.0) << "the shutdown waited for the idle stream";
+    EXPECT_FALSE(stream->Read(&response));
+    const grpc::Status status = stream->Finish();
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
+    EXPECT_NE(status.error_message().find("shutting down"), std::string::npos) << status.error_message();
+  }
 }
 
 TEST(ServerShutdown, InFlightRequestFinishesAndNewOnesAreRefused) {

@@ -44,7 +44,8 @@ struct ServerConfig {
   double max_connection_age_grace_seconds = 30.0;
   // A ClassifyStream that sends no message for this long (while the server waits for one) is
   // ended with DEADLINE_EXCEEDED, freeing its HTTP/2 stream and its slot in a graceful drain.
-  // Checked timeout / 8 apart (at most 1 s). 0 = never.
+  // Checked timeout / 8 apart (at most 1 s). 0 = never. Whatever it is, Shutdown ends streams
+  // waiting between messages at once (UNAVAILABLE) rather than at the end of the drain.
   double stream_idle_timeout_seconds = 300.0;
   std::string tls_cert;                       // PEM file; with tls_key enables TLS
   std::string tls_key;                        // PEM file
