@@ -619,7 +619,9 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
   sampling.seed = options.seed;
   // Point files of whole objects give views as meshes do (the protocols need them).
   std::vector<DatasetItem> items = dataset.train;
-  const std::size_t whole_point_files = ResolvePointFiles(items, options.train.point_files, threads);
+  const FeatureCache cache =
+      options.train.cache_dir.empty() ? FeatureCache() : FeatureCache(options.train.cache_dir);
+  const std::size_t whole_point_files = ResolvePointFiles(items, options.train.point_files, threads, cache);
   const auto point_files = static_cast<std::size_t>(
       std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
   std::vector<PreparedObject> prepared(items.size());

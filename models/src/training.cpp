@@ -58,15 +58,20 @@ std::string UtcNow(const char* format) {
 
 // Everything that determines an object's samples: the file (path, size, modification time), the
 // sampling (views, viewpoints, points, view parameters, seed) and every pipeline parameter.
+// The file as the cache knows it: its path, size and modification time.
+void AddFileIdentity(CacheKey& key, const std::filesystem::path& path) {
+  std::error_code ec;
+  const std::filesystem::path canonical = std::filesystem::weakly_canonical(path, ec);
+  key.Add((ec ? path : canonical).string());
+  key.Add(static_cast<std::uint64_t>(std::filesystem::file_size(path, ec)));
+  key.Add(static_cast<std::uint64_t>(std::filesystem::last_write_time(path, ec).time_since_epoch().count()));
+}
+
 CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
   CacheKey key;
   key.Add("gsh-sample/2");
   key.Add(static_cast<std::uint64_t>(options.shared_sampling));
-  std::error_code ec;
-  const std::filesystem::path canonical = std::filesystem::weakly_canonical(item.path, ec);
-  key.Add((ec ? item.path : canonical).string());
-  key.Add(static_cast<std::uint64_t>(std::filesystem::file_size(item.path, ec)));
-  key.Add(static_cast<std::uint64_t>(std::filesystem::last_write_time(item.path, ec).time_since_epoch().count()));
+  AddFileIdentity(key, item.path);
   key.Add(static_cast<std::uint64_t>(item.is_mesh)).Add(ViewModeName(options.views));
   if (item.complete_points) key.Add("complete points");  // (mesh keys as before)
   key.Add(static_cast<std::uint64_t>(options.viewpoints.size()));
@@ -460,7 +465,8 @@ Result<PointFileMode> ParsePointFileMode(std::string_view name) {
                    "unknown point-file mode '" + std::string(name) + "' (as-is, complete or auto)");
 }
 
-std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads) {
+std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads,
+                              const FeatureCache& cache) {
   std::vector<char> complete(items.size(), 0);
   ParallelFor(items.size(), ResolveThreads(threads), "point files", {}, [&](std::size_t i) {
     if (items[i].is_mesh || mode == PointFileMode::kAsIs) return;
@@ -468,10 +474,23 @@ std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mod
       complete[i] = 1;
       return;
     }
+    const CompletenessParams params;
+    CacheKey key;
+    key.Add("gsh-looks-complete/1");
+    AddFileIdentity(key, items[i].path);
+    key.Add(static_cast<std::uint64_t>(params.max_points)).Add(static_cast<std::uint64_t>(params.directions));
+    key.Add(params.max_visible_fraction).Add(params.seed);
+    const std::string hex = key.Hex();
+    if (std::optional<DescriptorMatrix> found = cache.Get(hex); found && found->size() == 1) {
+      complete[i] = (*found)(0, 0) > 0.5f ? 1 : 0;
+      return;
+    }
     const Result<Cloud> cloud = LoadCloud(items[i].path);
     if (!cloud) return;
-    const Result<bool> whole = LooksComplete(*cloud);
-    complete[i] = whole && *whole ? 1 : 0;
+    const Result<bool> whole = LooksComplete(*cloud, params);
+    if (!whole) return;  // not cached: it fails again, and later as a sample
+    complete[i] = *whole ? 1 : 0;
+    cache.Put(hex, DescriptorMatrix::Constant(1, 1, *whole ? 1.0f : 0.0f));
   });
   std::size_t count = 0;
   for (std::size_t i = 0; i < items.size(); ++i) {
@@ -510,7 +529,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   const bool wants_views =
       options.views != ViewMode::kComplete || options.codebook_from_views || options.select_weights_on_views;
   const std::size_t complete_points =
-      wants_views ? ResolvePointFiles(resolved.train, options.point_files, threads) : 0;
+      wants_views ? ResolvePointFiles(resolved.train, options.point_files, threads, cache) : 0;
   const std::vector<DatasetItem>& items = resolved.train;
 
   std::optional<Codebook> codebook;

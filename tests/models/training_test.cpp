@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 
 #include "gsh/dataset.h"
+#include "gsh/feature_cache.h"
 #include "gsh/sampling.h"
 #include "models/synthetic_dataset.h"
 
@@ -134,6 +135,15 @@ TEST(ResolvePointFilesTest, AutoTellsWholeObjectsFromViewsAndLeavesMeshesAlone) 
   for (const DatasetItem& item : items) EXPECT_FALSE(item.complete_points) << item.path;
   EXPECT_EQ(ResolvePointFiles(items, PointFileMode::kComplete, 2), 12u);
   for (const DatasetItem& item : items) EXPECT_EQ(item.complete_points, !item.is_mesh) << item.path;
+  // The verdicts are kept in the feature cache: a second run reads all 12 instead of testing.
+  TempDir cache_dir;
+  const FeatureCache cache(cache_dir.path());
+  std::vector<DatasetItem> first = dataset->train, second = dataset->train;
+  EXPECT_EQ(ResolvePointFiles(first, PointFileMode::kAuto, 2, cache), 6u);
+  EXPECT_EQ(cache.hits(), 0u);
+  EXPECT_EQ(ResolvePointFiles(second, PointFileMode::kAuto, 2, cache), 6u);
+  EXPECT_EQ(cache.hits(), 12u);
+  for (std::size_t i = 0; i < first.size(); ++i) EXPECT_EQ(first[i].complete_points, second[i].complete_points);
   // A file that cannot be read stays as it is (and fails later as a sample).
   std::vector<DatasetItem> missing{{dir.path() / "box" / "gone.xyz", 0, 0, false}};
   EXPECT_EQ(ResolvePointFiles(missing, PointFileMode::kAuto, 1), 0u);

@@ -15,6 +15,7 @@
 #include "gsh/bundle.h"
 #include "gsh/dataset.h"
 #include "gsh/error.h"
+#include "gsh/feature_cache.h"
 #include "gsh/views.h"
 
 namespace gsh {
@@ -35,9 +36,11 @@ std::string_view PointFileModeName(PointFileMode mode);
 Result<PointFileMode> ParsePointFileMode(std::string_view name);
 
 // Sets complete_points on the point files of items that `mode` makes whole objects (kAuto: loads
-// each and runs LooksComplete; a file that fails to load or to test stays as it is, and fails
-// later as a sample). Returns how many were set. Meshes are left alone.
-std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads);
+// each and runs LooksComplete, ~80 ms a file, its verdict kept in `cache`; a file that fails to
+// load or to test stays as it is, and fails later as a sample). Returns how many were set.
+// Meshes are left alone.
+std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads,
+                              const FeatureCache& cache = FeatureCache());
 
 // "gsh,esf" -> {kGsh, kEsf}; kInvalidArgument on an unknown, repeated or missing name.
 Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list);
