@@ -92,14 +92,14 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
         PickWord<GshDistanceRange>("--gsh-range", flags.gsh_range,
                                    {{"diameter", GshDistanceRange::kDiameter},
                                     {"extent", GshDistanceRange::kExtent}},
-                                   p.gsh.range),
-        PickWord<PointFileMode>("--point-files", flags.point_files,
-                                {{"as-is", PointFileMode::kAsIs},
-                                 {"complete", PointFileMode::kComplete},
-                                 {"auto", PointFileMode::kAuto}},
-                                options.point_files)}) {
+                                   p.gsh.range)}) {
     if (!ok) return ok;
   }
+  const Result<PointFileMode> point_files = ParsePointFileMode(flags.point_files);
+  if (!point_files) {
+    return MakeError(ErrorCode::kInvalidArgument, "--point-files: " + point_files.error().message);
+  }
+  options.point_files = *point_files;
   p.spacing.extent_divisions = flags.extent_divisions;
   p.fpfh.radius_factor = flags.fpfh_radius;
   p.gsh.range_extents = flags.range_extents;

@@ -625,7 +625,10 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   summary.notes["skipped_samples"] = std::to_string(skipped);
   const auto point_files = static_cast<std::size_t>(
       std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
-  if (point_files > 0) {
+  if (point_files > 0 && !wants_views) {
+    // No stage asked for views: every point file is one sample, whatever --point-files says.
+    summary.notes["point_files"] = std::to_string(point_files) + ": used as they are (no views asked for)";
+  } else if (point_files > 0) {
     summary.notes["point_files"] = std::to_string(point_files) + " (--point-files " +
                                    std::string(PointFileModeName(options.point_files)) + "): " +
                                    std::to_string(complete_points) + " whole objects, views rendered; " +

@@ -449,6 +449,14 @@ TEST(TrainModelTest, WholeObjectPointFilesTrainOnTheirViewsToo) {
   ASSERT_TRUE(bundle) << bundle.error().message;
   EXPECT_EQ(bundle->summary.notes.at("point_files"), "9 (--point-files as-is): 0 whole objects, views rendered; 9 used as they are");
   for (const auto& [name, n] : bundle->summary.samples_per_class) EXPECT_EQ(n, 3) << name;
+
+  // With no views asked for, no file is tested and the summary does not claim a count of 0.
+  options.point_files = PointFileMode::kComplete;
+  options.views = ViewMode::kComplete;
+  bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  EXPECT_EQ(bundle->summary.notes.at("point_files"), "9: used as they are (no views asked for)");
+  for (const auto& [name, n] : bundle->summary.samples_per_class) EXPECT_EQ(n, 3) << name;
 }
 
 TEST(TrainModelTest, RejectsASingleClass) {
