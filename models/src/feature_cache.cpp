@@ -88,6 +88,11 @@ std::optional<DescriptorMatrix> FeatureCache::Get(const std::string& key) const 
   return std::nullopt;
 }
 
+bool FeatureCache::Contains(const std::string& key) const {
+  std::error_code ec;
+  return enabled() && std::filesystem::is_regular_file(PathOf(key), ec);
+}
+
 void FeatureCache::Put(const std::string& key, const DescriptorMatrix& m) const {
   if (!enabled()) return;
   const std::filesystem::path path = PathOf(key);

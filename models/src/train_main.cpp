@@ -39,6 +39,50 @@ std::string DefaultCacheDir() {
   return "";
 }
 
+// gsh-train --shard: 0 when the stage asked for is done, 3 when the descriptors wait for other
+// shards' local features, 1 on an error.
+int RunShard(const gsh::Dataset& dataset, const gsh::TrainOptions& options, const std::string& shard_text,
+             const std::string& stage_name, gsh::ProgressLine& progress) {
+  const gsh::Result<gsh::Shard> shard = gsh::ParseShard(shard_text);
+  if (!shard) return Fail("--shard: " + shard.error().message);
+  gsh::ShardStage stage;
+  if (stage_name == "local-features") {
+    stage = gsh::ShardStage::kLocalFeatures;
+  } else if (stage_name == "descriptors") {
+    stage = gsh::ShardStage::kDescriptors;
+  } else {
+    return Fail("--shard-stage '" + stage_name + "': one of local-features, descriptors");
+  }
+  if (options.cache_dir.empty()) return Fail("--shard writes to the feature cache: give --cache DIR, not --no-cache");
+  const auto start = std::chrono::steady_clock::now();
+  gsh::CacheStats cache;
+  const auto report = gsh::ExtractShard(dataset, options, *shard, stage, std::ref(progress), &cache);
+  if (!report) return Fail(report.error().message);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::printf("shard      %zu/%zu: %zu of %zu objects", shard->index, shard->count, report->objects,
+              report->total_objects);
+  if (report->whole_point_files > 0) std::printf(" (%zu point files of whole objects)", report->whole_point_files);
+  std::printf("\n");
+  if (report->needs_codebook) {
+    std::printf("local      %zu of %zu objects' local features in the cache\n", report->local_ready,
+                report->total_objects);
+  }
+  int code = 0;
+  if (report->reached == gsh::ShardStage::kDescriptors) {
+    std::printf("samples    %zu described (skipped %zu)\n", report->samples, report->skipped);
+    std::printf("next       when every shard is done: the same command without --shard and with --out\n");
+  } else if (stage == gsh::ShardStage::kLocalFeatures) {
+    std::printf("next       when every shard is done: the shards again with --shard-stage descriptors\n");
+  } else {
+    std::printf("waiting    the codebook needs every object's local features: run this shard again when "
+                "the other shards have written theirs\n");
+    code = 3;
+  }
+  std::printf("cache      %s: %zu hits, %zu misses\n", options.cache_dir.string().c_str(), cache.hits, cache.misses);
+  std::printf("done       in %.1f s\n", seconds);
+  return code;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -49,7 +93,7 @@ int main(int argc, char** argv) {
   gsh::TrainOptions options;
   int types = options.codebook.num_types, bins = options.pipeline.gsh.num_bins;
   app.add_option("--data", data_dir, "data directory, one folder per class")->required();
-  app.add_option("--out", out_path, "model bundle to write (.gshm)")->required();
+  app.add_option("--out", out_path, "model bundle to write (.gshm); not with --shard");
   app.add_option("--descriptor", descriptors, "gsh|bow|vfh|esf|gfpfh, or a comma list (combined kernel)")
       ->capture_default_str();
   app.add_option("--types", types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
@@ -72,9 +116,25 @@ int main(int argc, char** argv) {
                  "OOD score above which an answer is 'unknown' (the bundle's default; requests may override)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  std::string shard_text, shard_stage = "descriptors";
+  app.add_option("--shard", shard_text,
+                 "i/n: compute the features of objects i, i+n, i+2n, ... into the cache and write no model "
+                 "(n processes, then the same command without --shard fits from the cache)")
+      ->envname("GSH_SHARD");
+  app.add_option("--shard-stage", shard_stage,
+                 "with --shard: local-features (for the codebook) or descriptors (as far as possible; exit 3 "
+                 "when other shards' local features are still missing)")
+      ->capture_default_str();
   gsh::PipelineFlags pipeline_flags;
   gsh::AddPipelineFlags(app, pipeline_flags);
   CLI11_PARSE(app, argc, argv);
+  if (shard_text.empty() == out_path.empty()) return Fail("give exactly one of --out and --shard");
+  if (const char* epoch = std::getenv("SOURCE_DATE_EPOCH"); epoch != nullptr && *epoch != '\0') {
+    char* end = nullptr;
+    const long long seconds = std::strtoll(epoch, &end, 10);
+    if (*end != '\0' || seconds < 0) return Fail("SOURCE_DATE_EPOCH must be seconds since 1970");
+    options.created_time = seconds;
+  }
   if (!no_cache) options.cache_dir = cache_dir;
   if (auto ok = gsh::ApplyPipelineFlags(pipeline_flags, options); !ok) return Fail(ok.error().message);
 
@@ -96,6 +156,7 @@ int main(int argc, char** argv) {
   const auto start = std::chrono::steady_clock::now();
   gsh::ProgressLine progress;
   gsh::CacheStats cache;
+  if (!shard_text.empty()) return RunShard(*dataset, options, shard_text, shard_stage, progress);
   auto bundle = gsh::TrainModel(*dataset, options, std::ref(progress), &cache);
   if (!bundle) return Fail(bundle.error().message);
   if (auto written = gsh::WriteBundle(*bundle, out_path); !written) return Fail(written.error().message);

@@ -10,6 +10,7 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <span>
 #include <optional>
 #include <thread>
 #include <unordered_map>
@@ -47,8 +48,9 @@ std::vector<Viewpoint> SelectedViewpoints(const TrainOptions& options) {
   return chosen;
 }
 
-std::string UtcNow(const char* format) {
-  const std::time_t now = std::time(nullptr);
+// `seconds` since the epoch (< 0: now) in UTC, strftime's format.
+std::string UtcTime(std::int64_t seconds, const char* format) {
+  const std::time_t now = seconds >= 0 ? static_cast<std::time_t>(seconds) : std::time(nullptr);
   std::tm tm{};
   gmtime_r(&now, &tm);
   char buffer[32];
@@ -56,8 +58,6 @@ std::string UtcNow(const char* format) {
   return buffer;
 }
 
-// Everything that determines an object's samples: the file (path, size, modification time), the
-// sampling (views, viewpoints, points, view parameters, seed) and every pipeline parameter.
 // The file as the cache knows it: its path, size and modification time.
 void AddFileIdentity(CacheKey& key, const std::filesystem::path& path) {
   std::error_code ec;
@@ -67,6 +67,8 @@ void AddFileIdentity(CacheKey& key, const std::filesystem::path& path) {
   key.Add(static_cast<std::uint64_t>(std::filesystem::last_write_time(path, ec).time_since_epoch().count()));
 }
 
+// Everything that determines an object's samples: the file (path, size, modification time), the
+// sampling (views, viewpoints, points, view parameters, seed) and every pipeline parameter.
 CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
   CacheKey key;
   key.Add("gsh-sample/2");
@@ -105,46 +107,72 @@ bool AllFound(const std::vector<std::optional<DescriptorMatrix>>& found) {
   return std::all_of(found.begin(), found.end(), [](const auto& m) { return m.has_value(); });
 }
 
+// What the codebook is trained on: the options its samples are drawn with (all views with
+// codebook_from_views) and the rows kept per sample, which depends on the whole set.
+struct CodebookPlan {
+  TrainOptions options;
+  std::size_t cap = 0;
+};
+
+CodebookPlan PlanCodebook(const std::vector<DatasetItem>& items, const TrainOptions& train_options) {
+  CodebookPlan plan{train_options, 0};
+  if (plan.options.codebook_from_views) {
+    plan.options.views = ViewMode::kBoth;
+    plan.options.viewpoints = {};
+  }
+  std::size_t total_slots = 0;
+  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, plan.options);
+  plan.cap = CodebookRowsPerSample(total_slots, plan.options);
+  return plan;
+}
+
+std::vector<std::string> LocalFeatureKeys(const DatasetItem& item, std::size_t index, const CodebookPlan& plan) {
+  std::vector<std::string> keys;
+  const CacheKey base = ObjectKey(item, index, plan.options);
+  for (std::size_t j = 0; j < SlotsPerObject(item, plan.options); ++j)
+    keys.push_back(CacheKey(base).Add(j).Add("rows").Add(plan.cap).Hex());
+  return keys;
+}
+
+// An object's local-feature rows for the codebook, one matrix per sample (0 x 0 for a sample
+// whose pipeline failed: cached like the others, so that a shard can tell the object is done).
+std::vector<DescriptorMatrix> LocalFeatureRows(const DatasetItem& item, std::size_t index, const CodebookPlan& plan,
+                                               const FeatureCache& cache) {
+  const std::vector<std::string> keys = LocalFeatureKeys(item, index, plan);
+  std::vector<std::optional<DescriptorMatrix>> found = Lookup(cache, keys);
+  std::vector<DescriptorMatrix> rows;
+  if (cache.enabled() && AllFound(found)) {
+    for (auto& m : found) rows.push_back(std::move(*m));
+    return rows;
+  }
+  std::vector<Slot> samples = MakeSamples(item, index, plan.options);
+  for (std::size_t j = 0; j < samples.size(); ++j) {
+    if (found[j]) {
+      rows.push_back(std::move(*found[j]));
+      continue;
+    }
+    Result<LocalFeatures> local = samples[j].cloud ? ComputeLocalFeatures(*samples[j].cloud, plan.options.pipeline)
+                                                   : Result<LocalFeatures>(std::unexpected(samples[j].cloud.error()));
+    rows.push_back(local ? StrideRows(local->descriptors, plan.cap) : DescriptorMatrix());
+    cache.Put(keys[j], rows.back());
+  }
+  return rows;
+}
+
 Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& train_options, int threads,
                                      const ProgressFn& progress, const FeatureCache& cache) {
-  TrainOptions options = train_options;
-  if (options.codebook_from_views) {
-    options.views = ViewMode::kBoth;
-    options.viewpoints = {};
-  }
   const std::vector<DatasetItem>& items = dataset.train;
-  std::size_t total_slots = 0;
-  for (const DatasetItem& item : items) total_slots += SlotsPerObject(item, options);
-  const std::size_t cap = CodebookRowsPerSample(total_slots, options);
+  const CodebookPlan plan = PlanCodebook(items, train_options);
   std::vector<std::vector<DescriptorMatrix>> per_object(items.size());
-  ParallelFor(items.size(), threads, "local features", progress, [&](std::size_t i) {
-    const std::size_t slots = SlotsPerObject(items[i], options);
-    std::vector<std::string> keys;
-    const CacheKey base = ObjectKey(items[i], i, options);
-    for (std::size_t j = 0; j < slots; ++j) keys.push_back(CacheKey(base).Add(j).Add("rows").Add(cap).Hex());
-    std::vector<std::optional<DescriptorMatrix>> found = Lookup(cache, keys);
-    if (cache.enabled() && AllFound(found)) {
-      for (auto& m : found) per_object[i].push_back(std::move(*m));
-      return;
-    }
-    std::vector<Slot> samples = MakeSamples(items[i], i, options);
-    for (std::size_t j = 0; j < samples.size(); ++j) {
-      if (found[j]) {
-        per_object[i].push_back(std::move(*found[j]));
-        continue;
-      }
-      if (!samples[j].cloud) continue;
-      Result<LocalFeatures> local = ComputeLocalFeatures(*samples[j].cloud, options.pipeline);
-      if (!local) continue;
-      per_object[i].push_back(StrideRows(local->descriptors, cap));
-      cache.Put(keys[j], per_object[i].back());
-    }
-  });
+  ParallelFor(items.size(), threads, "local features", progress,
+              [&](std::size_t i) { per_object[i] = LocalFeatureRows(items[i], i, plan, cache); });
   std::vector<DescriptorMatrix> pooled;
   for (auto& object : per_object) {
-    for (DescriptorMatrix& m : object) pooled.push_back(std::move(m));
+    for (DescriptorMatrix& m : object) {
+      if (m.rows() > 0) pooled.push_back(std::move(m));
+    }
   }
-  return TrainCodebookOnRows(pooled, options, threads);
+  return TrainCodebookOnRows(pooled, plan.options, threads);
 }
 
 ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
@@ -465,13 +493,17 @@ Result<PointFileMode> ParsePointFileMode(std::string_view name) {
                    "unknown point-file mode '" + std::string(name) + "' (as-is, complete or auto)");
 }
 
-std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads,
-                              const FeatureCache& cache) {
-  std::vector<char> complete(items.size(), 0);
-  ParallelFor(items.size(), ResolveThreads(threads), "point files", {}, [&](std::size_t i) {
+namespace {
+
+// ResolvePointFiles over items[which[...]] only; returns how many of those were set.
+std::size_t ResolvePointFilesAt(std::vector<DatasetItem>& items, std::span<const std::size_t> which,
+                                PointFileMode mode, int threads, const FeatureCache& cache) {
+  std::vector<char> complete(which.size(), 0);
+  ParallelFor(which.size(), ResolveThreads(threads), "point files", {}, [&](std::size_t w) {
+    const std::size_t i = which[w];
     if (items[i].is_mesh || mode == PointFileMode::kAsIs) return;
     if (mode == PointFileMode::kComplete) {
-      complete[i] = 1;
+      complete[w] = 1;
       return;
     }
     const CompletenessParams params;
@@ -482,22 +514,35 @@ std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mod
     key.Add(params.max_visible_fraction).Add(params.seed);
     const std::string hex = key.Hex();
     if (std::optional<DescriptorMatrix> found = cache.Get(hex); found && found->size() == 1) {
-      complete[i] = (*found)(0, 0) > 0.5f ? 1 : 0;
+      complete[w] = (*found)(0, 0) > 0.5f ? 1 : 0;
       return;
     }
     const Result<Cloud> cloud = LoadCloud(items[i].path);
     if (!cloud) return;
     const Result<bool> whole = LooksComplete(*cloud, params);
     if (!whole) return;  // not cached: it fails again, and later as a sample
-    complete[i] = *whole ? 1 : 0;
+    complete[w] = *whole ? 1 : 0;
     cache.Put(hex, DescriptorMatrix::Constant(1, 1, *whole ? 1.0f : 0.0f));
   });
   std::size_t count = 0;
-  for (std::size_t i = 0; i < items.size(); ++i) {
-    items[i].complete_points = complete[i] != 0;
-    count += complete[i];
+  for (std::size_t w = 0; w < which.size(); ++w) {
+    items[which[w]].complete_points = complete[w] != 0;
+    count += complete[w];
   }
   return count;
+}
+
+std::vector<std::size_t> AllIndices(std::size_t n) {
+  std::vector<std::size_t> all(n);
+  for (std::size_t i = 0; i < n; ++i) all[i] = i;
+  return all;
+}
+
+}  // namespace
+
+std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads,
+                              const FeatureCache& cache) {
+  return ResolvePointFilesAt(items, AllIndices(items.size()), mode, threads, cache);
 }
 
 Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list) {
@@ -519,21 +564,131 @@ Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list) {
   return kinds;
 }
 
+namespace {
+
+// Point files of whole objects give views too, when any stage asks for views.
+bool WantsViews(const TrainOptions& options) {
+  return options.views != ViewMode::kComplete || options.codebook_from_views || options.select_weights_on_views;
+}
+
+bool WantsCodebook(const TrainOptions& options) {
+  return options.always_codebook ||
+         std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook);
+}
+
+// select_weights_on_views: the views of the training objects the kernel weights are chosen on
+// (nullopt when the option does not apply).
+std::optional<TrainOptions> WeightViewOptions(const TrainOptions& options) {
+  if (!options.select_weights_on_views || options.views != ViewMode::kComplete || options.descriptors.size() < 2)
+    return std::nullopt;
+  TrainOptions view_options = options;
+  view_options.views = ViewMode::kPartial;
+  return view_options;
+}
+
+}  // namespace
+
+Result<Shard> ParseShard(std::string_view text) {
+  const auto fail = [&] {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "shard '" + std::string(text) + "': expected i/n with 0 <= i < n <= 100000 (e.g. 0/4)");
+  };
+  const std::size_t slash = text.find('/');
+  if (slash == std::string_view::npos || slash == 0 || slash + 1 >= text.size() || text.size() > 13) return fail();
+  const auto number = [](std::string_view digits) -> std::optional<std::size_t> {
+    std::size_t value = 0;
+    for (char c : digits) {
+      if (c < '0' || c > '9') return std::nullopt;
+      value = value * 10 + static_cast<std::size_t>(c - '0');
+    }
+    return value;
+  };
+  const std::optional<std::size_t> index = number(text.substr(0, slash)), count = number(text.substr(slash + 1));
+  if (!index || !count || *count < 1 || *count > 100000 || *index >= *count) return fail();
+  return Shard{*index, *count};
+}
+
+Result<ShardReport> ExtractShard(const Dataset& dataset, const TrainOptions& options, Shard shard, ShardStage stop,
+                                 const ProgressFn& progress, CacheStats* cache_stats) {
+  if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
+  if (options.cache_dir.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument, "a shard writes its features to the feature cache: give a cache directory");
+  }
+  if (shard.count < 1 || shard.index >= shard.count) {
+    return MakeError(ErrorCode::kInvalidArgument, "shard " + std::to_string(shard.index) + " of " +
+                                                      std::to_string(shard.count) + " does not exist");
+  }
+  const FeatureCache cache(options.cache_dir);
+  const int threads = ResolveThreads(options.threads);
+  Dataset resolved = dataset;
+  std::vector<DatasetItem>& items = resolved.train;
+  std::vector<std::size_t> own;
+  for (std::size_t i = shard.index; i < items.size(); i += shard.count) own.push_back(i);
+  ShardReport report;
+  report.objects = own.size();
+  report.total_objects = items.size();
+  report.needs_codebook = WantsCodebook(options);
+  const auto finish = [&]() -> Result<ShardReport> {
+    if (cache_stats != nullptr) *cache_stats = {cache.hits(), cache.misses()};
+    return report;
+  };
+  if (WantsViews(options)) {
+    report.whole_point_files = ResolvePointFilesAt(items, own, options.point_files, threads, cache);
+    // The codebook's rows per sample count every object's samples: the other shards' point files
+    // too (read from the cache when their shard has tested them).
+    if (report.needs_codebook) ResolvePointFiles(items, options.point_files, threads, cache);
+  }
+
+  std::optional<Codebook> codebook;
+  if (report.needs_codebook) {
+    const CodebookPlan plan = PlanCodebook(items, options);
+    ParallelFor(own.size(), threads, "local features (shard)", progress,
+                [&](std::size_t w) { LocalFeatureRows(items[own[w]], own[w], plan, cache); });
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      const std::vector<std::string> keys = LocalFeatureKeys(items[i], i, plan);
+      report.local_ready +=
+          std::all_of(keys.begin(), keys.end(), [&](const std::string& key) { return cache.Contains(key); }) ? 1 : 0;
+    }
+    if (stop == ShardStage::kLocalFeatures || report.local_ready < items.size()) return finish();
+    Result<Codebook> trained = TrainPooledCodebook(resolved, options, threads, {}, cache);
+    if (!trained) return std::unexpected(trained.error());
+    codebook = std::move(*trained);
+  } else if (stop == ShardStage::kLocalFeatures) {
+    return finish();
+  }
+  const Codebook* codebook_ptr = codebook ? &*codebook : nullptr;
+  const std::optional<TrainOptions> view_options = WeightViewOptions(options);
+  std::vector<std::size_t> counts(own.size(), 0), failures(own.size(), 0);
+  ParallelFor(own.size(), threads, "descriptors (shard)", progress, [&](std::size_t w) {
+    const std::size_t i = own[w];
+    std::vector<ObjectResult> results = {DescribeObject(items[i], i, options, codebook_ptr, cache)};
+    if (view_options && models_detail::RendersViews(items[i], ViewMode::kPartial))
+      results.push_back(DescribeObject(items[i], i, *view_options, codebook_ptr, cache));
+    for (const ObjectResult& result : results) {
+      for (const std::optional<std::vector<float>>& f : result.features) ++(f ? counts[w] : failures[w]);
+    }
+  });
+  for (std::size_t w = 0; w < own.size(); ++w) {
+    report.samples += counts[w];
+    report.skipped += failures[w];
+  }
+  report.reached = ShardStage::kDescriptors;
+  return finish();
+}
+
 Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options, const ProgressFn& progress,
                                CacheStats* cache_stats) {
   if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
   const FeatureCache cache = options.cache_dir.empty() ? FeatureCache() : FeatureCache(options.cache_dir);
   const int threads = ResolveThreads(options.threads);
-  // Point files of whole objects give views too, when any stage asks for views.
   Dataset resolved = dataset;
-  const bool wants_views =
-      options.views != ViewMode::kComplete || options.codebook_from_views || options.select_weights_on_views;
+  const bool wants_views = WantsViews(options);
   const std::size_t complete_points =
       wants_views ? ResolvePointFiles(resolved.train, options.point_files, threads, cache) : 0;
   const std::vector<DatasetItem>& items = resolved.train;
 
   std::optional<Codebook> codebook;
-  if (options.always_codebook || std::any_of(options.descriptors.begin(), options.descriptors.end(), NeedsCodebook)) {
+  if (WantsCodebook(options)) {
     Result<Codebook> trained = TrainPooledCodebook(resolved, options, threads, progress, cache);
     if (!trained) return std::unexpected(trained.error());
     codebook = std::move(*trained);
@@ -570,12 +725,10 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   if (features.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + first_error);
 
   TrainOptions svm_options = options;
-  if (options.select_weights_on_views && options.views == ViewMode::kComplete && options.descriptors.size() > 1) {
-    TrainOptions view_options = options;
-    view_options.views = ViewMode::kPartial;
+  if (const std::optional<TrainOptions> view_options = WeightViewOptions(options)) {
     std::vector<ObjectResult> view_objects(items.size());
     ParallelFor(items.size(), threads, "views for the kernel weights", progress, [&](std::size_t i) {
-      if (models_detail::RendersViews(items[i], ViewMode::kPartial)) view_objects[i] = DescribeObject(items[i], i, view_options, codebook_ptr, cache);
+      if (models_detail::RendersViews(items[i], ViewMode::kPartial)) view_objects[i] = DescribeObject(items[i], i, *view_options, codebook_ptr, cache);
     });
     std::vector<std::vector<float>> views;
     std::vector<int> view_labels, view_groups;
@@ -604,14 +757,14 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   for (double a : best.fold_accuracy) variance += (a - best.mean_accuracy) * (a - best.mean_accuracy);
   if (!best.fold_accuracy.empty()) variance /= static_cast<double>(best.fold_accuracy.size());
 
-  bundle.model_id = "gsh-" + DescriptorKindNames(options.descriptors, '+') + "-" + UtcNow("%Y%m%dT%H%M%SZ");
+  bundle.model_id = "gsh-" + DescriptorKindNames(options.descriptors, '+') + "-" + UtcTime(options.created_time, "%Y%m%dT%H%M%SZ");
   bundle.descriptors = options.descriptors;
   bundle.pipeline = options.pipeline;
   bundle.codebook = std::move(codebook);
   bundle.svm = std::move(svm->model);
   bundle.classes = dataset.classes;
   summary.command_line = options.command_line;
-  summary.created_utc = UtcNow("%Y-%m-%dT%H:%M:%SZ");
+  summary.created_utc = UtcTime(options.created_time, "%Y-%m-%dT%H:%M:%SZ");
   summary.data_dir = dataset.root.string();
   summary.views = std::string(ViewModeName(options.views));
   summary.cv_accuracy = best.mean_accuracy;

@@ -100,6 +100,43 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   EXPECT_NE(again.output.find("24 hits, 0 misses"), std::string::npos) << again.output;
 }
 
+// Sharded training as the Kubernetes Jobs run it (docker/k8s/training): two shard processes at
+// once on one cache, twice (local features, then descriptors), then the fit. The bundle equals,
+// byte for byte, the one a single process writes (same command line, SOURCE_DATE_EPOCH fixed).
+TEST_F(CliTest, TwoShardProcessesThenTheFitGiveTheOneProcessBundle) {
+  for (const char* d : {"single", "sharded"}) fs::create_directories(Path(d));
+  const std::string train = "SOURCE_DATE_EPOCH=1700000000 " + std::string(GSH_TRAIN_BINARY) + " --data " +
+                            Path("train").string() +
+                            " --descriptor gsh,esf --views both --points 600 --types 4 --bins 6 --threads 1";
+  const std::string single_cache = "GSH_CACHE_DIR=" + Path("single_cache").string() + " ";
+  const std::string shard_cache = "GSH_CACHE_DIR=" + Path("shard_cache").string() + " ";
+  const CommandRun single = Execute("cd " + Path("single").string() + " && " + single_cache + train + " --out model.gshm");
+  ASSERT_EQ(single.exit_code, 0) << single.output;
+
+  for (const char* stage : {"local-features", "descriptors"}) {
+    const std::string shard = shard_cache + train + " --shard-stage " + stage + " --shard ";
+    const CommandRun both = Execute(shard + "0/2 > " + Path("shard0.txt").string() + " 2>&1 & a=$!; " + shard +
+                                    "1/2 > " + Path("shard1.txt").string() + " 2>&1 & b=$!; " +
+                                    "wait $a; ra=$?; wait $b; rb=$?; echo exit $ra $rb");
+    EXPECT_NE(both.output.find("exit 0 0"), std::string::npos)
+        << stage << ": " << both.output << Read(Path("shard0.txt")) << Read(Path("shard1.txt"));
+  }
+  EXPECT_NE(Read(Path("shard0.txt")).find("shard      0/2: 6 of 12 objects"), std::string::npos) << Read(Path("shard0.txt"));
+  EXPECT_NE(Read(Path("shard1.txt")).find("samples    54 described"), std::string::npos) << Read(Path("shard1.txt"));
+
+  const CommandRun fit = Execute("cd " + Path("sharded").string() + " && " + shard_cache + train + " --out model.gshm");
+  ASSERT_EQ(fit.exit_code, 0) << fit.output;
+  EXPECT_NE(fit.output.find(" 0 misses"), std::string::npos) << fit.output;
+  EXPECT_EQ(Read(Path("sharded") / "model.gshm"), Read(Path("single") / "model.gshm"));
+
+  const CommandRun both_flags = Execute(shard_cache + train + " --shard 0/2 --out x.gshm");
+  EXPECT_NE(both_flags.exit_code, 0);
+  EXPECT_NE(both_flags.output.find("exactly one of --out and --shard"), std::string::npos) << both_flags.output;
+  const CommandRun bad = Execute(shard_cache + train + " --shard 2/2");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("expected i/n"), std::string::npos) << bad.output;
+}
+
 TEST_F(CliTest, ProtocolRunWritesItsTable) {
   const fs::path out = Path("protocol");
   const CommandRun run = Execute(std::string(GSH_EVAL_BINARY) + " --data " + Path("train").string() +

@@ -1,7 +1,10 @@
 #include "gsh/feature_cache.h"
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -70,6 +73,61 @@ TEST(FeatureCacheTest, TruncatedOrCorruptEntriesAreMisses) {
   EXPECT_FALSE(cache.Get(key));  // truncated
   cache.Put(key, Sample());      // rewritten in place
   EXPECT_TRUE(cache.Get(key));
+}
+
+// Shards write to one directory at once: writers of one key and of many keys, readers beside
+// them. A reader sees a miss or one whole value, never a torn one; afterwards every key holds
+// one of the values written to it and no temporary file is left.
+TEST(FeatureCacheTest, ConcurrentWritersAndReadersSeeWholeEntries) {
+  TempDir dir;
+  const FeatureCache cache(dir.path());
+  constexpr int kWriters = 6, kRounds = 40, kKeys = 5;
+  const auto value = [](int writer, int key) {
+    DescriptorMatrix m(64, 33);  // 8 KB: several write() calls each
+    m.setConstant(static_cast<float>(writer * 100 + key));
+    return m;
+  };
+  std::atomic<int> torn{0}, seen{0};
+  {
+    std::vector<std::jthread> threads;
+    for (int w = 0; w < kWriters; ++w) {
+      threads.emplace_back([&, w] {
+        for (int r = 0; r < kRounds; ++r) {
+          for (int k = 0; k < kKeys; ++k) cache.Put("shared" + std::to_string(k), value(w, k));
+          cache.Put("own" + std::to_string(w) + "_" + std::to_string(r), value(w, r));
+        }
+      });
+      threads.emplace_back([&] {
+        for (int r = 0; r < kRounds * kKeys; ++r) {
+          const std::optional<DescriptorMatrix> m = cache.Get("shared" + std::to_string(r % kKeys));
+          if (!m) continue;
+          ++seen;
+          const float first = (*m)(0, 0);
+          if (m->rows() != 64 || m->cols() != 33 || (m->array() != first).any()) ++torn;
+        }
+      });
+    }
+  }
+  EXPECT_EQ(torn.load(), 0);
+  EXPECT_GT(seen.load(), 0);
+  for (int k = 0; k < kKeys; ++k) {
+    const std::optional<DescriptorMatrix> m = cache.Get("shared" + std::to_string(k));
+    ASSERT_TRUE(m);
+    const int writer = static_cast<int>((*m)(0, 0)) / 100;
+    ASSERT_GE(writer, 0);
+    ASSERT_LT(writer, kWriters);
+    EXPECT_EQ(*m, value(writer, k));
+  }
+  for (int w = 0; w < kWriters; ++w) {
+    for (int r = 0; r < kRounds; ++r) {
+      const std::string key = "own" + std::to_string(w) + "_" + std::to_string(r);
+      EXPECT_TRUE(cache.Contains(key)) << key;
+      EXPECT_EQ(cache.Get(key), value(w, r)) << key;
+    }
+  }
+  for (const fs::path& entry : Entries(dir.path())) EXPECT_EQ(entry.extension(), ".bin") << entry;
+  EXPECT_FALSE(cache.Contains("never written"));
+  EXPECT_FALSE(FeatureCache().Contains("shared0"));
 }
 
 TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {

@@ -459,6 +459,95 @@ TEST(TrainModelTest, WholeObjectPointFilesTrainOnTheirViewsToo) {
   for (const auto& [name, n] : bundle->summary.samples_per_class) EXPECT_EQ(n, 3) << name;
 }
 
+TEST(ShardTest, ParsesIOfN) {
+  Result<Shard> shard = ParseShard("3/8");
+  ASSERT_TRUE(shard) << shard.error().message;
+  EXPECT_EQ(shard->index, 3u);
+  EXPECT_EQ(shard->count, 8u);
+  ASSERT_TRUE(ParseShard("0/1"));
+  for (const char* bad : {"", "1", "8/8", "9/8", "-1/4", "1/0", "a/4", "1/", "/4", "1/4/2", "0/100001",
+                          "99999999999999999999/3"}) {
+    Result<Shard> parsed = ParseShard(bad);
+    ASSERT_FALSE(parsed) << bad;
+    EXPECT_EQ(parsed.error().code, ErrorCode::kInvalidArgument) << bad;
+  }
+}
+
+// The sharded flow on whole-object point files and a model that needs a codebook: shards write
+// the features into one cache (the first shard's descriptors wait for the second's local
+// features), then the fit reads every sample and gives the model a single process gives.
+TEST(ShardTest, ShardsThenTheFitGiveTheOneProcessModel) {
+  SilenceLibsvmOutput();
+  TempDir dir, single_cache, shard_cache;
+  WritePointDataset(dir.path(), 3, 14, /*views=*/false);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kGsh, DescriptorKind::kEsf};
+  options.views = ViewMode::kBoth;
+  options.viewpoints = {0, 5};
+  options.created_time = 1700000000;
+  options.cache_dir = single_cache.path();
+  Result<ModelBundle> single = TrainModel(*dataset, options);
+  ASSERT_TRUE(single) << single.error().message;
+  EXPECT_EQ(single->summary.created_utc, "2023-11-14T22:13:20Z");
+
+  options.cache_dir = shard_cache.path();
+  Result<ShardReport> first = ExtractShard(*dataset, options, {0, 2});
+  ASSERT_TRUE(first) << first.error().message;
+  EXPECT_EQ(first->objects, 5u);  // objects 0, 2, 4, 6, 8 of 9
+  EXPECT_EQ(first->total_objects, 9u);
+  EXPECT_EQ(first->whole_point_files, 5u);
+  EXPECT_TRUE(first->needs_codebook);
+  EXPECT_EQ(first->local_ready, 5u);
+  EXPECT_EQ(first->reached, ShardStage::kLocalFeatures);  // waits for shard 1's local features
+
+  Result<ShardReport> second = ExtractShard(*dataset, options, {1, 2});
+  ASSERT_TRUE(second) << second.error().message;
+  EXPECT_EQ(second->objects, 4u);
+  EXPECT_EQ(second->local_ready, 9u);
+  EXPECT_EQ(second->reached, ShardStage::kDescriptors);
+  EXPECT_EQ(second->samples + second->skipped, 4u * 3u);  // complete cloud + 2 views each
+
+  CacheStats again;
+  first = ExtractShard(*dataset, options, {0, 2}, ShardStage::kDescriptors, {}, &again);
+  ASSERT_TRUE(first) << first.error().message;
+  EXPECT_EQ(first->reached, ShardStage::kDescriptors);
+  EXPECT_EQ(first->samples + first->skipped, 5u * 3u);
+
+  CacheStats fit_stats;
+  Result<ModelBundle> fit = TrainModel(*dataset, options, {}, &fit_stats);
+  ASSERT_TRUE(fit) << fit.error().message;
+  EXPECT_EQ(fit_stats.misses, 0u) << "the fit computed a sample the shards had not written";
+  EXPECT_EQ(EncodeBundle(*fit), EncodeBundle(*single));
+}
+
+TEST(ShardTest, StopsWhereAskedAndNeedsACache) {
+  TempDir dir, cache;
+  WriteDataset(dir.path(), 2, 15);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  Result<ShardReport> report = ExtractShard(*dataset, options, {0, 3});
+  ASSERT_FALSE(report);
+  EXPECT_EQ(report.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(report.error().message.find("cache"), std::string::npos) << report.error().message;
+
+  options.cache_dir = cache.path();
+  ASSERT_FALSE(ExtractShard(*dataset, options, {3, 3}));
+  CacheStats stats;
+  report = ExtractShard(*dataset, options, {0, 3}, ShardStage::kLocalFeatures, {}, &stats);
+  ASSERT_TRUE(report) << report.error().message;
+  EXPECT_FALSE(report->needs_codebook);  // ESF: nothing to do before the descriptors
+  EXPECT_EQ(report->reached, ShardStage::kLocalFeatures);
+  EXPECT_EQ(stats.misses + stats.hits, 0u);
+  report = ExtractShard(*dataset, options, {0, 3});
+  ASSERT_TRUE(report) << report.error().message;
+  EXPECT_EQ(report->reached, ShardStage::kDescriptors);
+  EXPECT_EQ(report->objects, 2u);  // objects 0 and 3 of 6
+}
+
 TEST(TrainModelTest, RejectsASingleClass) {
   TempDir dir;
   WriteDataset(dir.path(), 2, 5);

@@ -42,6 +42,8 @@ class FeatureCache {
   // Thread-safe.
   std::optional<DescriptorMatrix> Get(const std::string& key) const;
   void Put(const std::string& key, const DescriptorMatrix& values) const;
+  // Whether an entry exists (not read, not counted; Get may still find it corrupt).
+  bool Contains(const std::string& key) const;
 
   std::size_t hits() const { return hits_; }
   std::size_t misses() const { return misses_; }

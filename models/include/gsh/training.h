@@ -86,6 +86,9 @@ struct TrainOptions {
   // Per-sample local-feature rows and descriptors are read from / written to this directory
   // (gsh/feature_cache.h); "" = no cache. The model is the same with or without it.
   std::filesystem::path cache_dir;
+  // Seconds since the epoch for the bundle's created_utc and model id (gsh-train: from
+  // SOURCE_DATE_EPOCH, so that two trainings of the same data give the same bytes); < 0 = now.
+  std::int64_t created_time = -1;
 };
 
 struct CacheStats {
@@ -101,6 +104,46 @@ struct TrainingProgress {
 
 // Called after each object of a long step, from the worker threads but never concurrently.
 using ProgressFn = std::function<void(const TrainingProgress&)>;
+
+// One of `count` parts of a data set's training objects: object i belongs to shard i % count
+// (so every shard gets a share of each class and of each kind of file).
+struct Shard {
+  std::size_t index = 0;
+  std::size_t count = 1;
+};
+// "i/n" with 0 <= i < n <= 100000 (Kubernetes' JOB_COMPLETION_INDEX counts from 0);
+// kInvalidArgument otherwise.
+Result<Shard> ParseShard(std::string_view text);
+
+// How far a shard's extraction got (ExtractShard).
+enum class ShardStage {
+  kLocalFeatures,  // point files tested and the codebook's local-feature rows computed
+  kDescriptors,    // and the samples' descriptors: everything the fit reads
+};
+
+struct ShardReport {
+  std::size_t objects = 0;              // this shard's training objects
+  std::size_t whole_point_files = 0;    // of them, point files taken for whole objects
+  bool needs_codebook = false;          // whether a descriptor (or --with-codebook) needs one
+  std::size_t local_ready = 0;          // objects of the whole set whose local features are cached
+  std::size_t total_objects = 0;        // objects of the whole set
+  ShardStage reached = ShardStage::kLocalFeatures;
+  std::size_t samples = 0;              // descriptors computed or found (reached kDescriptors)
+  std::size_t skipped = 0;              // samples whose pipeline failed
+};
+
+// Computes into the feature cache (options.cache_dir, required) what TrainModel(dataset,
+// options) would compute for the objects of `shard`, up to `stop` (kDescriptors: as far as it
+// can). The codebook needs the local features of every object: the descriptors of a
+// codebook-using model are computed only once every shard's local features are in the cache
+// (report.local_ready == total_objects; each shard then trains the same codebook from them),
+// so such a set takes two rounds of shards before the fit. TrainModel with the same options then
+// reads every sample from the cache and gives the model a single process gives, byte for byte.
+// Shards may run at once on one cache directory (entries are written atomically); point files'
+// tests start with the shard's own and take the others' from the cache when present.
+Result<ShardReport> ExtractShard(const Dataset& dataset, const TrainOptions& options, Shard shard,
+                                 ShardStage stop = ShardStage::kDescriptors, const ProgressFn& progress = {},
+                                 CacheStats* cache_stats = nullptr);
 
 // Trains on dataset.train. A sample whose pipeline fails (a degenerate view, an unreadable file)
 // is skipped and counted in summary.notes["skipped_samples"]; the run fails only on bad options,
