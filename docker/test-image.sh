@@ -266,7 +266,7 @@ echo "nothing written outside /tmp"
 # --- 5. manifests --------------------------------------------------------------------------------
 phase "manifests"
 if /usr/bin/python3 -c 'import yaml' 2>/dev/null; then
-  /usr/bin/python3 - "$repo"/docker/compose*.yaml "$repo"/docker/k8s/*.yaml <<'EOF' || fail "YAML"
+  /usr/bin/python3 - "$repo"/docker/compose*.yaml "$repo"/docker/k8s/*.yaml "$repo"/docker/k8s/training/*.yaml <<'EOF' || fail "YAML"
 import sys, yaml
 for path in sys.argv[1:]:
     docs = [d for d in yaml.safe_load_all(open(path)) if d is not None]

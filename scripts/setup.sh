@@ -18,7 +18,7 @@ build=(
 test=(
   "${build[@]}"
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3 python3-grpcio python3-protobuf openssl
+  python3 python3-grpcio python3-protobuf python3-yaml openssl
 )
 case "$profile" in
   build) packages=("${build[@]}") ;;

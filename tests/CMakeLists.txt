@@ -87,4 +87,10 @@ if(TARGET gsh-server AND TARGET gsh-client)
   set_tests_properties(Layering.IncludesAndBinaries PROPERTIES LABELS "models;server" TIMEOUT 60)
 endif()
 
+# The sharded-training Jobs (docker/k8s/training) checked and run locally as Kubernetes runs them.
+add_test(NAME Manifests.TrainingJobsRunAsKubernetesRunsThem
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/k8s_training_test.py ${PROJECT_SOURCE_DIR}
+                 $<TARGET_FILE:gsh-train>)
+set_tests_properties(Manifests.TrainingJobsRunAsKubernetesRunsThem PROPERTIES LABELS "models" TIMEOUT 300)
+
 add_subdirectory(e2e)
