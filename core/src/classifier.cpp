@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <mutex>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -164,6 +165,25 @@ void RunTasks(std::size_t count, int threads, const std::function<void(std::size
   }
 }
 
+// Counts finished units of one step for a StageProgressFn, from any thread, one call at a time.
+class ProgressCounter {
+ public:
+  ProgressCounter(const StageProgressFn& fn, std::string_view step, std::string_view unit, std::size_t total)
+      : fn_(fn), step_(step), unit_(unit), total_(total) {}
+  void Tick() {
+    if (!fn_) return;
+    std::lock_guard lock(mutex_);
+    fn_({step_, ++done_, total_, unit_});
+  }
+
+ private:
+  const StageProgressFn& fn_;
+  std::string_view step_, unit_;
+  std::size_t total_;
+  std::size_t done_ = 0;
+  std::mutex mutex_;
+};
+
 // The first failure in task order, so the reported error is deterministic too.
 Status FirstError(const std::vector<Status>& statuses) {
   for (const Status& s : statuses) {
@@ -173,17 +193,20 @@ Status FirstError(const std::vector<Status>& statuses) {
 }
 
 // Symmetric n x n chi^2 distances per block, row-major.
-std::vector<std::vector<double>> BlockDistances(const KernelSpec& spec, Features x, int threads) {
+std::vector<std::vector<double>> BlockDistances(const KernelSpec& spec, Features x, int threads,
+                                                const StageProgressFn& progress = {}) {
   const std::size_t n = x.size();
   const auto start = BlockStarts(spec);
   const std::size_t blocks = spec.block_sizes.size();
   std::vector<std::vector<double>> d(blocks, std::vector<double>(n * n, 0.0));
+  ProgressCounter rows(progress, "kernel distances", "rows", n);
   RunTasks(n, threads, [&](std::size_t i) {
     std::vector<double> chi2(blocks);
     for (std::size_t j = i + 1; j < n; ++j) {
       BlockChi2(start, x[i].data(), x[j].data(), chi2.data());
       for (std::size_t b = 0; b < blocks; ++b) d[b][i * n + j] = chi2[b];
     }
+    rows.Tick();
   });
   for (std::size_t b = 0; b < blocks; ++b) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -475,7 +498,7 @@ Result<FoldOutput> RunFold(PrecomputedKernel& kernel, const Problem& problem, st
 
 // Accuracy on each fold for every C at one gamma factor; out[c_index][fold].
 Result<std::vector<std::vector<double>>> ScoreCs(PrecomputedKernel& kernel, const Problem& problem,
-                                                 const SvmTrainParams& params) {
+                                                 const SvmTrainParams& params, ProgressCounter& fits) {
   const std::size_t folds = problem.test_rows.size();
   const std::size_t tasks = params.c_grid.size() * folds;
   std::vector<std::vector<double>> accuracy(params.c_grid.size(), std::vector<double>(folds));
@@ -493,6 +516,7 @@ Result<std::vector<std::vector<double>>> ScoreCs(PrecomputedKernel& kernel, cons
       correct += out->predicted[t] == problem.label_at[problem.test_rows[fold][t]] ? 1 : 0;
     }
     accuracy[ci][fold] = static_cast<double>(correct) / static_cast<double>(out->predicted.size());
+    fits.Tick();
   });
   if (auto ok = FirstError(status); !ok) return std::unexpected(ok.error());
   return accuracy;
@@ -500,7 +524,7 @@ Result<std::vector<std::vector<double>>> ScoreCs(PrecomputedKernel& kernel, cons
 
 // Held-out decision values of every position (row-major, K(K-1)/2 per position) at one (C, gamma).
 Result<std::vector<double>> HeldOutDecisions(PrecomputedKernel& kernel, const Problem& problem,
-                                             double c, const SvmTrainParams& params) {
+                                             double c, const SvmTrainParams& params, ProgressCounter& fits) {
   const std::size_t folds = problem.test_rows.size();
   const std::size_t pairs = NumPairs(problem.num_classes);
   std::vector<double> decisions(problem.label_at.size() * pairs);
@@ -515,6 +539,7 @@ Result<std::vector<double>> HeldOutDecisions(PrecomputedKernel& kernel, const Pr
       std::copy_n(out->decisions.begin() + static_cast<std::ptrdiff_t>(t * pairs), pairs,
                   decisions.begin() + static_cast<std::ptrdiff_t>(problem.test_rows[fold][t] * pairs));
     }
+    fits.Tick();
   });
   if (auto ok = FirstError(status); !ok) return std::unexpected(ok.error());
   return decisions;
@@ -698,7 +723,7 @@ Result<TrainingSetup> PrepareTraining(Features features, std::span<const int> la
   if (!problem) return std::unexpected(problem.error());
   std::vector<std::vector<float>> sorted;
   for (std::size_t i : problem->order) sorted.push_back(features[i]);
-  TrainingSetup setup{std::move(*problem), BlockDistances(*layout, sorted, params.threads), *layout};
+  TrainingSetup setup{std::move(*problem), BlockDistances(*layout, sorted, params.threads, params.progress), *layout};
   if (setup.base.gammas.empty()) {
     auto gammas = MeanDistanceGammas(setup.distances, features.size());
     if (!gammas) return std::unexpected(gammas.error());
@@ -736,14 +761,14 @@ KernelSpec Weighted(const KernelSpec& base, const std::vector<double>& weights, 
 
 // Weights major, then gamma factor, C minor; one kernel matrix per (weights, gamma factor).
 Result<std::vector<GridPointScore>> SearchGrid(PrecomputedKernel& kernel, const TrainingSetup& setup,
-                                               const SvmTrainParams& params) {
+                                               const SvmTrainParams& params, ProgressCounter& fits) {
   auto weight_vectors = WeightVectors(setup.base, params);
   if (!weight_vectors) return std::unexpected(weight_vectors.error());
   std::vector<GridPointScore> grid;
   for (const std::vector<double>& weights : *weight_vectors) {
     for (double factor : params.gamma_factor_grid) {
       kernel.Fill(Weighted(setup.base, weights, factor), setup.distances, params.threads);
-      auto accuracy = ScoreCs(kernel, setup.problem, params);
+      auto accuracy = ScoreCs(kernel, setup.problem, params, fits);
       if (!accuracy) return std::unexpected(accuracy.error());
       for (std::size_t ci = 0; ci < params.c_grid.size(); ++ci) {
         const auto& per_fold = (*accuracy)[ci];
@@ -758,16 +783,17 @@ Result<std::vector<GridPointScore>> SearchGrid(PrecomputedKernel& kernel, const 
 
 // The final model on all samples at the chosen point, with Platt sigmoids from its held-out folds.
 Result<SvmModel> FitChosen(PrecomputedKernel& kernel, const TrainingSetup& setup, Features features,
-                           const GridPointScore& chosen, const SvmTrainParams& params) {
+                           const GridPointScore& chosen, const SvmTrainParams& params, ProgressCounter& fits) {
   const KernelSpec spec = Weighted(setup.base, chosen.weights, chosen.gamma_factor);
   kernel.Fill(spec, setup.distances, params.threads);
-  auto decisions = HeldOutDecisions(kernel, setup.problem, chosen.c, params);
+  auto decisions = HeldOutDecisions(kernel, setup.problem, chosen.c, params, fits);
   if (!decisions) return std::unexpected(decisions.error());
   std::vector<std::size_t> all(features.size());
   std::iota(all.begin(), all.end(), std::size_t{0});
   auto trained = TrainRows(kernel, all, setup.problem.label_at, setup.problem.num_classes, chosen.c,
                            params);
   if (!trained) return std::unexpected(trained.error());
+  fits.Tick();
   auto model = ExtractModel(**trained, setup.problem, features, spec);
   if (!model) return std::unexpected(model.error());
   FitPairSigmoids(setup.problem, *decisions, *model);
@@ -1024,11 +1050,17 @@ Result<TrainedSvm> TrainSvmWithReport(Features features, std::span<const int> la
   }
   out.report.base_gammas = setup->base.gammas;
   PrecomputedKernel kernel(features.size());
-  auto grid = SearchGrid(kernel, *setup, params);
+  // Every (weights, gamma factor, C) point is one fit per fold; the chosen one is fitted again on
+  // each fold (held-out decisions for Platt) and once on everything.
+  const std::size_t weight_count = params.weight_grid.empty() ? 1 : params.weight_grid.size();
+  const std::size_t folds = setup->problem.test_rows.size();
+  ProgressCounter fits(params.progress, "SVM search", "fits",
+                       weight_count * params.gamma_factor_grid.size() * params.c_grid.size() * folds + folds + 1);
+  auto grid = SearchGrid(kernel, *setup, params, fits);
   if (!grid) return std::unexpected(grid.error());
   out.report.grid = std::move(*grid);
   out.report.chosen = ChooseGridPoint(out.report.grid);
-  auto model = FitChosen(kernel, *setup, features, out.report.grid[out.report.chosen], params);
+  auto model = FitChosen(kernel, *setup, features, out.report.grid[out.report.chosen], params, fits);
   if (!model) return std::unexpected(model.error());
   out.model = std::move(*model);
   return out;

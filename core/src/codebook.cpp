@@ -464,7 +464,10 @@ Result<TrainedCodebook> Lloyd(const DescriptorMatrix& x, DescriptorMatrix centre
     report.mean_cost.push_back(MeanCost(a));
     ++report.iterations;
     const bool fixed_point = !moved && a.labels == before;
-    if (fixed_point || previous - report.mean_cost.back() <= params.tolerance * previous) {
+    const bool converged = fixed_point || previous - report.mean_cost.back() <= params.tolerance * previous;
+    const auto total = static_cast<std::size_t>(params.max_iterations);
+    if (params.progress) params.progress({"codebook", converged ? total : static_cast<std::size_t>(it + 1), total, "iterations"});
+    if (converged) {
       report.converged = true;
       break;
     }

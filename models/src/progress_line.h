@@ -10,7 +10,7 @@
 
 namespace gsh {
 
-// "\r<step> done/total  rate obj/s  ETA" on stderr, the line rewritten in place.
+// "\r<step> done/total unit  rate unit/s  ETA" on stderr, the line rewritten in place.
 class ProgressLine {
  public:
   void operator()(const TrainingProgress& p) { Show(std::string(p.step), p); }
@@ -32,8 +32,9 @@ class ProgressLine {
     const double elapsed = std::chrono::duration<double>(now - start_).count();
     const double rate = elapsed > 0.0 ? static_cast<double>(p.done - first_done_) / elapsed : 0.0;
     const double eta = rate > 0.0 ? static_cast<double>(p.total - p.done) / rate : 0.0;
-    std::fprintf(stderr, "\r%-28s %zu/%zu objects  %.2f obj/s  ETA %.0f s   ", step_.c_str(), p.done, p.total,
-                 rate, eta);
+    const std::string unit(p.unit);
+    std::fprintf(stderr, "\r%-28s %zu/%zu %s  %.2f %s/s  ETA %.0f s   ", step_.c_str(), p.done, p.total,
+                 unit.c_str(), rate, unit.c_str(), eta);
     if (p.done == p.total) std::fprintf(stderr, "(%.1f s)\n", elapsed);
     std::fflush(stderr);
   }

@@ -172,7 +172,7 @@ Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions&
       if (m.rows() > 0) pooled.push_back(std::move(m));
     }
   }
-  return TrainCodebookOnRows(pooled, plan.options, threads);
+  return TrainCodebookOnRows(pooled, plan.options, threads, progress);
 }
 
 ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
@@ -324,7 +324,8 @@ DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap) {
   return out;
 }
 
-Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, const TrainOptions& options, int threads) {
+Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, const TrainOptions& options, int threads,
+                                     const ProgressFn& progress) {
   Eigen::Index rows = 0, cols = 0;
   for (const DescriptorMatrix& m : pooled) {
     rows += m.rows();
@@ -340,6 +341,7 @@ Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, c
   CodebookParams params = options.codebook;
   params.seed = options.seed;
   params.threads = threads;
+  params.progress = progress;
   Result<Codebook> codebook = TrainCodebook(all, params);
   if (!codebook) return MakeError(codebook.error().code, "codebook: " + codebook.error().message);
   return codebook;
@@ -347,10 +349,11 @@ Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, c
 
 Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features, std::span<const int> labels,
                                    std::span<const int> groups, const TrainOptions& options,
-                                   const Codebook* codebook, int threads) {
+                                   const Codebook* codebook, int threads, const ProgressFn& progress) {
   SvmTrainParams params = options.svm;
   params.seed = options.seed;
   params.threads = threads;
+  params.progress = progress;
   if (params.kernel.block_sizes.empty()) {
     for (DescriptorKind kind : options.descriptors) {
       Result<int> length = DescriptorLength(kind, options.pipeline, codebook);
@@ -444,7 +447,10 @@ Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::ve
   }
   OodCalibration calibration;
   std::vector<float> similarity(features.size(), std::numeric_limits<float>::quiet_NaN());
-  ParallelFor(features.size(), threads, "calibration", progress, [&](std::size_t i) {
+  const ProgressFn samples = [&](const TrainingProgress& p) {
+    if (progress) progress({p.step, p.done, p.total, "samples"});
+  };
+  ParallelFor(features.size(), threads, "calibration", samples, [&](std::size_t i) {
     std::vector<std::uint8_t> excluded(sv_group.size());
     for (std::size_t j = 0; j < sv_group.size(); ++j) excluded[j] = sv_group[j] == groups[i] ? 1 : 0;
     Result<double> s = SupportSimilarity(svm, features[i], calibration.k, excluded);
@@ -745,7 +751,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
     if (!weights) return std::unexpected(weights.error());
     svm_options.svm.weight_grid = {*weights};
   }
-  Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, svm_options, codebook_ptr, threads);
+  Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, svm_options, codebook_ptr, threads, progress);
   if (!svm) return std::unexpected(svm.error());
   Result<OodCalibration> ood = models_detail::CalibrateOod(svm->model, features, groups, threads, progress);
   if (!ood) return std::unexpected(ood.error());

@@ -44,12 +44,14 @@ std::size_t CodebookRowsPerSample(std::size_t total_samples, const TrainOptions&
 // Evenly strided rows, at most cap (0 = all).
 DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap);
 // Stacks the pooled rows and trains the codebook with the options' parameters and seed.
-Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, const TrainOptions& options, int threads);
+Result<Codebook> TrainCodebookOnRows(std::span<const DescriptorMatrix> pooled, const TrainOptions& options, int threads,
+                                     const ProgressFn& progress = {});
 
 // The chi^2 SVM on the features (one kernel block per descriptor), folds grouped by object.
 Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features, std::span<const int> labels,
                                    std::span<const int> groups, const TrainOptions& options,
-                                   const Codebook* codebook, int threads);
+                                   const Codebook* codebook, int threads,
+                                   const ProgressFn& progress = {});
 
 // The kernel weight vectors a combination's cross-validation tries: uniform, then each block
 // dominant 4:1 against the others together ({} for a single block).

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <numbers>
 #include <limits>
+#include <map>
 #include <random>
 #include <set>
 #include <tuple>
@@ -341,14 +342,40 @@ TEST(TrainModelTest, SyntheticShapesClassifyHeldOutObjects) {
   Result<Dataset> dataset = ScanDataset(dir.path());
   ASSERT_TRUE(dataset) << dataset.error().message;
 
-  std::size_t calls = 0;
+  // Every step's last report, and whether any report went backwards or past its total.
+  std::map<std::string, TrainingProgress> last;
+  std::map<std::string, std::string> units;
+  bool ordered = true;
   const auto start = std::chrono::steady_clock::now();
-  Result<ModelBundle> bundle = TrainModel(*dataset, SmallOptions(), [&](const TrainingProgress&) { ++calls; });
+  Result<ModelBundle> bundle = TrainModel(*dataset, SmallOptions(), [&](const TrainingProgress& p) {
+    const std::string step(p.step);
+    if (last.count(step) != 0 && p.done < last[step].done) ordered = false;
+    if (p.done > p.total) ordered = false;
+    last[step] = p;
+    units[step] = std::string(p.unit);
+  });
   ASSERT_TRUE(bundle) << bundle.error().message;
   std::cout << "training took " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
             << " s, CV accuracy " << bundle->summary.cv_accuracy << "\n";
-  // Local features and descriptors per object, then the OOD calibration per sample (one each).
-  EXPECT_EQ(calls, 3 * dataset->train.size());
+  // Local features and descriptors per object, the codebook per iteration (the last report says
+  // all when it converges), the kernel per row, the SVM per fit, the OOD calibration per sample.
+  const std::size_t n = dataset->train.size();  // one complete cloud each
+  EXPECT_TRUE(ordered);
+  const std::map<std::string, std::pair<std::string, std::size_t>> expected = {
+      {"local features", {"objects", n}},
+      {"descriptors", {"objects", n}},
+      {"codebook", {"iterations", 100}},
+      {"kernel distances", {"rows", n}},
+      // 3 C x 3 gamma factors x 2 folds, then the chosen point's 2 folds and the final fit.
+      {"SVM search", {"fits", 3 * 3 * 2 + 2 + 1}},
+      {"calibration", {"samples", n}}};
+  EXPECT_EQ(last.size(), expected.size());
+  for (const auto& [step, want] : expected) {
+    ASSERT_EQ(last.count(step), 1u) << step;
+    EXPECT_EQ(units[step], want.first) << step;
+    EXPECT_EQ(last[step].total, want.second) << step;
+    EXPECT_EQ(last[step].done, last[step].total) << step;
+  }
   ASSERT_TRUE(bundle->ood);
   EXPECT_EQ(bundle->ood->held_out.size(), dataset->train.size());
   EXPECT_TRUE(std::is_sorted(bundle->ood->held_out.begin(), bundle->ood->held_out.end()));

@@ -44,6 +44,7 @@
 #include <Eigen/Core>
 
 #include "gsh/error.h"
+#include "gsh/progress.h"
 
 namespace gsh {
 
@@ -106,6 +107,9 @@ struct SvmTrainParams {
   std::uint64_t seed = 1;   // fold assignment; same data + params + seed = bitwise same model
   int threads = 1;          // parallel CV trainings; 1 = none started. Result independent of it.
   std::size_t max_samples = 10000;  // kResourceExhausted above: memory is O(n^2), ~2.4 GB here
+  // Called as the pairwise distances ("kernel distances", rows) and the grid's cross-validation
+  // and final fits ("SVM search", fits) progress; never concurrently. Empty = not called.
+  StageProgressFn progress;
 };
 
 // A trained model, self-contained and serialisable field by field (no libsvm file format). The

@@ -32,6 +32,7 @@
 
 #include "gsh/descriptor_matrix.h"
 #include "gsh/error.h"
+#include "gsh/progress.h"
 
 namespace gsh {
 
@@ -64,6 +65,9 @@ struct CodebookParams {
   std::size_t max_samples = 100000;  // rows drawn without replacement for training; 0 = all
   std::uint64_t seed = 1;  // same samples + same params = bitwise same codebook everywhere
   int threads = 1;         // threads for the assignment step; 1 = none started
+  // Called after each Lloyd iteration ("codebook", iterations of max_iterations; done jumps to
+  // the total when it converges). Empty = not called.
+  StageProgressFn progress;
 };
 
 // n_C centres in descriptor space. Immutable once trained; shared read-only by every worker.

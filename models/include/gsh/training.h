@@ -16,6 +16,7 @@
 #include "gsh/dataset.h"
 #include "gsh/error.h"
 #include "gsh/feature_cache.h"
+#include "gsh/progress.h"
 #include "gsh/views.h"
 
 namespace gsh {
@@ -96,14 +97,11 @@ struct CacheStats {
   std::size_t misses = 0;
 };
 
-struct TrainingProgress {
-  std::string_view step;  // "local features", "descriptors"
-  std::size_t done = 0;   // objects finished
-  std::size_t total = 0;  // objects in the step
-};
-
-// Called after each object of a long step, from the worker threads but never concurrently.
-using ProgressFn = std::function<void(const TrainingProgress&)>;
+// "local features", "descriptors" (objects), "codebook" (k-means iterations), "kernel distances"
+// (rows), "SVM search" (fits), "calibration" (samples); called from the worker threads but never
+// concurrently.
+using TrainingProgress = StageProgress;
+using ProgressFn = StageProgressFn;
 
 // One of `count` parts of a data set's training objects: object i belongs to shard i % count
 // (so every shard gets a share of each class and of each kind of file).
