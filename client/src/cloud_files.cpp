@@ -16,14 +16,14 @@ Result<PreparedCloud> PrepareCloud(const std::filesystem::path& path, const Prep
     return MakeError(ErrorCode::kInvalidArgument, "--viewpoint takes x y z, not " +
                                                       std::to_string(options.viewpoint.size()) + " values");
   }
+  if (options.viewpoint.size() == 3 &&
+      !Eigen::Vector3f(options.viewpoint[0], options.viewpoint[1], options.viewpoint[2]).allFinite()) {
+    return MakeError(ErrorCode::kInvalidArgument, "--viewpoint is not finite");
+  }
   auto cloud = LoadCloud(path, load);
   if (!cloud) return std::unexpected(cloud.error());
-  if (options.viewpoint.size() == 3) {
-    const Eigen::Vector3f viewpoint(options.viewpoint[0], options.viewpoint[1], options.viewpoint[2]);
-    if (!viewpoint.allFinite()) return MakeError(ErrorCode::kInvalidArgument, "--viewpoint is not finite");
-    for (Eigen::Vector3f& p : cloud->points) p -= viewpoint;
-  }
   PreparedCloud out;
+  out.viewpoint = options.viewpoint;
   out.points_loaded = cloud->size();
   if (options.max_points == 0 || cloud->size() <= options.max_points) {
     out.cloud = std::move(*cloud);
@@ -62,6 +62,27 @@ v1::ComputeDescriptorRequest MakeDescriptorRequest(const Cloud& cloud, v1::Descr
   v1::ComputeDescriptorRequest request;
   rpc::CloudToProto(cloud, request.mutable_cloud());
   request.set_kind(kind);
+  return request;
+}
+
+namespace {
+
+void AddViewpoint(const PreparedCloud& prepared, v1::Cloud* cloud) {
+  for (float v : prepared.viewpoint) cloud->add_viewpoint(v);
+}
+
+}  // namespace
+
+v1::ClassifyCloudRequest MakeClassifyRequest(const PreparedCloud& prepared, int top_k, std::string client_tag,
+                                             double unknown_threshold) {
+  v1::ClassifyCloudRequest request = MakeClassifyRequest(prepared.cloud, top_k, std::move(client_tag), unknown_threshold);
+  AddViewpoint(prepared, request.mutable_cloud());
+  return request;
+}
+
+v1::ComputeDescriptorRequest MakeDescriptorRequest(const PreparedCloud& prepared, v1::DescriptorKind kind) {
+  v1::ComputeDescriptorRequest request = MakeDescriptorRequest(prepared.cloud, kind);
+  AddViewpoint(prepared, request.mutable_cloud());
   return request;
 }
 

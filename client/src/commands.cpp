@@ -87,7 +87,7 @@ int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, c
     auto prepared = LoadForServer(file, args.prepare, session->max_points(), &outcome.warnings);
     if (prepared) {
       outcome.points_sent = prepared->cloud.size();
-      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(prepared->cloud, args.top_k, file, args.unknown_threshold),
+      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(*prepared, args.top_k, file, args.unknown_threshold),
                                      connection.timeout_seconds);
     } else {
       outcome.result = std::unexpected(prepared.error());
@@ -114,7 +114,7 @@ int RunDescribe(const ConnectionOptions& connection, const DescribeArgs& args, c
   auto prepared = LoadOne(console, args.file, args.prepare, *session);
   if (!prepared) return Fail(console, prepared.error());
   auto descriptor =
-      ComputeDescriptor(*session->stub, MakeDescriptorRequest(prepared->cloud, *kind), connection.timeout_seconds);
+      ComputeDescriptor(*session->stub, MakeDescriptorRequest(*prepared, *kind), connection.timeout_seconds);
   if (!descriptor) return Fail(console, grpc::Status(descriptor.error().error_code(),
                                                      args.file + ": " + descriptor.error().error_message()));
   if (!args.out_path.empty()) {
@@ -165,7 +165,7 @@ int RunBenchCommand(const ConnectionOptions& connection, const BenchArgs& args, 
   if (!prepared) return Fail(console, prepared.error());
   BenchOptions options = args.bench;
   options.timeout_seconds = connection.timeout_seconds;
-  auto report = RunBench(session->channel, MakeClassifyRequest(prepared->cloud, args.top_k), options);
+  auto report = RunBench(session->channel, MakeClassifyRequest(*prepared, args.top_k), options);
   if (!report) return Fail(console, report.error());
   console.out << (console.json ? BenchJson(*report) : BenchText(*report));
   if (args.allow_errors) return 0;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <vector>
 
 #include <grpcpp/create_channel.h>
@@ -103,7 +104,9 @@ TEST(PrepareCloud, SamplesMeshesWithTheGivenCount) {
   EXPECT_EQ(missing.error().code, ErrorCode::kNotFound);
 }
 
-TEST(PrepareCloud, ViewpointMovesTheCloudIntoTheSensorFrame) {
+// The viewpoint travels as Cloud.viewpoint with the cloud as the file has it: the server alone
+// moves the cloud into the sensor frame (rpc::CloudFromProto), so the two sides cannot both do it.
+TEST(PrepareCloud, ViewpointIsSentBesideTheCloudAndTheServerMovesIt) {
   e2e::TempDir dir;
   WriteSphere(dir / "s.xyz", 200, false);
   auto plain = PrepareCloud(dir / "s.xyz", {});
@@ -113,11 +116,23 @@ TEST(PrepareCloud, ViewpointMovesTheCloudIntoTheSensorFrame) {
   auto local = PrepareCloud(dir / "s.xyz", options);
   ASSERT_TRUE(local) << local.error().message;
   ASSERT_EQ(local->cloud.size(), plain->cloud.size());
-  EXPECT_EQ(local->cloud.points[7], (plain->cloud.points[7] - Eigen::Vector3f(1.0f, -2.0f, 0.5f)).eval());
+  EXPECT_EQ(local->cloud.points[7], plain->cloud.points[7]);
+  const v1::ClassifyCloudRequest request = MakeClassifyRequest(*local, 3);
+  ASSERT_EQ(request.cloud().viewpoint_size(), 3);
+  EXPECT_EQ(request.cloud().viewpoint(1), -2.0f);
+  EXPECT_EQ(MakeDescriptorRequest(*local, v1::DESCRIPTOR_KIND_VFH).cloud().viewpoint_size(), 3);
+  EXPECT_EQ(MakeClassifyRequest(*plain, 3).cloud().viewpoint_size(), 0);
+  auto received = rpc::CloudFromProto(request.cloud(), 1000);
+  ASSERT_TRUE(received) << received.error().message;
+  EXPECT_EQ(received->points[7], (plain->cloud.points[7] - Eigen::Vector3f(1.0f, -2.0f, 0.5f)).eval());
   options.viewpoint = {1.0f, 2.0f};
   auto bad = PrepareCloud(dir / "s.xyz", options);
   ASSERT_FALSE(bad);
   EXPECT_NE(bad.error().message.find("--viewpoint takes x y z"), std::string::npos) << bad.error().message;
+  options.viewpoint = {1.0f, std::numeric_limits<float>::infinity(), 0.0f};
+  bad = PrepareCloud(dir / "s.xyz", options);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("not finite"), std::string::npos) << bad.error().message;
 }
 
 TEST(Kinds, ParseAndName) {

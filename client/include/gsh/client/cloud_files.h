@@ -25,12 +25,14 @@ struct PrepareOptions {
   std::uint64_t seed = 1;          // surface sampling and reduction: the same file sends the same cloud
   std::size_t max_points = 0;      // the server's limit (GetModelInfo limits.max_points); 0 = none
   // Where the sensor was, in the file's frame (x y z), or empty: the file is in the sensor frame.
-  // The cloud is sent relative to it, which only VFH notices (see Cloud.viewpoint in gsh.proto).
+  // Sent as Cloud.viewpoint with the cloud as it is; the server moves the cloud into the sensor
+  // frame, which only VFH notices (see Cloud.viewpoint in gsh.proto).
   std::vector<float> viewpoint;
 };
 
 struct PreparedCloud {
-  Cloud cloud;
+  Cloud cloud;                    // in the file's frame
+  std::vector<float> viewpoint;   // PrepareOptions::viewpoint, checked: empty or x y z, finite
   std::size_t points_loaded = 0;  // finite points read (or sampled) before any reduction
   bool reduced = false;           // the cloud was above max_points and was reduced to fit
 };
@@ -48,6 +50,10 @@ std::string ReductionWarning(const std::filesystem::path& path, const PreparedCl
 v1::ClassifyCloudRequest MakeClassifyRequest(const Cloud& cloud, int top_k, std::string client_tag = "",
                                              double unknown_threshold = 0.0);
 v1::ComputeDescriptorRequest MakeDescriptorRequest(const Cloud& cloud, v1::DescriptorKind kind);
+// The same for a prepared file: its cloud and its viewpoint.
+v1::ClassifyCloudRequest MakeClassifyRequest(const PreparedCloud& prepared, int top_k, std::string client_tag = "",
+                                             double unknown_threshold = 0.0);
+v1::ComputeDescriptorRequest MakeDescriptorRequest(const PreparedCloud& prepared, v1::DescriptorKind kind);
 
 // "gsh", "bow", "vfh", "esf", "gfpfh" (as in gsh/baselines.h) to the proto enum; kInvalidArgument
 // on any other name.
