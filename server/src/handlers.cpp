@@ -71,8 +71,7 @@ Result<ClassifyJob> PrepareClassify(const ModelBundle& bundle, const v1::Classif
   }
   Result<Cloud> cloud = rpc::CloudFromProto(request.cloud(), max_points);
   if (!cloud) return std::unexpected(cloud.error());
-  return ClassifyJob{std::move(*cloud), request.top_k() == 0 ? classes : request.top_k(), request.client_tag(),
-                     threshold};
+  return ClassifyJob{std::move(*cloud), request.top_k() == 0 ? classes : request.top_k(), threshold};
 }
 
 Result<DescriptorKind> ResolveDescriptorKind(const ModelBundle& bundle, int proto_kind) {
@@ -114,7 +113,6 @@ Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const Stop
     score->set_score(static_cast<float>(c->probabilities[label]));
   }
   out->set_model_id(bundle.model_id);
-  out->set_client_tag(job.client_tag);
   rpc::DiagnosticsToProto(c->diagnostics, out->mutable_diagnostics());
   return {};
 }

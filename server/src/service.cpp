@@ -34,6 +34,7 @@ struct CallInfo {
   std::string_view method;
   Clock::time_point start = Clock::now();
   std::size_t points = 0;
+  std::string client_tag;  // the request's, logged (shortened) with the call
 };
 
 std::string ClientRequestId(const grpc::CallbackServerContext& context) {
@@ -55,8 +56,7 @@ double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-void LogCall(const ServiceContext& service, const CallInfo& call, const grpc::Status& status, double seconds,
-             std::string_view client_tag = {}) {
+void LogCall(const ServiceContext& service, const CallInfo& call, const grpc::Status& status, double seconds) {
   const LogLevel level = status.ok() ? LogLevel::kInfo : LogLevel::kWarn;
   service.log->Write(level, "request",
                      {{"request_id", call.request_id},
@@ -64,7 +64,7 @@ void LogCall(const ServiceContext& service, const CallInfo& call, const grpc::St
                       {"code", rpc::GrpcCodeName(status.error_code())},
                       {"points", call.points},
                       {"total_ms", seconds * 1000.0},
-                      {"client_tag", TagForLog(client_tag)},
+                      {"client_tag", TagForLog(call.client_tag)},
                       {"message", status.error_message()}});
 }
 
@@ -88,13 +88,13 @@ grpc::Status QueueFullStatus(const ServiceContext& service) {
 
 // Logs, counts and finishes a unary call; nothing may touch the call's objects afterwards.
 void FinishUnary(const ServiceContext& service, grpc::CallbackServerContext* context, grpc::ServerUnaryReactor* reactor,
-                 const CallInfo& call, const grpc::Status& status, std::string_view client_tag = {}) {
+                 const CallInfo& call, const grpc::Status& status) {
   const double seconds = SecondsSince(call.start);
   context->AddTrailingMetadata(std::string(kRequestIdKey), call.request_id);
   // Leave in-flight before being counted as answered: in-flight + answered never over-counts.
   service.metrics->InFlightEnd();
   service.metrics->CountRequest(call.method, status.error_code(), seconds);
-  LogCall(service, call, status, seconds, client_tag);
+  LogCall(service, call, status, seconds);
   HandToGrpc(reactor);
   reactor->Finish(status);
 }
@@ -122,22 +122,22 @@ grpc::ServerUnaryReactor* ServeQueued(const ServiceContext& service, grpc::Callb
                                       std::string client_tag = {}) {
   grpc::ServerUnaryReactor* reactor = new UnaryReactor;
   CallInfo call = BeginCall(service, context, method);
+  call.client_tag = std::move(client_tag);
   if (!job) {
-    FinishUnary(service, context, reactor, call, rpc::ToGrpcStatus(job.error()), client_tag);
+    FinishUnary(service, context, reactor, call, rpc::ToGrpcStatus(job.error()));
     return reactor;
   }
   call.points = job->cloud.size();
   service.metrics->QueueEntered();
   const bool queued = service.pool->TrySubmit(
-      [&service, context, reactor, response, call, job = std::move(*job), run, client_tag] {
+      [&service, context, reactor, response, call, job = std::move(*job), run] {
         const Status status = RunQueued(service, call.method, context, job, response, run);
-        FinishUnary(service, context, reactor, call, status ? grpc::Status::OK : rpc::ToGrpcStatus(status.error()),
-                    client_tag);
+        FinishUnary(service, context, reactor, call, status ? grpc::Status::OK : rpc::ToGrpcStatus(status.error()));
       });
   if (!queued) {
     service.metrics->QueueLeft();
     service.metrics->CountQueueFull();
-    FinishUnary(service, context, reactor, call, QueueFullStatus(service), client_tag);
+    FinishUnary(service, context, reactor, call, QueueFullStatus(service));
   }
   return reactor;
 }
@@ -168,8 +168,8 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
       return;
     }
     message_call_ = CallInfo{call_.request_id + "." + std::to_string(messages_), "ClassifyStream"};
+    message_call_.client_tag = request_.client_tag();
     ++messages_;
-    tag_ = request_.client_tag();
     Result<ClassifyJob> job = PrepareClassify(*service_.bundle, request_, service_.limits.max_points);
     // The job holds its own copy of the cloud: the message (up to --max-message-bytes) is freed
     // now rather than held while the stream waits for the client's next one. (Clear() would keep
@@ -182,11 +182,12 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
     message_call_.points = job->cloud.size();
     call_.points += job->cloud.size();
     response_.Clear();
+    response_.set_client_tag(message_call_.client_tag);
     service_.metrics->QueueEntered();
     const bool queued = service_.pool->TrySubmit([this, job = std::move(*job)] {
       const Status status = RunQueued(service_, "ClassifyStream", context_, job, &response_, RunClassify);
       if (status) {
-        LogCall(service_, message_call_, grpc::Status::OK, SecondsSince(message_call_.start), job.client_tag);
+        LogCall(service_, message_call_, grpc::Status::OK, SecondsSince(message_call_.start));
         HandToGrpc(this);
         StartWrite(&response_);
       } else {
@@ -251,9 +252,9 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
 
   // A failed message ends the stream; its message says which one.
   void EndMessage(const grpc::Status& status) {
-    LogCall(service_, message_call_, status, SecondsSince(message_call_.start), tag_);
+    LogCall(service_, message_call_, status, SecondsSince(message_call_.start));
     Finish(grpc::Status(status.error_code(), "stream message " + std::to_string(messages_ - 1) + " (client_tag '" +
-                                                 TagForLog(tag_) + "'): " + status.error_message()));
+                                                 TagForLog(message_call_.client_tag) + "'): " + status.error_message()));
   }
 
   // Once: the watchdog and the stream's own reactions may both try.
@@ -288,7 +289,6 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
   CallInfo message_call_;
   int messages_ = 0;
   v1::ClassifyCloudRequest request_;
-  std::string tag_;  // the current message's client_tag, kept after request_ is freed
   v1::ClassifyCloudResponse response_;
   std::shared_ptr<StreamWatchdog::Watch> watch_;  // null only without a watchdog (tests of the service alone)
   std::mutex finish_mutex_;
@@ -300,6 +300,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
 grpc::ServerUnaryReactor* ClassifierService::ClassifyCloud(grpc::CallbackServerContext* context,
                                                            const v1::ClassifyCloudRequest* request,
                                                            v1::ClassifyCloudResponse* response) {
+  response->set_client_tag(request->client_tag());  // echoed (PrepareClassify refuses long ones)
   return ServeQueued(context_, context, "ClassifyCloud",
                      PrepareClassify(*context_.bundle, *request, context_.limits.max_points), response, RunClassify,
                      request->client_tag());

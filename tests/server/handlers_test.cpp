@@ -35,7 +35,6 @@ TEST(Handlers, TopKIsCheckedBeforeTheCloud) {
   auto all = PrepareClassify(*bundle, ClassifyRequest(0), 1000);
   ASSERT_TRUE(all) << all.error().message;
   EXPECT_EQ(all->top_k, 3);
-  EXPECT_EQ(all->client_tag, "tag");
   EXPECT_EQ(all->cloud.size(), 320u);
   EXPECT_EQ(PrepareClassify(*bundle, ClassifyRequest(2), 1000)->top_k, 2);
 }
@@ -173,7 +172,7 @@ TEST(Handlers, ClassifyFillsLabelsBestFirst) {
   ASSERT_EQ(response.labels_size(), 2);
   EXPECT_GE(response.labels(0).score(), response.labels(1).score());
   EXPECT_EQ(response.model_id(), "server-test-model");
-  EXPECT_EQ(response.client_tag(), "tag");
+  EXPECT_EQ(response.client_tag(), "");  // echoed by the service, which has the request
   EXPECT_EQ(response.diagnostics().points_received(), 320u);
   EXPECT_EQ(response.diagnostics().points_used(), 300u);
 }

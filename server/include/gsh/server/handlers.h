@@ -27,7 +27,6 @@ struct ServiceLimits {
 struct ClassifyJob {
   Cloud cloud;
   int top_k = 0;  // resolved: 1..classes
-  std::string client_tag;
   double unknown_threshold = 0.0;  // checked: 0 (the model's) or (0, 1]
 };
 
