@@ -100,7 +100,7 @@ Result<DescribeJob> PrepareDescribe(const ModelBundle& bundle, const v1::Compute
 }
 
 Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const StopCheck& stop,
-                   v1::ClassifyCloudResponse* out) {
+                   v1::ClassifyCloudResponse* out, PipelineDiagnostics* diagnostics) {
   Result<Classification> c = ClassifyCloud(bundle, job.cloud, stop, {.unknown_threshold = job.unknown_threshold});
   if (!c) return std::unexpected(c.error());
   if (c->ood_score) out->set_ood_score(*c->ood_score);
@@ -114,11 +114,12 @@ Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const Stop
   }
   out->set_model_id(bundle.model_id);
   rpc::DiagnosticsToProto(c->diagnostics, out->mutable_diagnostics());
+  if (diagnostics != nullptr) *diagnostics = std::move(c->diagnostics);
   return {};
 }
 
 Status RunDescribe(const ModelBundle& bundle, const DescribeJob& job, const StopCheck& stop,
-                   v1::ComputeDescriptorResponse* out) {
+                   v1::ComputeDescriptorResponse* out, PipelineDiagnostics* diagnostics) {
   const Codebook* codebook = bundle.codebook ? &*bundle.codebook : nullptr;
   Result<Descriptor> d = ComputeDescriptor(job.cloud, job.kind, codebook, bundle.pipeline, stop);
   if (!d) return std::unexpected(d.error());  // one kind was asked for: its name adds nothing
@@ -129,6 +130,7 @@ Status RunDescribe(const ModelBundle& bundle, const DescribeJob& job, const Stop
   out->mutable_point_types()->Add(d->labels.begin(), d->labels.end());
   out->set_model_id(bundle.model_id);
   rpc::DiagnosticsToProto(d->diagnostics, out->mutable_diagnostics());
+  if (diagnostics != nullptr) *diagnostics = std::move(d->diagnostics);
   return {};
 }
 

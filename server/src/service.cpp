@@ -74,8 +74,8 @@ void CountAbandoned(const ServiceContext& service, const Status& status) {
   if (status.error().code == ErrorCode::kCancelled) service.metrics->CountAbandoned(AbandonReason::kCancelled);
 }
 
-void ObserveStages(const ServiceContext& service, const v1::Diagnostics& diagnostics) {
-  for (const v1::StageTiming& s : diagnostics.stages()) service.metrics->ObserveStage(s.stage(), s.milliseconds());
+void ObserveStages(const ServiceContext& service, const PipelineDiagnostics& diagnostics) {
+  for (const StageTime& s : diagnostics.stages) service.metrics->ObserveStage(s.stage, s.milliseconds);
 }
 
 // Mapped like every other refusal (kResourceExhausted: RESOURCE_EXHAUSTED).
@@ -108,9 +108,10 @@ Status RunQueued(const ServiceContext& service, std::string_view method, grpc::C
   if (service.hooks.on_task_start) service.hooks.on_task_start(method, *context);
   const StopCheck stop = MakeStopCheck([context] { return context->IsCancelled(); }, context->deadline());
   Status status = stop();
-  if (status) status = run(*service.bundle, job, stop, response);
+  PipelineDiagnostics diagnostics;
+  if (status) status = run(*service.bundle, job, stop, response, &diagnostics);
   CountAbandoned(service, status);
-  if (status) ObserveStages(service, response->diagnostics());
+  if (status) ObserveStages(service, diagnostics);
   return status;
 }
 

@@ -50,11 +50,12 @@ Result<DescribeJob> PrepareDescribe(const ModelBundle& bundle, const v1::Compute
                                     std::size_t max_points);
 Result<DescriptorKind> ResolveDescriptorKind(const ModelBundle& bundle, int proto_kind);
 
-// The pipeline work, run by a worker. `stages` receives the stage timings for metrics.
+// The pipeline work, run by a worker. `diagnostics`, when given, receives the pipeline's own
+// (stage timings for the metrics); the response carries them as the proto's.
 Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const StopCheck& stop,
-                   v1::ClassifyCloudResponse* out);
+                   v1::ClassifyCloudResponse* out, PipelineDiagnostics* diagnostics = nullptr);
 Status RunDescribe(const ModelBundle& bundle, const DescribeJob& job, const StopCheck& stop,
-                   v1::ComputeDescriptorResponse* out);
+                   v1::ComputeDescriptorResponse* out, PipelineDiagnostics* diagnostics = nullptr);
 
 void FillModelInfo(const ModelBundle& bundle, const ServiceLimits& limits, v1::GetModelInfoResponse* out);
 
