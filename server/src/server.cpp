@@ -149,7 +149,8 @@ Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 
 Server::~Server() { Shutdown(std::chrono::milliseconds(0)); }
 
-Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_ptr<const ModelBundle> bundle) {
+Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_ptr<const ModelBundle> bundle,
+                                              TestHooks test_hooks) {
   if (!bundle) return MakeError(ErrorCode::kInvalidArgument, "no model bundle");
   if (Status s = ValidateBundle(*bundle); !s) return std::unexpected(s.error());
   if (config.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
@@ -184,7 +185,7 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
       std::chrono::milliseconds(static_cast<long long>(std::llround(c.stream_idle_timeout_seconds * 1000.0))));
   impl->service = std::make_unique<ClassifierService>(ServiceContext{
       impl->bundle, ServiceLimits{c.max_points, c.max_message_bytes, workers, queue}, impl->pool.get(),
-      &impl->metrics, &impl->log, c.test_hooks, impl->watchdog.get()});
+      &impl->metrics, &impl->log, std::move(test_hooks), impl->watchdog.get()});
 
   // The metrics endpoint comes first: gRPC's default health service answers SERVING from the
   // moment the server starts, so everything else must already be up by then.

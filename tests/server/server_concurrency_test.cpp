@@ -27,7 +27,8 @@ struct HeldServer {
     ServerConfig config = test::TestConfig();
     config.workers = 1;
     config.queue_capacity = queue_capacity;
-    config.test_hooks.on_task_start = [this, hold](std::string_view, grpc::CallbackServerContext& context) {
+    TestHooks hooks;
+    hooks.on_task_start = [this, hold](std::string_view, grpc::CallbackServerContext& context) {
       if (held_.exchange(true)) return;  // only the first task is held
       if (hold) {
         gate.Enter();
@@ -36,7 +37,7 @@ struct HeldServer {
         gate.Enter();
       }
     };
-    server = test::StartServer(config);
+    server = test::StartServer(config, std::move(hooks));
   }
   ~HeldServer() {
     gate.Release();

@@ -146,8 +146,9 @@ inline server::ServerConfig TestConfig() {
   return config;
 }
 
-inline std::unique_ptr<server::Server> StartServer(server::ServerConfig config = TestConfig()) {
-  auto server = server::Server::Start(std::move(config), TestBundle());
+inline std::unique_ptr<server::Server> StartServer(server::ServerConfig config = TestConfig(),
+                                                   server::TestHooks hooks = {}) {
+  auto server = server::Server::Start(std::move(config), TestBundle(), std::move(hooks));
   EXPECT_TRUE(server) << server.error().message;
   return server ? std::move(*server) : nullptr;
 }

@@ -21,7 +21,7 @@ class CallbackServerContext;
 namespace gsh::server {
 
 // Test-only: lets a test hold a worker (to fill the queue, or to let a deadline pass) at a known
-// point. Never set by gsh-server.
+// point. Given to Server::Start apart from the configuration; gsh-server never passes any.
 struct TestHooks {
   // Called by the worker when it takes a task, before the deadline/cancellation check.
   std::function<void(std::string_view method, grpc::CallbackServerContext& context)> on_task_start;
@@ -55,7 +55,6 @@ struct ServerConfig {
   LogFormat log_format = LogFormat::kText;
   LogLevel log_level = LogLevel::kInfo;
   std::shared_ptr<spdlog::sinks::sink> log_sink;  // nullptr = stderr
-  TestHooks test_hooks;
 };
 
 class Server {
@@ -63,7 +62,8 @@ class Server {
   // Reads the TLS files, binds the ports, starts the pool and serves; health turns SERVING once
   // everything is up. Errors: unreadable TLS files (kNotFound), inconsistent TLS flags, a bad
   // bundle, a port that cannot be bound (kInvalidArgument).
-  static Result<std::unique_ptr<Server>> Start(ServerConfig config, std::shared_ptr<const ModelBundle> bundle);
+  static Result<std::unique_ptr<Server>> Start(ServerConfig config, std::shared_ptr<const ModelBundle> bundle,
+                                               TestHooks test_hooks = {});
   ~Server();  // Shutdown(0) if not done yet
 
   Server(const Server&) = delete;
