@@ -601,6 +601,14 @@ Status ValidateParams(const SoftAssignParams& params) {
   return {};
 }
 
+std::vector<int> NearestTypes(const TypeWeights& weights) {
+  const auto k = static_cast<std::size_t>(std::max(weights.per_point, 1));
+  std::vector<int> nearest;
+  nearest.reserve(weights.types.size() / k);
+  for (std::size_t j = 0; j < weights.types.size(); j += k) nearest.push_back(weights.types[j]);
+  return nearest;
+}
+
 TypeWeights HardTypeWeights(std::span<const int> labels, int num_types) {
   TypeWeights w;
   w.num_types = num_types;

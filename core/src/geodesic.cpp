@@ -792,10 +792,7 @@ Status ValidateSoftInputs(std::string_view where, const SurfaceGraph& graph, con
                           int max_vertices) {
   if (auto ok = ValidateTypeWeights(weights, static_cast<std::size_t>(std::max(graph.num_vertices(), 0))); !ok)
     return MakeError(ok.error().code, Describe(where, ok.error().message));
-  std::vector<int> nearest;
-  for (std::size_t j = 0; j < weights.types.size(); j += static_cast<std::size_t>(weights.per_point))
-    nearest.push_back(weights.types[j]);
-  return ValidateInputs(where, graph, nearest, weights.num_types, max_vertices);
+  return ValidateInputs(where, graph, NearestTypes(weights), weights.num_types, max_vertices);
 }
 
 class SoftTable {

@@ -132,11 +132,7 @@ Result<Types> AssignPointTypes(const PreparedCloud& prepared, const Codebook& co
     auto w = AssignSoftTypes(codebook, prepared.local_features, params.types);
     if (!w) return std::unexpected(w.error());
     out.weights = std::move(*w);
-    const auto k = static_cast<std::size_t>(out.weights.per_point);
-    std::vector<int> nearest;
-    nearest.reserve(out.weights.types.size() / k);
-    for (std::size_t j = 0; j < out.weights.types.size(); j += k) nearest.push_back(out.weights.types[j]);
-    return nearest;
+    return NearestTypes(out.weights);
   });
   if (!labels) return std::unexpected(labels.error());
   out.labels = std::move(*labels);

@@ -11,17 +11,6 @@
 namespace gsh {
 namespace {
 
-Cloud Subset(const Cloud& cloud, const std::vector<std::size_t>& indices) {
-  Cloud out;
-  out.points.reserve(indices.size());
-  for (std::size_t i : indices) out.points.push_back(cloud.points[i]);
-  if (cloud.HasNormals()) {
-    out.normals.reserve(indices.size());
-    for (std::size_t i : indices) out.normals.push_back(cloud.normals[i]);
-  }
-  return out;
-}
-
 // Farthest-point sampling from a random first point: O(n * k) distance updates. Stops early
 // once the farthest remaining point is nearer than sqrt(stop_squared) to the chosen ones.
 Result<std::vector<std::size_t>> FarthestPoints(const Cloud& cloud, const std::vector<std::size_t>& pool,
@@ -263,7 +252,7 @@ Cloud RemoveNonFinite(const Cloud& cloud) {
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (cloud.points[i].allFinite()) keep.push_back(i);
   }
-  Cloud out = Subset(cloud, keep);
+  Cloud out = SelectPoints<std::size_t>(cloud, keep);
   const bool normals_ok =
       std::all_of(out.normals.begin(), out.normals.end(), [](const auto& n) { return n.allFinite(); });
   if (!normals_ok) out.normals.clear();
@@ -283,7 +272,7 @@ Cloud Centre(const Cloud& cloud) {
 Cloud RandomSubset(const Cloud& cloud, std::size_t max_points, std::uint64_t seed) {
   if (cloud.size() <= max_points) return cloud;
   std::mt19937_64 rng(seed);
-  return Subset(cloud, RandomIndices(cloud.size(), max_points, rng));
+  return SelectPoints<std::size_t>(cloud, RandomIndices(cloud.size(), max_points, rng));
 }
 
 Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params, float min_distance,
@@ -317,10 +306,10 @@ Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params, flo
   } else {
     pool = AllIndices(cloud.size());
   }
-  if (!thin && pool.size() <= budget) return Subset(cloud, pool);
+  if (!thin && pool.size() <= budget) return SelectPoints<std::size_t>(cloud, pool);
   auto chosen = FarthestPoints(cloud, pool, std::min(budget, pool.size()), rng, min_distance * min_distance, stop);
   if (!chosen) return std::unexpected(chosen.error());
-  return Subset(cloud, *chosen);
+  return SelectPoints<std::size_t>(cloud, *chosen);
 }
 
 }  // namespace gsh

@@ -70,17 +70,6 @@ Eigen::Vector3d ViewDirection(const Viewpoint& viewpoint, const Eigen::Vector3f&
   return std::cos(elevation) * (std::cos(azimuth) * x + std::sin(azimuth) * y) + std::sin(elevation) * u;
 }
 
-Cloud Subset(const Cloud& cloud, const std::vector<int>& indices) {
-  Cloud out;
-  out.points.reserve(indices.size());
-  for (int i : indices) out.points.push_back(cloud.points[static_cast<std::size_t>(i)]);
-  if (cloud.HasNormals()) {
-    out.normals.reserve(indices.size());
-    for (int i : indices) out.normals.push_back(cloud.normals[static_cast<std::size_t>(i)]);
-  }
-  return out;
-}
-
 // Katz et al. Eq. 1 on the distinct points, camera at the origin, in double. Returns the
 // flipped points; fails when a point sits at the camera.
 Result<std::vector<Eigen::Vector3d>> FlipPoints(const Cloud& cloud, const std::vector<int>& distinct,
@@ -241,7 +230,7 @@ Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoin
   if (!camera) return std::unexpected(camera.error());
   auto visible = HiddenPointRemoval(complete, *camera, params.hpr);
   if (!visible) return std::unexpected(visible.error());
-  Cloud view = Subset(complete, *visible);
+  Cloud view = SelectPoints<int>(complete, *visible);
   if (params.sensor_frame) {
     for (Eigen::Vector3f& p : view.points) p -= *camera;
   }

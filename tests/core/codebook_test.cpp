@@ -716,6 +716,8 @@ TEST(AssignSoftTypes, NearestFirstWeightsFollowDistanceAndSumToOneUnit) {
     }
   }
   EXPECT_GT(spread, 300);  // random rows sit between centres: weight really is spread
+  EXPECT_EQ(NearestTypes(*soft), *labels);  // the first of each point's types is AssignTypes' label
+  EXPECT_EQ(NearestTypes(HardTypeWeights(*labels, 7)), *labels);
   auto bow = ComputeBow(*soft);
   ASSERT_TRUE(bow.has_value());
   EXPECT_NEAR(std::accumulate(bow->begin(), bow->end(), 0.0), 1.0, 1e-6);

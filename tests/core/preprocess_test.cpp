@@ -257,6 +257,22 @@ TEST(ReduceToBudget, TheVoxelGridFallbackKeepsTheBudgetAndItsNormals) {
 namespace gsh {
 namespace {
 
+TEST(SelectPoints, TakesTheIndexedPointsWithTheirNormalsInOrder) {
+  const Cloud sphere = test::MakeSphere(50);
+  const std::vector<int> indices = {7, 3, 3, 49};
+  const Cloud picked = SelectPoints<int>(sphere, indices);
+  ASSERT_EQ(picked.size(), 4u);
+  ASSERT_TRUE(picked.HasNormals());
+  for (std::size_t i = 0; i < indices.size(); ++i) {
+    EXPECT_EQ(picked.points[i], sphere.points[static_cast<std::size_t>(indices[i])]);
+    EXPECT_EQ(picked.normals[i], sphere.normals[static_cast<std::size_t>(indices[i])]);
+  }
+  Cloud bare;
+  bare.points = sphere.points;
+  EXPECT_FALSE(SelectPoints<std::size_t>(bare, std::vector<std::size_t>{1, 2}).HasNormals());
+  EXPECT_TRUE(SelectPoints<std::size_t>(sphere, std::vector<std::size_t>{}).points.empty());
+}
+
 TEST(RandomSubset, KeepsOrderAndNormalsAndIsDeterministic) {
   const Cloud sphere = test::MakeSphere(5000);
   const Cloud a = RandomSubset(sphere, 1000, 7);

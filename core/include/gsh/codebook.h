@@ -156,6 +156,9 @@ Status ValidateTypeWeights(const TypeWeights& weights, std::size_t points);
 // Hard labels as weights (one type per point, full weight).
 TypeWeights HardTypeWeights(std::span<const int> labels, int num_types);
 
+// Each point's nearest type (its first, largest-weighted one): the labels of hard assignment.
+std::vector<int> NearestTypes(const TypeWeights& weights);
+
 // per_point = min(neighbours, n_C). neighbours = 1 gives exactly AssignTypes' labels. Fails as
 // AssignTypes, or on invalid params.
 Result<TypeWeights> AssignSoftTypes(const Codebook& codebook, const DescriptorMatrix& descriptors,

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "gsh/cloud.h"
@@ -16,6 +17,20 @@ Cloud RemoveNonFinite(const Cloud& cloud);
 
 // Translates the cloud so that its centroid is at the origin.
 Cloud Centre(const Cloud& cloud);
+
+// The points at `indices` (and their normals, when the cloud has them), in that order. Indices
+// must be in range (the callers' own searches give them).
+template <typename Index>
+Cloud SelectPoints(const Cloud& cloud, std::span<const Index> indices) {
+  Cloud out;
+  out.points.reserve(indices.size());
+  for (Index i : indices) out.points.push_back(cloud.points[static_cast<std::size_t>(i)]);
+  if (cloud.HasNormals()) {
+    out.normals.reserve(indices.size());
+    for (Index i : indices) out.normals.push_back(cloud.normals[static_cast<std::size_t>(i)]);
+  }
+  return out;
+}
 
 // A uniform random subset of max_points of the cloud's points (normals kept), in input order;
 // the cloud itself when it has no more. The same on every platform for a given seed.
