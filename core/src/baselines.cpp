@@ -16,6 +16,7 @@
 #include <pcl/point_types.h>
 
 #include "gsh/features.h"
+#include "checked_stages.h"
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -40,16 +41,20 @@ struct Normalised {
   double radius = 0.0;
 };
 
+Normalised NormaliseWith(const Cloud& cloud, const internal::ObjectGeometry& geometry, bool normals) {
+  Normalised out;
+  out.centroid = geometry.centroid;
+  out.radius = geometry.radius;
+  out.cloud.points.reserve(cloud.size());
+  for (const auto& p : cloud.points) out.cloud.points.push_back(((p.cast<double>() - out.centroid) / out.radius).cast<float>());
+  if (normals) out.cloud.normals = cloud.normals;
+  return out;
+}
+
 Result<Normalised> Normalise(const Cloud& cloud, bool need_normals, std::string_view stage) {
   const auto geometry = internal::CheckObjectCloud(cloud, need_normals, stage, kMinRadiusToCoordinate);
   if (!geometry) return std::unexpected(geometry.error());
-  Normalised out;
-  out.centroid = geometry->centroid;
-  out.radius = geometry->radius;
-  out.cloud.points.reserve(cloud.size());
-  for (const auto& p : cloud.points) out.cloud.points.push_back(((p.cast<double>() - out.centroid) / out.radius).cast<float>());
-  if (need_normals) out.cloud.normals = cloud.normals;
-  return out;
+  return NormaliseWith(cloud, *geometry, need_normals);
 }
 
 Status CheckOutput(std::span<const float> histogram, std::string_view stage) {
@@ -542,8 +547,15 @@ Status ValidateParams(const GfpfhParams& params) {
 
 Result<std::vector<float>> ComputeVfh(const Cloud& with_normals, const VfhParams& params) {
   if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
-  auto frame = Normalise(with_normals, /*need_normals=*/true, "VFH");
-  if (!frame) return std::unexpected(frame.error());
+  const auto geometry = internal::CheckObjectCloud(with_normals, true, "VFH", kMinRadiusToCoordinate);
+  if (!geometry) return std::unexpected(geometry.error());
+  return internal::VfhOf(with_normals, *geometry, params);
+}
+
+Result<std::vector<float>> internal::VfhOf(const Cloud& with_normals, const ObjectGeometry& geometry,
+                                           const VfhParams& params) {
+  const Normalised normalised = NormaliseWith(with_normals, geometry, true);
+  const Normalised* frame = &normalised;
   // VFH uses only the unit direction from the centroid to the viewpoint (vfh.hpp: d_vp_p).
   const Eigen::Vector3d towards_viewpoint = params.viewpoint.cast<double>() - frame->centroid;
   if (!(towards_viewpoint.norm() > 1e-3 * frame->radius)) {
@@ -567,8 +579,15 @@ Result<std::vector<float>> ComputeVfh(const Cloud& with_normals, const VfhParams
 
 Result<std::vector<float>> ComputeEsf(const Cloud& cloud, const EsfParams& params) {
   if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
-  auto frame = Normalise(cloud, /*need_normals=*/false, "ESF");
-  if (!frame) return std::unexpected(frame.error());
+  const auto geometry = internal::CheckObjectCloud(cloud, false, "ESF", kMinRadiusToCoordinate);
+  if (!geometry) return std::unexpected(geometry.error());
+  return internal::EsfOf(cloud, *geometry, params);
+}
+
+Result<std::vector<float>> internal::EsfOf(const Cloud& cloud, const ObjectGeometry& geometry,
+                                           const EsfParams& params) {
+  const Normalised normalised = NormaliseWith(cloud, geometry, false);
+  const Normalised* frame = &normalised;
   const EsfGrid grid = Voxelise(frame->cloud);
   auto samples = SampleTriangles(grid, params);
   if (!samples) return std::unexpected(samples.error());

@@ -1,6 +1,7 @@
 #include "gsh/features.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -17,9 +18,11 @@
 
 #include <Eigen/Eigenvalues>
 #include <pcl/features/fpfh.h>
+#include <pcl/features/pfh_tools.h>
 #include <pcl/features/normal_3d.h>
 #include <pcl/features/rsd.h>
 
+#include "checked_stages.h"
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -42,6 +45,17 @@ Status CheckSurfaceInput(const Cloud& cloud, float spacing, bool need_normals, s
   if (!max_abs) return std::unexpected(max_abs.error());
   if (Status s = internal::CheckSpacing(spacing, *max_abs, stage); !s) return s;
   return internal::CheckNotCollinear(cloud, stage);
+}
+
+// A surface stage called on its own (the public functions): its parameters validated, its input
+// checked, and a search space of its own.
+template <typename Params, typename Stage>
+auto Alone(const Cloud& cloud, float spacing, const Params& params, bool need_normals, std::string_view name,
+           Stage stage) -> decltype(stage(cloud, spacing, params, std::declval<internal::SearchSpace&>())) {
+  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
+  if (Status s = CheckSurfaceInput(cloud, spacing, need_normals, name); !s) return std::unexpected(s.error());
+  internal::SearchSpace search(cloud);
+  return stage(cloud, spacing, params, search);
 }
 
 // Per-point rules (kAwayFromCentroid, kTowardsViewpoint): true when n must be flipped.
@@ -163,6 +177,109 @@ void QueryFirst(int query, pcl::Indices& indices, std::vector<float>& sqr_distan
   std::swap(sqr_distances.front(), sqr_distances[static_cast<std::size_t>(at)]);
 }
 
+// Every point's neighbours within a radius, as the tree returns them (flattened rows).
+struct Neighbourhoods {
+  std::vector<std::size_t> offsets;  // row i is [offsets[i], offsets[i + 1])
+  std::vector<int> indices;
+  std::vector<float> sqr_distances;
+};
+
+Neighbourhoods RadiusNeighbourhoods(const internal::PclTree& tree, std::size_t n, double radius) {
+  Neighbourhoods out;
+  out.offsets.reserve(n + 1);
+  out.offsets.push_back(0);
+  pcl::Indices indices;
+  std::vector<float> sqr_distances;
+  for (std::size_t i = 0; i < n; ++i) {
+    tree.radiusSearch(static_cast<int>(i), radius, indices, sqr_distances);
+    out.indices.insert(out.indices.end(), indices.begin(), indices.end());
+    out.sqr_distances.insert(out.sqr_distances.end(), sqr_distances.begin(), sqr_distances.end());
+    out.offsets.push_back(out.indices.size());
+  }
+  return out;
+}
+
+// PCL's FPFH (Rusu et al. 2009; pcl/features/impl/fpfh.hpp, the whole cloud as input and
+// surface) over neighbourhoods searched once, PCL's arithmetic term by term, so that the rows are
+// PCL's to the bit (ComputeFpfh.MatchesPclCalledDirectly). Two things PCL does twice are done
+// once: the search (PCL searches every neighbourhood again to weight the SPFHs), and the pair
+// features of a pair of neighbours. pcl::computePairFeatures takes as source the point whose
+// normal is the more nearly parallel to the line between them, so (p, q) and (q, p) give the
+// same four numbers, bit for bit (the line's components and dot products only change sign),
+// unless the two angles tie; near a tie both orders are computed. The radius search is
+// symmetric (the same float squared distance both ways), so each pair is met once from each end.
+// A point alone in its radius gets an all-zero row (PCL's too).
+DescriptorMatrix FpfhFromNeighbourhoods(const PclCloud& cloud, const Neighbourhoods& hoods) {
+  constexpr int kBins = kFpfhColumns / 3;  // FPFHEstimation's nr_bins_f1_ = f2 = f3 = 11
+  const float d_pi = 1.0f / (2.0f * static_cast<float>(M_PI));
+  const std::size_t n = cloud.size();
+  using Rows = Eigen::Matrix<float, Eigen::Dynamic, kFpfhColumns, Eigen::RowMajor>;
+  Rows spfh = Rows::Zero(static_cast<Eigen::Index>(n), kFpfhColumns);
+  std::vector<float> increment(n);
+  for (std::size_t p = 0; p < n; ++p) {
+    increment[p] = 100.0f / static_cast<float>(hoods.offsets[p + 1] - hoods.offsets[p] - 1);
+  }
+  const auto bin = [](double position) { return std::clamp(static_cast<int>(std::floor(position)), 0, kBins - 1); };
+  // Every bin of a row grows by the same increment, so the order of the additions does not
+  // change the sum: a pair may be counted into q's row while p's is being filled.
+  const auto add = [&](std::size_t row, float f1, float f2, float f3) {
+    float* h = spfh.row(static_cast<Eigen::Index>(row)).data();
+    h[bin(kBins * ((f1 + M_PI) * d_pi))] += increment[row];
+    h[kBins + bin(kBins * ((f2 + 1.0) * 0.5))] += increment[row];
+    h[2 * kBins + bin(kBins * ((f3 + 1.0) * 0.5))] += increment[row];
+  };
+  const auto features = [&](std::size_t a, std::size_t b, float& f1, float& f2, float& f3) {
+    float f4 = 0.0f;
+    // FPFHEstimation ignores the return value (false for coincident points, features 0).
+    pcl::computePairFeatures(cloud[a].getVector4fMap(), cloud[a].getNormalVector4fMap(), cloud[b].getVector4fMap(),
+                             cloud[b].getNormalVector4fMap(), f1, f2, f3, f4);
+  };
+  for (std::size_t p = 0; p < n; ++p) {
+    const Eigen::Vector3f& at = cloud[p].getVector3fMap();
+    const Eigen::Vector3f& normal = cloud[p].getNormalVector3fMap();
+    for (std::size_t j = hoods.offsets[p]; j < hoods.offsets[p + 1]; ++j) {
+      const auto q = static_cast<std::size_t>(hoods.indices[j]);
+      if (q <= p) continue;  // itself, or met from q's end
+      float f1 = 0.0f, f2 = 0.0f, f3 = 0.0f;
+      features(p, q, f1, f2, f3);
+      add(p, f1, f2, f3);
+      const Eigen::Vector3f line = cloud[q].getVector3fMap() - at;
+      const float length = line.norm();
+      const float tie = length > 0.0f ? std::abs(std::abs(normal.dot(line)) -
+                                                 std::abs(cloud[q].getNormalVector3fMap().dot(line))) / length
+                                      : 1.0f;
+      if (tie <= 1e-4f) features(q, p, f1, f2, f3);
+      add(q, f1, f2, f3);
+    }
+  }
+  DescriptorMatrix fpfh(static_cast<Eigen::Index>(n), kFpfhColumns);
+  std::array<float, kFpfhColumns> histogram;
+  for (std::size_t p = 0; p < n; ++p) {
+    histogram.fill(0.0f);
+    std::array<double, 3> sums{0.0, 0.0, 0.0};
+    for (std::size_t j = hoods.offsets[p]; j < hoods.offsets[p + 1]; ++j) {
+      if (hoods.sqr_distances[j] == 0) continue;  // the query itself
+      const float weight = 1.0f / hoods.sqr_distances[j];
+      const float* neighbour = spfh.row(hoods.indices[j]).data();
+      for (int block = 0; block < 3; ++block) {
+        for (int c = block * kBins; c < (block + 1) * kBins; ++c) {
+          const float value = neighbour[c] * weight;
+          sums[static_cast<std::size_t>(block)] += value;
+          histogram[static_cast<std::size_t>(c)] += value;
+        }
+      }
+    }
+    for (double& sum : sums) {
+      if (sum != 0) sum = 100.0 / sum;  // each histogram sums to 100
+    }
+    for (int c = 0; c < kFpfhColumns; ++c) {
+      fpfh(static_cast<Eigen::Index>(p), c) =
+          static_cast<float>(histogram[static_cast<std::size_t>(c)] * sums[static_cast<std::size_t>(c / kBins)]);
+    }
+  }
+  return fpfh;
+}
+
 }  // namespace
 
 Status ValidateParams(const SpacingParams& params) {
@@ -221,44 +338,57 @@ Status ValidateParams(const RsdParams& params) {
   return {};
 }
 
-Result<float> EstimatePointSpacing(const Cloud& cloud, const SpacingParams& params) {
-  constexpr std::string_view kStage = "EstimatePointSpacing";
-  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
-  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
-  if (!max_abs) return std::unexpected(max_abs.error());
+namespace internal {
 
-  const std::vector<int> first = internal::FirstOccurrence(cloud);
+Result<float> PointSpacingOf(const Cloud& cloud, float max_abs, const SpacingParams& params, SearchSpace* search) {
+  constexpr std::string_view kStage = "EstimatePointSpacing";
+  // The search space's tree serves when it holds exactly these points, all distinct.
+  const bool shared = search != nullptr && search->size() == cloud.size() && !search->HasDuplicates();
   Cloud distinct;
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (first[i] == static_cast<int>(i)) distinct.points.push_back(cloud.points[i]);
+  if (!shared) {
+    const std::vector<int> first = FirstOccurrence(cloud);
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      if (first[i] == static_cast<int>(i)) distinct.points.push_back(cloud.points[i]);
+    }
   }
+  const Cloud& points = shared ? cloud : distinct;
   const int k = params.neighbor_rank;
-  if (distinct.size() <= static_cast<std::size_t>(k)) {
-    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": " + std::to_string(distinct.size()) +
+  if (points.size() <= static_cast<std::size_t>(k)) {
+    return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": " + std::to_string(points.size()) +
                                                          " distinct points, more than " + std::to_string(k) +
                                                          " needed");
   }
 
-  const PclCloud::Ptr pcl_cloud = internal::ToPcl(distinct);
-  const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, /*sorted=*/true);
-  std::vector<double> kth(distinct.size());
+  std::optional<SearchSpace> own;
+  if (!shared) own.emplace(points);
+  SearchSpace& space = shared ? *search : *own;
+  const PclTree::Ptr& tree = space.tree(/*sorted=*/true);
+  std::vector<double> kth(points.size());
   pcl::Indices indices;
   std::vector<float> sqr_distances;
-  for (std::size_t i = 0; i < distinct.size(); ++i) {
+  for (std::size_t i = 0; i < points.size(); ++i) {
     // k + 1: the first neighbour is the point itself.
     tree->nearestKSearch(static_cast<int>(i), k + 1, indices, sqr_distances);
     // Recomputed in double: float squares of tiny spacings underflow.
-    kth[i] =
-        (distinct.points[static_cast<std::size_t>(indices.back())].cast<double>() - distinct.points[i].cast<double>())
-            .norm();
+    kth[i] = (points.points[static_cast<std::size_t>(indices.back())].cast<double>() - points.points[i].cast<double>())
+                 .norm();
   }
   const auto middle = kth.begin() + static_cast<std::ptrdiff_t>(kth.size() / 2);
   std::nth_element(kth.begin(), middle, kth.end());
   const float spacing = static_cast<float>(*middle);
-  if (Status s = internal::CheckSpacing(spacing, *max_abs, kStage); !s) {
+  if (Status s = CheckSpacing(spacing, max_abs, kStage); !s) {
     return MakeError(ErrorCode::kFailedPrecondition, s.error().message);
   }
   return spacing;
+}
+
+}  // namespace internal
+
+Result<float> EstimatePointSpacing(const Cloud& cloud, const SpacingParams& params) {
+  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
+  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, "EstimatePointSpacing");
+  if (!max_abs) return std::unexpected(max_abs.error());
+  return internal::PointSpacingOf(cloud, *max_abs, params, nullptr);
 }
 
 namespace {
@@ -298,26 +428,30 @@ Result<float> EstimateObjectExtent(const Cloud& cloud) {
   return ObjectExtentOf(cloud, kStage);
 }
 
-Result<float> EstimateLocalScale(const Cloud& cloud, const SpacingParams& params) {
-  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
-  if (params.scale == LocalScale::kPointSpacing) return EstimatePointSpacing(cloud, params);
+Result<float> internal::ObjectScaleOf(const Cloud& cloud, float max_abs, const SpacingParams& params) {
   constexpr std::string_view kStage = "EstimateLocalScale";
-  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, kStage);
-  if (!max_abs) return std::unexpected(max_abs.error());
   // The floor EstimatePointSpacing sets, so that both scales refuse the same tiny clouds.
-  if (!internal::MoreDistinctThan(cloud, static_cast<std::size_t>(params.neighbor_rank))) {
+  if (!MoreDistinctThan(cloud, static_cast<std::size_t>(params.neighbor_rank))) {
     return MakeError(ErrorCode::kFailedPrecondition, std::string(kStage) + ": " +
-                                                         std::to_string(internal::CountDistinct(cloud)) +
+                                                         std::to_string(CountDistinct(cloud)) +
                                                          " distinct points, more than " +
                                                          std::to_string(params.neighbor_rank) + " needed");
   }
   const Result<float> extent = ObjectExtentOf(cloud, "EstimateObjectExtent");
   if (!extent) return extent;
   const float scale = *extent / params.extent_divisions;
-  if (Status s = internal::CheckSpacing(scale, *max_abs, kStage); !s) {
+  if (Status s = CheckSpacing(scale, max_abs, kStage); !s) {
     return MakeError(ErrorCode::kFailedPrecondition, s.error().message);
   }
   return scale;
+}
+
+Result<float> EstimateLocalScale(const Cloud& cloud, const SpacingParams& params) {
+  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
+  if (params.scale == LocalScale::kPointSpacing) return EstimatePointSpacing(cloud, params);
+  const Result<float> max_abs = internal::CheckCloud(cloud, 1, false, "EstimateLocalScale");
+  if (!max_abs) return std::unexpected(max_abs.error());
+  return internal::ObjectScaleOf(cloud, *max_abs, params);
 }
 
 namespace {
@@ -343,13 +477,11 @@ std::optional<Eigen::Vector3f> CentredPlaneNormal(const Cloud& cloud, const pcl:
 
 }  // namespace
 
-Result<Cloud> EstimateNormals(const Cloud& cloud, float spacing, const NormalParams& params) {
+Result<Cloud> internal::NormalsOf(const Cloud& cloud, float spacing, const NormalParams& params,
+                                  SearchSpace& search) {
   constexpr std::string_view kStage = "EstimateNormals";
-  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
-  if (Status s = CheckSurfaceInput(cloud, spacing, false, kStage); !s) return std::unexpected(s.error());
-
-  const PclCloud::Ptr pcl_cloud = internal::ToPcl(cloud);
-  const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, /*sorted=*/false);
+  const PclCloud::Ptr& pcl_cloud = search.cloud();
+  const PclTree::Ptr& tree = search.tree(/*sorted=*/false);
   // PCL's own estimator (covariance + smallest eigenvector), driven per point so that sparse
   // points can switch to k nearest neighbours in the same pass.
   pcl::NormalEstimation<pcl::PointNormal, pcl::Normal> estimator;
@@ -399,66 +531,58 @@ Result<Cloud> EstimateNormals(const Cloud& cloud, float spacing, const NormalPar
   return out;
 }
 
-Result<DescriptorMatrix> ComputeFpfh(const Cloud& with_normals, float spacing, const FpfhParams& params) {
+Result<Cloud> EstimateNormals(const Cloud& cloud, float spacing, const NormalParams& params) {
+  return Alone(cloud, spacing, params, false, "EstimateNormals", internal::NormalsOf);
+}
+
+Result<DescriptorMatrix> internal::FpfhOf(const Cloud& with_normals, float spacing, const FpfhParams& params,
+                                           SearchSpace& search) {
   constexpr std::string_view kStage = "ComputeFpfh";
-  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
-  if (Status s = CheckSurfaceInput(with_normals, spacing, true, kStage); !s) return std::unexpected(s.error());
-
-  const PclCloud::Ptr pcl_cloud = internal::ToPcl(with_normals);
+  const PclCloud::Ptr& pcl_cloud = search.cloud();
   // Unsorted, as FPFHEstimation's own default tree: its sums do not depend on the order.
-  const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, /*sorted=*/false);
-  using Estimator = pcl::FPFHEstimation<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33>;
-  const auto run = [&](Estimator& estimator, pcl::PointCloud<pcl::FPFHSignature33>& output) {
-    estimator.setInputCloud(pcl_cloud);
-    estimator.setInputNormals(pcl_cloud);
-    estimator.setSearchMethod(tree);  // built once, shared by both passes
-    estimator.compute(output);
-  };
-
+  const PclTree::Ptr& tree = search.tree(/*sorted=*/false);
   const auto n = static_cast<Eigen::Index>(with_normals.size());
-  pcl::PointCloud<pcl::FPFHSignature33> output;
-  Estimator estimator;
-  estimator.setRadiusSearch(params.SearchRadius(spacing));
-  run(estimator, output);
-  if (static_cast<Eigen::Index>(output.size()) != n) {
-    return MakeError(ErrorCode::kInternal, std::string(kStage) + ": PCL returned a wrong number of rows");
-  }
-  DescriptorMatrix fpfh(n, kFpfhColumns);
-  static_assert(sizeof(pcl::FPFHSignature33::histogram) == kFpfhColumns * sizeof(float));
-  for (Eigen::Index i = 0; i < n; ++i) {
-    std::memcpy(fpfh.row(i).data(), output[static_cast<std::size_t>(i)].histogram, sizeof(float) * kFpfhColumns);
-  }
+  const Neighbourhoods hoods = RadiusNeighbourhoods(*tree, with_normals.size(), params.SearchRadius(spacing));
+  DescriptorMatrix fpfh = FpfhFromNeighbourhoods(*pcl_cloud, hoods);
 
   auto sparse = std::make_shared<pcl::Indices>();
   for (Eigen::Index i = 0; i < n; ++i) {
     if (EmptyOrNan(fpfh, i)) sparse->push_back(static_cast<int>(i));
   }
-  if (!sparse->empty()) {
-    Estimator fallback;
-    fallback.setKSearch(std::min(params.fallback_k, static_cast<int>(n)));
-    fallback.setIndices(sparse);
-    run(fallback, output);
-    if (output.size() != sparse->size()) {
-      return MakeError(ErrorCode::kInternal, std::string(kStage) + ": PCL returned a wrong number of fallback rows");
-    }
-    for (std::size_t j = 0; j < sparse->size(); ++j) {
-      std::memcpy(fpfh.row((*sparse)[j]).data(), output[j].histogram, sizeof(float) * kFpfhColumns);
-      if (EmptyOrNan(fpfh, (*sparse)[j])) {
-        return std::unexpected(CoincidentNeighbours(kStage, static_cast<std::size_t>((*sparse)[j]), "FPFH"));
-      }
+  if (sparse->empty()) return fpfh;
+  // Points with no neighbour in the radius: PCL's estimator over their k nearest neighbours
+  // (whose SPFHs it then computes over k neighbours too).
+  using Estimator = pcl::FPFHEstimation<pcl::PointNormal, pcl::PointNormal, pcl::FPFHSignature33>;
+  Estimator fallback;
+  fallback.setInputCloud(pcl_cloud);
+  fallback.setInputNormals(pcl_cloud);
+  fallback.setSearchMethod(tree);
+  fallback.setKSearch(std::min(params.fallback_k, static_cast<int>(n)));
+  fallback.setIndices(sparse);
+  pcl::PointCloud<pcl::FPFHSignature33> output;
+  fallback.compute(output);
+  if (output.size() != sparse->size()) {
+    return MakeError(ErrorCode::kInternal, std::string(kStage) + ": PCL returned a wrong number of fallback rows");
+  }
+  for (std::size_t j = 0; j < sparse->size(); ++j) {
+    std::memcpy(fpfh.row((*sparse)[j]).data(), output[j].histogram, sizeof(float) * kFpfhColumns);
+    if (EmptyOrNan(fpfh, (*sparse)[j])) {
+      return std::unexpected(CoincidentNeighbours(kStage, static_cast<std::size_t>((*sparse)[j]), "FPFH"));
     }
   }
   return fpfh;
 }
 
-Result<DescriptorMatrix> ComputeRsd(const Cloud& with_normals, float spacing, const RsdParams& params) {
-  constexpr std::string_view kStage = "ComputeRsd";
-  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
-  if (Status s = CheckSurfaceInput(with_normals, spacing, true, kStage); !s) return std::unexpected(s.error());
+Result<DescriptorMatrix> ComputeFpfh(const Cloud& with_normals, float spacing, const FpfhParams& params) {
+  return Alone(with_normals, spacing, params, true, "ComputeFpfh", internal::FpfhOf);
+}
 
-  const PclCloud::Ptr pcl_cloud = internal::ToPcl(with_normals);
+Result<DescriptorMatrix> internal::RsdOf(const Cloud& with_normals, float spacing, const RsdParams& params,
+                                          SearchSpace& search) {
+  constexpr std::string_view kStage = "ComputeRsd";
+  const PclCloud::Ptr& pcl_cloud = search.cloud();
   // Sorted: pcl::computeRSD takes the first neighbour to be the query point.
-  const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, /*sorted=*/true);
+  const PclTree::Ptr& tree = search.tree(/*sorted=*/true);
   const double radius = params.SearchRadius(spacing);
   const double plane_radius = params.PlaneRadius(spacing);
   const int k = std::min(params.fallback_k, static_cast<int>(with_normals.size()));
@@ -486,6 +610,10 @@ Result<DescriptorMatrix> ComputeRsd(const Cloud& with_normals, float spacing, co
   }
   if (!rsd.allFinite()) return MakeError(ErrorCode::kInternal, std::string(kStage) + ": PCL returned non-finite radii");
   return rsd;
+}
+
+Result<DescriptorMatrix> ComputeRsd(const Cloud& with_normals, float spacing, const RsdParams& params) {
+  return Alone(with_normals, spacing, params, true, "ComputeRsd", internal::RsdOf);
 }
 
 }  // namespace gsh

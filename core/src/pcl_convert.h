@@ -148,12 +148,17 @@ struct ObjectGeometry {
   double radius = 0.0;
 };
 
-inline Result<ObjectGeometry> CheckObjectCloud(const Cloud& cloud, bool need_normals, std::string_view stage,
-                                               float min_radius_to_coordinate) {
-  const auto max_abs = CheckCloud(cloud, kMinStagePoints, need_normals, stage);
-  if (!max_abs) return std::unexpected(max_abs.error());
+// CheckObjectCloud's degeneracy checks alone, for a subset of a cloud that passed all of them
+// (a subset keeps finiteness and magnitude, not its geometry).
+inline Result<ObjectGeometry> CheckObjectGeometry(const Cloud& cloud, std::string_view stage,
+                                                  float min_radius_to_coordinate) {
+  if (cloud.size() < kMinStagePoints) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + std::to_string(cloud.size()) +
+                                                         " points, at least " + std::to_string(kMinStagePoints) +
+                                                         " needed");
+  }
   ObjectGeometry out;
-  out.max_abs = *max_abs;
+  for (const auto& p : cloud.points) out.max_abs = std::max(out.max_abs, p.cwiseAbs().maxCoeff());
   for (const auto& p : cloud.points) out.centroid += p.cast<double>();
   out.centroid /= static_cast<double>(cloud.size());
   for (const auto& p : cloud.points) out.radius = std::max(out.radius, (p.cast<double>() - out.centroid).norm());
@@ -169,6 +174,13 @@ inline Result<ObjectGeometry> CheckObjectCloud(const Cloud& cloud, bool need_nor
   }
   if (auto line = CheckNotCollinear(cloud, stage); !line) return std::unexpected(line.error());
   return out;
+}
+
+inline Result<ObjectGeometry> CheckObjectCloud(const Cloud& cloud, bool need_normals, std::string_view stage,
+                                               float min_radius_to_coordinate) {
+  const auto max_abs = CheckCloud(cloud, kMinStagePoints, need_normals, stage);
+  if (!max_abs) return std::unexpected(max_abs.error());
+  return CheckObjectGeometry(cloud, stage, min_radius_to_coordinate);
 }
 
 // Whether the cloud has more than `count` distinct points, stopping at the (count + 1)-th: O(n x
@@ -215,5 +227,43 @@ inline std::size_t CountDistinct(const Cloud& cloud) {
   for (std::size_t i = 0; i < cloud.size(); ++i) distinct += first[i] == static_cast<int>(i) ? 1 : 0;
   return distinct;
 }
+
+// One PCL cloud and one kd-tree over a request's points, built once and shared by the stages
+// that search them (spacing, normals, FPFH or RSD, GP3), so that a request converts and indexes
+// its points once. The tree indexes positions only: normals written later (SetNormals) leave it
+// valid. Not thread-safe (one request, one thread).
+class SearchSpace {
+ public:
+  explicit SearchSpace(const Cloud& cloud)
+      : cloud_(ToPcl(cloud)), first_(FirstOccurrence(cloud)) {
+    tree_ = MakeTree(cloud_, sorted_);
+    for (std::size_t i = 0; i < first_.size(); ++i) duplicates_ += first_[i] == static_cast<int>(i) ? 0 : 1;
+  }
+
+  std::size_t size() const { return cloud_->size(); }
+  const PclCloud::Ptr& cloud() const { return cloud_; }
+  // sorted = neighbours nearest first (RSD, GP3 and the spacing rely on it); unsorted is what
+  // PCL's normal and FPFH estimators use by default, and the same tree answers both.
+  const PclTree::Ptr& tree(bool sorted) {
+    if (sorted != sorted_) tree_->setSortedResults(sorted_ = sorted);
+    return tree_;
+  }
+  // For each point, the lowest index of a point at exactly the same place (FirstOccurrence).
+  const std::vector<int>& first() const { return first_; }
+  bool HasDuplicates() const { return duplicates_ > 0; }
+
+  void SetNormals(const std::vector<Eigen::Vector3f>& normals) {
+    for (std::size_t i = 0; i < cloud_->size() && i < normals.size(); ++i) {
+      (*cloud_)[i].getNormalVector3fMap() = normals[i];
+    }
+  }
+
+ private:
+  PclCloud::Ptr cloud_;
+  std::vector<int> first_;
+  std::size_t duplicates_ = 0;
+  bool sorted_ = true;
+  PclTree::Ptr tree_;
+};
 
 }  // namespace gsh::internal

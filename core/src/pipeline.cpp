@@ -5,9 +5,11 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <string>
 #include <string_view>
 
+#include "checked_stages.h"
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -49,8 +51,10 @@ class StageRunner {
   const StopCheck& stop_;
 };
 
-// Once, at the entry, before any work: the same refusal whatever the descriptor.
-Status CheckInputCloud(const Cloud& cloud) {
+// Once, at the entry, before any work: the same refusal whatever the descriptor. The only pass
+// over the request's points that checks finiteness and magnitude; the stages after it trust it
+// (checked_stages.h).
+Result<internal::ObjectGeometry> CheckInputCloud(const Cloud& cloud) {
   if (cloud.empty()) return MakeError(ErrorCode::kInvalidArgument, "the cloud is empty");
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!cloud.points[i].allFinite()) {
@@ -58,9 +62,7 @@ Status CheckInputCloud(const Cloud& cloud) {
                        "point " + std::to_string(i) + " has a non-finite coordinate (NaN or Inf)");
     }
   }
-  auto geometry = internal::CheckObjectCloud(cloud, false, "", kMinRadiusToCoordinate);
-  if (!geometry) return std::unexpected(geometry.error());
-  return {};
+  return internal::CheckObjectCloud(cloud, false, "", kMinRadiusToCoordinate);
 }
 
 Descriptor Vector(DescriptorKind kind, std::vector<float> values) {
@@ -72,38 +74,76 @@ Descriptor Vector(DescriptorKind kind, std::vector<float> values) {
   return d;
 }
 
-// The shared prefix of every descriptor: point budget, then (when `normals`) spacing and normals.
+// The shared prefix of every descriptor: the input checked, the point budget, then (when
+// `normals`) spacing and normals over one search space that the later stages share.
 struct Prepared {
   Cloud cloud;  // with normals when asked for
   float spacing = 0.0f;
+  internal::ObjectGeometry geometry;              // of `cloud`, checked once
+  std::optional<internal::SearchSpace> search;    // over `cloud` (with its normals), when asked for
 };
 
 Result<Prepared> Prepare(const Cloud& cloud, const PipelineParams& params, bool normals, StageRunner& run,
                          PipelineDiagnostics& diag) {
-  if (auto ok = CheckInputCloud(cloud); !ok) return std::unexpected(ok.error());
+  // Parameters once per request (the bundle loader has checked them too); the stages below do
+  // not validate their own.
+  if (auto ok = ValidatePipelineParams(params); !ok) return std::unexpected(ok.error());
+  const auto input = CheckInputCloud(cloud);
+  if (!input) return std::unexpected(input.error());
   diag.points_in = cloud.size();
   // kObjectExtent: the scale comes from the whole cloud, and the budget thins it to that scale,
   // so every descriptor sees the same density whatever the sensor or sampling gave.
   const bool extent = params.spacing.scale == LocalScale::kObjectExtent;
-  Result<float> spacing = 0.0f;
+  Prepared out;
   if (extent) {
-    spacing = run.Run("spacing", [&] { return EstimateLocalScale(cloud, params.spacing); });
+    auto spacing = run.Run("spacing", [&] { return internal::ObjectScaleOf(cloud, input->max_abs, params.spacing); });
     if (!spacing) return std::unexpected(spacing.error());
-    diag.spacing = *spacing;
+    out.spacing = diag.spacing = *spacing;
   }
-  const float min_distance = extent ? params.spacing.resample_factor * *spacing : 0.0f;
-  auto budgeted = run.Run("budget", [&] { return ReduceToBudget(cloud, params.budget, min_distance, run.stop()); });
+  const float min_distance = extent ? params.spacing.resample_factor * out.spacing : 0.0f;
+  auto budgeted = run.Run("budget", [&]() -> Result<Cloud> {
+    auto kept = ReduceToBudget(cloud, params.budget, min_distance, run.stop());
+    if (!kept) return kept;
+    // A subset keeps the input's finiteness and magnitude, not its geometry.
+    auto geometry = internal::CheckObjectGeometry(*kept, "", kMinRadiusToCoordinate);
+    if (!geometry) return std::unexpected(geometry.error());
+    out.geometry = *geometry;
+    return kept;
+  });
   if (!budgeted) return std::unexpected(budgeted.error());
   diag.points_used = budgeted->size();
-  if (!normals) return Prepared{std::move(*budgeted), *spacing};
-  if (!extent) {
-    spacing = run.Run("spacing", [&] { return EstimatePointSpacing(*budgeted, params.spacing); });
-    if (!spacing) return std::unexpected(spacing.error());
-    diag.spacing = *spacing;
+  out.cloud = std::move(*budgeted);
+  if (!normals) return out;
+  // One PCL cloud and kd-tree for the rest of the request.
+  if (auto indexed = run.Run("index", [&]() -> Status {
+        out.search.emplace(out.cloud);
+        return {};
+      });
+      !indexed) {
+    return std::unexpected(indexed.error());
   }
-  auto with_normals = run.Run("normals", [&] { return EstimateNormals(*budgeted, *spacing, params.normals); });
+  if (!extent) {
+    auto spacing = run.Run("spacing", [&] {
+      return internal::PointSpacingOf(out.cloud, out.geometry.max_abs, params.spacing, &*out.search);
+    });
+    if (!spacing) return std::unexpected(spacing.error());
+    out.spacing = diag.spacing = *spacing;
+  }
+  auto with_normals =
+      run.Run("normals", [&] { return internal::NormalsOf(out.cloud, out.spacing, params.normals, *out.search); });
   if (!with_normals) return std::unexpected(with_normals.error());
-  return Prepared{std::move(*with_normals), *spacing};
+  out.cloud = std::move(*with_normals);
+  out.search->SetNormals(out.cloud.normals);
+  return out;
+}
+
+// FPFH or RSD, on the prepared cloud and its search space.
+Result<DescriptorMatrix> LocalDescriptors(Prepared& prepared, const PipelineParams& params, StageRunner& run) {
+  return run.Run("local_features", [&] {
+    return params.local_feature == LocalFeature::kFpfh
+               ? internal::FpfhOf(prepared.cloud, prepared.spacing, params.fpfh, *prepared.search)
+               : internal::RsdOf(prepared.cloud, prepared.spacing, params.rsd, *prepared.search);
+  });
 }
 
 // The median Euclidean edge length of the surface graph (its lengths are always set here).
@@ -251,10 +291,7 @@ Result<LocalFeatures> ComputeLocalFeatures(const Cloud& cloud, const PipelinePar
   StageRunner run(diag, stop);
   auto prepared = Prepare(cloud, params, true, run, diag);
   if (!prepared) return std::unexpected(prepared.error());
-  auto descriptors = run.Run("local_features", [&] {
-    return params.local_feature == LocalFeature::kFpfh ? ComputeFpfh(prepared->cloud, prepared->spacing, params.fpfh)
-                                                       : ComputeRsd(prepared->cloud, prepared->spacing, params.rsd);
-  });
+  auto descriptors = LocalDescriptors(*prepared, params, run);
   if (!descriptors) return std::unexpected(descriptors.error());
   return LocalFeatures{std::move(prepared->cloud), prepared->spacing, std::move(*descriptors)};
 }
@@ -271,38 +308,38 @@ Result<PreparedCloud> PrepareCloud(const Cloud& cloud, std::span<const Descripto
   StageRunner run(diag, stop);
   auto prepared = Prepare(cloud, params, normals, run, diag);
   if (!prepared) return std::unexpected(prepared.error());
-  out.cloud = std::move(prepared->cloud);
   out.spacing = prepared->spacing;
   out.has_local_features = local;
   out.has_surface = wants(DescriptorKind::kGsh);
   if (local) {
-    auto descriptors = run.Run("local_features", [&] {
-      return params.local_feature == LocalFeature::kFpfh ? ComputeFpfh(out.cloud, out.spacing, params.fpfh)
-                                                         : ComputeRsd(out.cloud, out.spacing, params.rsd);
-    });
+    auto descriptors = LocalDescriptors(*prepared, params, run);
     if (!descriptors) return std::unexpected(descriptors.error());
     out.local_features = std::move(*descriptors);
   }
+  const Cloud& points = prepared->cloud;
   if (out.has_surface) {
-    auto triangulation = run.Run("triangulate", [&] { return Triangulate(out.cloud, out.spacing, params.surface); });
+    auto triangulation = run.Run("triangulate", [&] {
+      return internal::TriangulateOn(points, prepared->spacing, params.surface, *prepared->search);
+    });
     if (!triangulation) return std::unexpected(triangulation.error());
     auto surface = run.Run("surface_graph", [&] {
-      return BuildSurfaceGraph(out.cloud, triangulation->triangles, params.graph);
+      return internal::SurfaceGraphOf(points, triangulation->triangles, params.graph);
     });
     if (!surface) return std::unexpected(surface.error());
     diag.surface = surface->diagnostics;
     out.surface = std::move(*surface);
   }
   if (wants(DescriptorKind::kVfh)) {
-    auto vfh = run.Run("vfh", [&] { return ComputeVfh(out.cloud, params.vfh); });
+    auto vfh = run.Run("vfh", [&] { return internal::VfhOf(points, prepared->geometry, params.vfh); });
     if (!vfh) return std::unexpected(vfh.error());
     out.vfh = std::move(*vfh);
   }
   if (wants(DescriptorKind::kEsf)) {
-    auto esf = run.Run("esf", [&] { return ComputeEsf(out.cloud, params.esf); });
+    auto esf = run.Run("esf", [&] { return internal::EsfOf(points, prepared->geometry, params.esf); });
     if (!esf) return std::unexpected(esf.error());
     out.esf = std::move(*esf);
   }
+  out.cloud = std::move(prepared->cloud);
   return out;
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -11,6 +12,7 @@
 
 #include <pcl/surface/gp3.h>
 
+#include "checked_stages.h"
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -218,30 +220,41 @@ Status ValidateParams(const SurfaceParams& params) {
   return {};
 }
 
-Result<Triangulation> Triangulate(const Cloud& with_normals, float spacing, const SurfaceParams& params) {
-  constexpr std::string_view kStage = "Triangulate";
-  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
-  const Result<float> max_abs = internal::CheckCloud(with_normals, kMinStagePoints, true, kStage);
-  if (!max_abs) return std::unexpected(max_abs.error());
-  if (Status s = internal::CheckSpacing(spacing, *max_abs, kStage); !s) return std::unexpected(s.error());
-  if (Status s = internal::CheckNotCollinear(with_normals, kStage); !s) return std::unexpected(s.error());
+namespace {
 
-  const std::vector<int> first = internal::FirstOccurrence(with_normals);
+// GP3 on a tree it is given, built on its input already: PCL's MeshConstruction otherwise
+// re-indexes the input on every reconstruct().
+class SharedTreeGp3 : public pcl::GreedyProjectionTriangulation<pcl::PointNormal> {
+ public:
+  SharedTreeGp3() { check_tree_ = false; }
+};
+
+}  // namespace
+
+Result<Triangulation> internal::TriangulateOn(const Cloud& with_normals, float spacing, const SurfaceParams& params,
+                                              SearchSpace& search) {
+  constexpr std::string_view kStage = "Triangulate";
+  // GP3 needs distinct points ("my nearest neighbour is me"): duplicates are left out, and the
+  // shared tree serves only when there are none.
+  const bool shared = search.size() == with_normals.size() && !search.HasDuplicates();
+  const std::vector<int> own_first = shared ? std::vector<int>() : FirstOccurrence(with_normals);
+  const std::vector<int>& first = shared ? search.first() : own_first;
   std::vector<int> kept;  // GP3 vertex -> cloud index
   Cloud distinct;
   for (std::size_t i = 0; i < with_normals.size(); ++i) {
     if (first[i] != static_cast<int>(i)) continue;
     kept.push_back(static_cast<int>(i));
+    if (shared) continue;
     distinct.points.push_back(with_normals.points[i]);
     distinct.normals.push_back(with_normals.normals[i]);
   }
   Triangulation out;
   out.duplicate_points = static_cast<int>(with_normals.size() - kept.size());
 
-  const internal::PclCloud::Ptr pcl_cloud = internal::ToPcl(distinct);
-  // Sorted: GP3 reads its nearest neighbour at position 1 and the farthest at the end.
-  const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, /*sorted=*/true);
-  pcl::GreedyProjectionTriangulation<pcl::PointNormal> gp3;
+  std::optional<SearchSpace> own;
+  if (!shared) own.emplace(distinct);
+  SearchSpace& space = shared ? search : *own;
+  SharedTreeGp3 gp3;
   gp3.setSearchRadius(params.SearchRadius(spacing));
   gp3.setMu(params.mu);
   gp3.setMaximumNearestNeighbors(params.max_nearest_neighbors);
@@ -249,8 +262,9 @@ Result<Triangulation> Triangulate(const Cloud& with_normals, float spacing, cons
   gp3.setMinimumAngle(params.min_angle_deg * kDegToRad);
   gp3.setMaximumAngle(params.max_angle_deg * kDegToRad);
   gp3.setNormalConsistency(params.normal_consistency);
-  gp3.setInputCloud(pcl_cloud);
-  gp3.setSearchMethod(tree);
+  gp3.setInputCloud(space.cloud());
+  // Sorted: GP3 reads its nearest neighbour at position 1 and the farthest at the end.
+  gp3.setSearchMethod(space.tree(/*sorted=*/true));
   std::vector<pcl::Vertices> polygons;
   gp3.reconstruct(polygons);
 
@@ -266,12 +280,28 @@ Result<Triangulation> Triangulate(const Cloud& with_normals, float spacing, cons
   return out;
 }
 
+Result<Triangulation> Triangulate(const Cloud& with_normals, float spacing, const SurfaceParams& params) {
+  constexpr std::string_view kStage = "Triangulate";
+  if (Status s = ValidateParams(params); !s) return std::unexpected(s.error());
+  const Result<float> max_abs = internal::CheckCloud(with_normals, kMinStagePoints, true, kStage);
+  if (!max_abs) return std::unexpected(max_abs.error());
+  if (Status s = internal::CheckSpacing(spacing, *max_abs, kStage); !s) return std::unexpected(s.error());
+  if (Status s = internal::CheckNotCollinear(with_normals, kStage); !s) return std::unexpected(s.error());
+  internal::SearchSpace search(with_normals);
+  return internal::TriangulateOn(with_normals, spacing, params, search);
+}
+
 Result<ConnectedSurface> BuildSurfaceGraph(const Cloud& cloud, std::span<const std::array<int, 3>> triangles,
                                            const SurfaceGraphParams& params) {
-  constexpr std::string_view kStage = "BuildSurfaceGraph";
-  if (const Result<float> checked = internal::CheckCloud(cloud, 1, false, kStage); !checked) {
+  if (const Result<float> checked = internal::CheckCloud(cloud, 1, false, "BuildSurfaceGraph"); !checked) {
     return std::unexpected(checked.error());
   }
+  return internal::SurfaceGraphOf(cloud, triangles, params);
+}
+
+Result<ConnectedSurface> internal::SurfaceGraphOf(const Cloud& cloud, std::span<const std::array<int, 3>> triangles,
+                                                  const SurfaceGraphParams& params) {
+  constexpr std::string_view kStage = "BuildSurfaceGraph";
   const int n = static_cast<int>(cloud.size());
   std::vector<std::pair<int, int>> edges;
   edges.reserve(3 * triangles.size());

@@ -404,29 +404,41 @@ TEST(ComputeFpfh, RejectsDegenerateInput) {
   ExpectError(ComputeFpfh(clump, s), ErrorCode::kFailedPrecondition);
 }
 
-// ComputeFpfh is pcl::FPFHEstimation with nothing lost in conversion: the same numbers as a
-// direct call (PointXYZ + Normal, PCL's own default search) with the same radius.
+// ComputeFpfh is pcl::FPFHEstimation's arithmetic over one radius search per point (PCL does
+// two), with nothing lost in conversion: the same numbers, to the bit, as a direct call
+// (PointXYZ + Normal, PCL's own default search) with the same radius.
 TEST(ComputeFpfh, MatchesPclCalledDirectly) {
 #ifdef GSH_HAVE_PCL_HEADERS
-  const Features f = Compute(PointsOnly(test::MakeTorus(kPoints)));
-  auto points = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
-  auto normals = std::make_shared<pcl::PointCloud<pcl::Normal>>();
-  for (std::size_t i = 0; i < f.with_normals.size(); ++i) {
-    const auto& p = f.with_normals.points[i];
-    const auto& n = f.with_normals.normals[i];
-    points->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
-    normals->push_back(pcl::Normal(n.x(), n.y(), n.z()));
-  }
-  pcl::FPFHEstimation<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> estimator;
-  estimator.setInputCloud(points);
-  estimator.setInputNormals(normals);
-  estimator.setRadiusSearch(FpfhParams{}.SearchRadius(f.spacing));
-  pcl::PointCloud<pcl::FPFHSignature33> reference;
-  estimator.compute(reference);
-  ASSERT_EQ(reference.size(), static_cast<std::size_t>(f.fpfh.rows()));
-  for (std::size_t i = 0; i < reference.size(); ++i) {
-    for (int c = 0; c < kFpfhColumns; ++c) {
-      ASSERT_EQ(f.fpfh(static_cast<Eigen::Index>(i), c), reference[i].histogram[c]) << "row " << i << " bin " << c;
+  // The box's flat faces and the plane have many pairs whose two angles tie (both normals
+  // perpendicular to the line between them): the case where ComputeFpfh computes both orders.
+  const std::pair<const char*, Cloud> shapes[] = {
+      {"torus", test::MakeTorus(kPoints)},
+      {"box", test::MakeBoxSurface(kPoints)},
+      {"plane", test::MakePlanePatch(kPoints)},
+      {"ellipsoid view", test::MakeEllipsoidView(kPoints)},
+  };
+  for (const auto& [name, shape] : shapes) {
+    SCOPED_TRACE(name);
+    const Features f = Compute(PointsOnly(shape));
+    auto points = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+    auto normals = std::make_shared<pcl::PointCloud<pcl::Normal>>();
+    for (std::size_t i = 0; i < f.with_normals.size(); ++i) {
+      const auto& p = f.with_normals.points[i];
+      const auto& n = f.with_normals.normals[i];
+      points->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+      normals->push_back(pcl::Normal(n.x(), n.y(), n.z()));
+    }
+    pcl::FPFHEstimation<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> estimator;
+    estimator.setInputCloud(points);
+    estimator.setInputNormals(normals);
+    estimator.setRadiusSearch(FpfhParams{}.SearchRadius(f.spacing));
+    pcl::PointCloud<pcl::FPFHSignature33> reference;
+    estimator.compute(reference);
+    ASSERT_EQ(reference.size(), static_cast<std::size_t>(f.fpfh.rows()));
+    for (std::size_t i = 0; i < reference.size(); ++i) {
+      for (int c = 0; c < kFpfhColumns; ++c) {
+        ASSERT_EQ(f.fpfh(static_cast<Eigen::Index>(i), c), reference[i].histogram[c]) << "row " << i << " bin " << c;
+      }
     }
   }
 #else

@@ -65,7 +65,7 @@ TEST_F(PipelineTest, GshShapeAndRowSums) {
   EXPECT_GT(d.diagnostics.surface.triangles, 200);
   std::vector<std::string> stages;
   for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
-  EXPECT_EQ(stages, (std::vector<std::string>{"spacing", "budget", "normals", "local_features", "triangulate",
+  EXPECT_EQ(stages, (std::vector<std::string>{"spacing", "budget", "index", "normals", "local_features", "triangulate",
                                               "surface_graph", "assign", "geodesics", "gsh"}));
 
   // The point-spacing scale (bundles made before) keeps every point and measures the spacing
@@ -83,7 +83,7 @@ TEST_F(PipelineTest, GshShapeAndRowSums) {
   }
   stages.clear();
   for (const auto& s : old.diagnostics.stages) stages.push_back(s.stage);
-  EXPECT_EQ(stages, (std::vector<std::string>{"budget", "spacing", "normals", "local_features", "triangulate",
+  EXPECT_EQ(stages, (std::vector<std::string>{"budget", "index", "spacing", "normals", "local_features", "triangulate",
                                               "surface_graph", "assign", "geodesics", "gsh"}));
 }
 
@@ -295,6 +295,54 @@ TEST_F(PipelineTest, DescribingAKindThePreparationSkippedIsAnError) {
   auto none = PrepareCloud(MakeSphere(800), std::span<const DescriptorKind>{});
   ASSERT_FALSE(none);
   EXPECT_EQ(none.error().code, ErrorCode::kInvalidArgument);
+}
+
+// The pipeline checks a request's cloud once and shares one kd-tree between its stages
+// (core/src/checked_stages.h); the public stage functions check their own input and index it
+// themselves. Both must give the same numbers, to the bit: with the object-extent scale
+// (thinned, distinct points: the shared tree serves GP3 too) and with the point-spacing scale
+// on a cloud with duplicated points (where the spacing and GP3 take the distinct points apart).
+TEST(PipelineStagesTest, OneSharedSearchGivesWhatTheStagesGiveAlone) {
+  Cloud with_duplicates = MakeTorus(1500);
+  for (int i = 0; i < 40; ++i) with_duplicates.points.push_back(with_duplicates.points[static_cast<std::size_t>(7 * i)]);
+  with_duplicates.normals.clear();
+  PipelineParams legacy;
+  legacy.spacing.scale = LocalScale::kPointSpacing;
+  legacy.gsh.range = GshDistanceRange::kDiameter;
+  const std::pair<Cloud, PipelineParams> cases[] = {{MakeEllipsoidView(3000), PipelineParams{}},
+                                                    {with_duplicates, legacy}};
+  for (const auto& [input, params] : cases) {
+    SCOPED_TRACE(params.spacing.scale == LocalScale::kObjectExtent ? "object extent" : "point spacing");
+    const DescriptorKind kinds[] = {DescriptorKind::kGsh, DescriptorKind::kVfh, DescriptorKind::kEsf};
+    auto prepared = PrepareCloud(input, kinds, params);
+    ASSERT_TRUE(prepared) << prepared.error().message;
+
+    // The same stages, each called alone.
+    const bool extent = params.spacing.scale == LocalScale::kObjectExtent;
+    float spacing = extent ? *EstimateLocalScale(input, params.spacing) : 0.0f;
+    auto budgeted = ReduceToBudget(input, params.budget, extent ? params.spacing.resample_factor * spacing : 0.0f);
+    ASSERT_TRUE(budgeted) << budgeted.error().message;
+    if (!extent) spacing = *EstimatePointSpacing(*budgeted, params.spacing);
+    EXPECT_EQ(prepared->spacing, spacing);
+    auto normals = EstimateNormals(*budgeted, spacing, params.normals);
+    ASSERT_TRUE(normals) << normals.error().message;
+    ASSERT_EQ(prepared->cloud.points, normals->points);
+    ASSERT_EQ(prepared->cloud.normals, normals->normals);
+    auto fpfh = ComputeFpfh(*normals, spacing, params.fpfh);
+    ASSERT_TRUE(fpfh) << fpfh.error().message;
+    EXPECT_TRUE(prepared->local_features == *fpfh);
+    auto triangles = Triangulate(*normals, spacing, params.surface);
+    ASSERT_TRUE(triangles) << triangles.error().message;
+    EXPECT_EQ(triangles->duplicate_points, extent ? 0 : 40);
+    auto surface = BuildSurfaceGraph(*normals, triangles->triangles, params.graph);
+    ASSERT_TRUE(surface) << surface.error().message;
+    EXPECT_EQ(prepared->surface.graph.offsets, surface->graph.offsets);
+    EXPECT_EQ(prepared->surface.graph.neighbors, surface->graph.neighbors);
+    EXPECT_EQ(prepared->surface.graph.lengths, surface->graph.lengths);
+    EXPECT_EQ(prepared->diagnostics.surface.triangles, static_cast<int>(triangles->triangles.size()));
+    EXPECT_EQ(prepared->vfh, *ComputeVfh(*normals, params.vfh));
+    EXPECT_EQ(prepared->esf, *ComputeEsf(*normals, params.esf));
+  }
 }
 
 TEST(PipelineParamsTest, DefaultsValidateAndBadValuesDoNot) {

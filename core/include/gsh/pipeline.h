@@ -52,7 +52,7 @@ struct PipelineParams {
 Status ValidatePipelineParams(const PipelineParams& params);
 
 struct StageTime {
-  std::string stage;  // "budget", "spacing", "normals", "local_features", "assign", "triangulate",
+  std::string stage;  // "budget", "spacing", "index", "normals", "local_features", "assign", "triangulate",
                       // "surface_graph", "geodesics", "gsh", "bow", "vfh", "esf", "gfpfh"
   double milliseconds = 0.0;
 };
