@@ -74,7 +74,8 @@ inline Result<float> CheckCloud(const Cloud& cloud, std::size_t min_points, bool
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3f& p = cloud.points[i];
     if (!p.allFinite()) {
-      return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "point " + std::to_string(i) + " is not finite");
+      return MakeError(ErrorCode::kInvalidArgument, Prefix(stage) + "point " + std::to_string(i) +
+                                                        " has a non-finite coordinate (NaN or Inf)");
     }
     max_abs = std::max(max_abs, p.cwiseAbs().maxCoeff());
   }

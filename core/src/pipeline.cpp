@@ -55,13 +55,6 @@ class StageRunner {
 // over the request's points that checks finiteness and magnitude; the stages after it trust it
 // (checked_stages.h).
 Result<internal::ObjectGeometry> CheckInputCloud(const Cloud& cloud) {
-  if (cloud.empty()) return MakeError(ErrorCode::kInvalidArgument, "the cloud is empty");
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (!cloud.points[i].allFinite()) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "point " + std::to_string(i) + " has a non-finite coordinate (NaN or Inf)");
-    }
-  }
   return internal::CheckObjectCloud(cloud, false, "", kMinRadiusToCoordinate);
 }
 
