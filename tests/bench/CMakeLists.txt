@@ -5,7 +5,7 @@ find_package(benchmark REQUIRED)
 file(GLOB GSH_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
 list(FILTER GSH_BENCH_SOURCES EXCLUDE REGEX "/(service|hostile)_bench\\.cpp$")
 if(GSH_BENCH_SOURCES)
-  add_executable(gsh_bench ${GSH_BENCH_SOURCES})
+  add_executable(gsh_bench ${GSH_BENCH_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/allocation_counter.cpp)
   target_include_directories(gsh_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
   target_link_libraries(gsh_bench PRIVATE gsh_core gsh::pcl_core benchmark::benchmark benchmark::benchmark_main)
   gsh_target_warnings(gsh_bench)
@@ -14,7 +14,8 @@ endif()
 # gsh_service_bench: in-process classification vs loopback gRPC to a gsh-server it starts, and
 # throughput with 1 vs 2 server workers. Needs the server target.
 if(TARGET gsh-server AND TARGET gsh_client)
-  add_executable(gsh_service_bench ${CMAKE_CURRENT_SOURCE_DIR}/service_bench.cpp)
+  add_executable(gsh_service_bench ${CMAKE_CURRENT_SOURCE_DIR}/service_bench.cpp
+                                   ${CMAKE_CURRENT_SOURCE_DIR}/allocation_counter.cpp)
   target_include_directories(gsh_service_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
   target_link_libraries(gsh_service_bench PRIVATE gsh_client gsh_runtime gsh_io benchmark::benchmark)
   target_compile_definitions(gsh_service_bench PRIVATE

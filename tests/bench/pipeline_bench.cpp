@@ -12,7 +12,9 @@
 #include <pcl/surface/gp3.h>
 
 #include <cmath>
+#include <cstdint>
 
+#include "allocation_counter.h"
 #include "gsh/pipeline.h"
 #include "support/synthetic_codebook.h"
 #include "support/synthetic_shapes.h"
@@ -66,13 +68,33 @@ void BM_GshPipelineExtentScale(benchmark::State& state) {
   params.types = {.neighbours = static_cast<int>(state.range(1)), .sharpness = 2.0f};
   const Codebook& codebook = BenchCodebook();
   for (auto _ : state) {
+    const std::uint64_t before = bench::Allocations();
     auto d = ComputeDescriptor(cloud, DescriptorKind::kGsh, &codebook, params);
+    if (bench::Counting()) state.counters["allocations"] = static_cast<double>(bench::Allocations() - before);
     if (!d) return state.SkipWithError(d.error().message.c_str());
     benchmark::DoNotOptimize(d->values.data());
     state.counters["points_used"] = static_cast<double>(d->diagnostics.points_used);
   }
 }
 BENCHMARK(BM_GshPipelineExtentScale)->ArgsProduct({{2000, 10000}, {1, 3}})->Unit(benchmark::kMillisecond);
+
+// The ESF path at the defaults of new models (the default bundle's other descriptor, and the
+// model before it): time and heap allocations per call (malloc, calloc, realloc and the aligned
+// forms; allocation_counter.h).
+void BM_EsfPipeline(benchmark::State& state) {
+  const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
+  PipelineParams params;
+  params.budget.max_points = 0;
+  for (auto _ : state) {
+    const std::uint64_t before = bench::Allocations();
+    auto d = ComputeDescriptor(cloud, DescriptorKind::kEsf, nullptr, params);
+    if (bench::Counting()) state.counters["allocations"] = static_cast<double>(bench::Allocations() - before);
+    if (!d) return state.SkipWithError(d.error().message.c_str());
+    benchmark::DoNotOptimize(d->values.data());
+    state.counters["points_used"] = static_cast<double>(d->diagnostics.points_used);
+  }
+}
+BENCHMARK(BM_EsfPipeline)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
 
 void BM_PclReferenceStages(benchmark::State& state) {
   const Cloud cloud = BenchView(static_cast<int>(state.range(0)));

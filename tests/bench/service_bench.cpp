@@ -3,7 +3,8 @@
 // models/default.gshm (free loopback ports) and classifies one 2000-point cloud: a psb-dev mesh
 // sampled with a fixed seed, or a synthetic torus when the shared data is missing.
 //
-//   BM_InProcessClassify       gsh::ClassifyCloud(bundle, cloud), sequential
+//   BM_InProcessClassify       gsh::ClassifyCloud(bundle, cloud), sequential; counters: ms and
+//                              heap allocations per call
 //   BM_LoopbackClassify        ClassifyCloud RPCs, sequential, server --workers 1;
 //                              counters: in-process ms, overhead ms and ratio
 //   BM_Throughput/workers:W    4 concurrent callers x 40 calls per iteration, server --workers W;
@@ -11,11 +12,13 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cstdint>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <string>
 
+#include "allocation_counter.h"
 #include "e2e/process.h"
 #include "gsh/bundle.h"
 #include "gsh/classifier.h"
@@ -91,15 +94,22 @@ void BM_InProcessClassify(benchmark::State& state) {
   const Cloud& cloud = BenchCloud();
   const ModelBundle& bundle = Bundle();
   double total_ms = 0.0;
+  std::uint64_t allocations = 0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
+    const std::uint64_t before = bench::Allocations();
     auto result = ClassifyCloud(bundle, cloud);
+    allocations += bench::Allocations() - before;
     total_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     if (!result) return state.SkipWithError(result.error().message.c_str());
     benchmark::DoNotOptimize(result->probabilities.data());
   }
   in_process_ms = total_ms / static_cast<double>(state.iterations());
   state.counters["ms_per_call"] = in_process_ms;
+  // Heap allocations per ClassifyCloud (allocation_counter.h), the default model's whole path.
+  if (bench::Counting()) {
+    state.counters["allocations"] = static_cast<double>(allocations) / static_cast<double>(state.iterations());
+  }
 }
 BENCHMARK(BM_InProcessClassify)->Unit(benchmark::kMillisecond)->MinTime(5.0)->UseRealTime();
 
