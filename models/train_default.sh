@@ -10,4 +10,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${GSH_PSB_DEV:-../shared/data/psb-dev}"
 exec build/release/models/gsh-train --data "$data" --out models/default.gshm \
-  --descriptor gsh,esf --with-codebook --types 7 --bins 10 --views both --points 2048 --seed 1 "$@"
+  --descriptor gsh,esf --with-codebook --types 7 --bins 10 --views both --points 2048 --view-noise 0.02 --seed 1 "$@"

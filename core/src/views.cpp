@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <memory>
 #include <numbers>
+#include <random>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -226,11 +227,27 @@ Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vec
 }
 
 Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params) {
+  if (!(params.depth_noise >= 0.0f && params.depth_noise <= 0.2f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: depth_noise " + G(params.depth_noise) +
+                                                      " is not in [0, 0.2] (a fraction of the object's extent)");
+  }
   auto camera = CameraPosition(complete, viewpoint, params);
   if (!camera) return std::unexpected(camera.error());
   auto visible = HiddenPointRemoval(complete, *camera, params.hpr);
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
+  if (params.depth_noise > 0.0f) {
+    auto extent = EstimateObjectExtent(complete);
+    if (!extent) return std::unexpected(extent.error());
+    std::mt19937_64 rng(params.noise_seed);
+    std::normal_distribution<double> offset(0.0, static_cast<double>(params.depth_noise) * *extent);
+    for (Eigen::Vector3f& p : view.points) {
+      const Eigen::Vector3d ray = (p - *camera).cast<double>();
+      const double length = ray.norm();
+      if (length > 0.0) p = (p.cast<double>() + offset(rng) * ray / length).cast<float>();
+    }
+    view.normals.clear();
+  }
   if (params.sensor_frame) {
     for (Eigen::Vector3f& p : view.points) p -= *camera;
   }

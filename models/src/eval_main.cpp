@@ -43,6 +43,7 @@ struct Args {
   int threads = 0, repeats = 3;
   std::uint64_t seed = 1;
   gsh::PipelineFlags pipeline;
+  float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
 };
 
 int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
@@ -104,6 +105,7 @@ int EvaluateModel(const Args& args) {
   gsh::TrainOptions flag_options;  // only --point-files applies to a bundle's evaluation
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, flag_options); !ok) return Fail(ok.error().message);
   options.point_files = flag_options.point_files;
+  options.view_params.depth_noise = args.test_view_noise;
   gsh::ProgressLine progress;
   auto predictions = gsh::EvaluateBundle(*bundle, mapping.items, options,
                                          [&](const gsh::TrainingProgress& p) { progress(p); });
@@ -235,6 +237,7 @@ int RunProtocols(const Args& args) {
   options.train.threads = args.threads;
   options.eval.threads = args.threads;
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, options.train); !ok) return Fail(ok.error().message);
+  options.eval.view_params.depth_noise = args.test_view_noise;
   const auto start = std::chrono::steady_clock::now();
   gsh::ProgressLine progress;
   auto reports = gsh::RunProtocols(*dataset, *protocols, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
@@ -301,6 +304,12 @@ int main(int argc, char** argv) {
   app.add_option("--out", args.out, "report directory to write");
   app.add_option("--threads", args.threads, "worker threads (0 = all cores)")->capture_default_str();
   gsh::AddPipelineFlags(app, args.pipeline);
+  app.add_option("--test-view-noise", args.test_view_noise,
+                 "the views tested as a depth camera gives them: each point moved along its camera ray by a "
+                 "Gaussian of this standard deviation, a fraction of the object's extent (with --protocol: the "
+                 "test views; --view-noise sets the training views')")
+      ->check(CLI::Range(0.0f, 0.2f))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (args.model.empty() == args.protocol.empty()) return Fail("give exactly one of --model and --protocol");
   return args.model.empty() ? RunProtocols(args) : EvaluateModel(args);

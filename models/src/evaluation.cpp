@@ -48,8 +48,9 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
   if (options.views == ViewMode::kComplete) return samples;
   const std::vector<Viewpoint> all = PaperViewpoints();
   for (int v : viewpoints) {
+    const ViewParams view_params = models_detail::NoiseSeeded(object.view_params, seed, samples.size());
     samples.push_back({"#view" + std::to_string(v),
-                       object.cloud ? RenderPartialView(*object.cloud, all[static_cast<std::size_t>(v)], object.view_params)
+                       object.cloud ? RenderPartialView(*object.cloud, all[static_cast<std::size_t>(v)], view_params)
                                     : Result<Cloud>(std::unexpected(object.cloud.error()))});
   }
   return samples;
@@ -624,18 +625,31 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
   const std::size_t whole_point_files = ResolvePointFiles(items, options.train.point_files, threads, cache);
   const auto point_files = static_cast<std::size_t>(
       std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
-  std::vector<PreparedObject> prepared(items.size());
   auto forward_prepare = [&](const TrainingProgress& p) {
     if (progress) progress({-1, options.descriptors.front(), p});
   };
-  models_detail::ParallelFor(items.size(), threads, "prepare samples", forward_prepare, [&](std::size_t i) {
-    for (models_detail::Slot& slot : models_detail::MakeSamples(items[i], i, sampling)) {
-      std::optional<PreparedCloud>& out = prepared[i].slots.emplace_back();
-      if (!slot.cloud) continue;
-      Result<PreparedCloud> p = PrepareCloud(*slot.cloud, all_kinds, options.train.pipeline);
-      if (p) out = std::move(*p);
-    }
-  });
+  const auto prepare_all = [&](const TrainOptions& how) {
+    std::vector<PreparedObject> out(items.size());
+    models_detail::ParallelFor(items.size(), threads, "prepare samples", forward_prepare, [&](std::size_t i) {
+      for (models_detail::Slot& slot : models_detail::MakeSamples(items[i], i, how)) {
+        std::optional<PreparedCloud>& one = out[i].slots.emplace_back();
+        if (!slot.cloud) continue;
+        Result<PreparedCloud> p = PrepareCloud(*slot.cloud, all_kinds, options.train.pipeline);
+        if (p) one = std::move(*p);
+      }
+    });
+    return out;
+  };
+  const std::vector<PreparedObject> prepared = prepare_all(sampling);
+  // Test views with another depth noise than the training views (--view-noise's training views
+  // against --test-view-noise's test views) are a second sampling.
+  TrainOptions test_sampling = sampling;
+  test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
+  test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
+  const bool test_apart = sampling.view_noise > 0.0f ||
+                          test_sampling.view_params.depth_noise != sampling.view_params.depth_noise;
+  const std::vector<PreparedObject> prepared_apart = test_apart ? prepare_all(test_sampling) : std::vector<PreparedObject>{};
+  const std::vector<PreparedObject>& prepared_test = test_apart ? prepared_apart : prepared;
   std::map<int, std::size_t> index_of_group;
   for (std::size_t i = 0; i < items.size(); ++i) index_of_group[items[i].group] = i;
   auto indices = [&](const std::vector<DatasetItem>& side) {
@@ -664,7 +678,7 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
       const std::vector<SampleRef> train =
           SamplesOf(split->train, indices(split->train), prepared, views.train_views, train_viewpoints);
       const std::vector<SampleRef> test =
-          SamplesOf(split->test, indices(split->test), prepared, views.test_views, test_viewpoints);
+          SamplesOf(split->test, indices(split->test), prepared_test, views.test_views, test_viewpoints);
       const std::vector<SampleRef> train_views =
           options.train.select_weights_on_views && views.train_views == ViewMode::kComplete
               ? SamplesOf(split->train, indices(split->train), prepared, ViewMode::kPartial, {})

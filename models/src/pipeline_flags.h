@@ -26,6 +26,7 @@ struct PipelineFlags {
   bool codebook_from_views = false;  // TrainOptions::codebook_from_views
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
   std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
+  float view_noise = TrainOptions{}.view_noise;  // TrainOptions::view_noise
 };
 
 inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
@@ -60,6 +61,12 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--point-files", flags.point_files,
                  "point files (no faces): as-is (one sample each), complete (whole objects: views rendered as for "
                  "meshes) or auto (decided per file by how much of it the paper's 8 cameras see)")
+      ->capture_default_str();
+  app.add_option("--view-noise", flags.view_noise,
+                 "training views as a depth camera gives them: each point moved along its camera ray by a Gaussian "
+                 "whose standard deviation, a fraction of the object's extent, is drawn per view in [0, this] "
+                 "(0 = clean views)")
+      ->check(CLI::Range(0.0f, 0.2f))
       ->capture_default_str();
 }
 
@@ -108,6 +115,7 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   options.shared_sampling = !flags.separate_sampling;
   options.codebook_from_views = flags.codebook_from_views;
   options.select_weights_on_views = flags.select_weights_on_views;
+  options.view_noise = flags.view_noise;
   return ValidatePipelineParams(p);
 }
 

@@ -126,6 +126,10 @@ int main(int argc, char** argv) {
                  "when other shards' local features are still missing)")
       ->capture_default_str();
   gsh::PipelineFlags pipeline_flags;
+  // A model is made for depth cameras: its training views noisy up to 2% of the object's extent
+  // (README "Sensor noise": no loss on clean views, and robust at 1-2%). The protocols of
+  // gsh-eval keep the paper's clean views unless asked.
+  pipeline_flags.view_noise = 0.02f;
   gsh::AddPipelineFlags(app, pipeline_flags);
   CLI11_PARSE(app, argc, argv);
   if (shard_text.empty() == out_path.empty()) return Fail("give exactly one of --out and --shard");

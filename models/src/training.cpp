@@ -4,6 +4,7 @@
 #include "training_internal.h"
 
 #include <algorithm>
+#include <random>
 #include <atomic>
 #include <cmath>
 #include <ctime>
@@ -82,6 +83,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   const ViewParams& view = options.view_params;
   key.Add(view.distance_factor).Add(view.up.x()).Add(view.up.y()).Add(view.up.z()).Add(view.hpr.radius_exponent);
   key.Add(static_cast<std::uint64_t>(view.sensor_frame));
+  if ((view.depth_noise > 0.0f || options.view_noise > 0.0f) && models_detail::RendersViews(item, options.views)) {
+    key.Add("depth noise").Add(view.depth_noise).Add(options.view_noise);  // (noiseless keys as before)
+  }
   key.Add(options.seed + 2 * static_cast<std::uint64_t>(index));
   key.Add(PipelineFingerprint(options.pipeline));
   return key;
@@ -229,6 +233,9 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   }
   if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
   if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
+  if (!(options.view_noise >= 0.0f && options.view_noise <= 0.2f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "view_noise must be in [0, 0.2] (a fraction of the object's extent)");
+  }
   return ValidatePipelineParams(options.pipeline);
 }
 
@@ -270,6 +277,15 @@ std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options)
   return 1;
 }
 
+ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t slot, float max_noise) {
+  params.noise_seed = object_seed * 64 + static_cast<std::uint64_t>(slot) + 1;
+  if (max_noise > 0.0f) {
+    std::mt19937_64 rng(params.noise_seed ^ 0x9e3779b97f4a7c15ULL);
+    params.depth_noise = std::uniform_real_distribution<float>(0.0f, max_noise)(rng);
+  }
+  return params;
+}
+
 // The object's samples, regenerated identically on every call (seeds derive from its index).
 std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const TrainOptions& options) {
   const std::size_t count = SlotsPerObject(item, options);
@@ -285,7 +301,8 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     if (options.views != ViewMode::kPartial) slots[next++].cloud = object.cloud;
     if (options.views == ViewMode::kComplete) return slots;
     for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
-      slots[next++].cloud = object.cloud ? RenderPartialView(*object.cloud, viewpoint, object.view_params)
+      const ViewParams view_params = NoiseSeeded(object.view_params, seed, next, options.view_noise);
+      slots[next++].cloud = object.cloud ? RenderPartialView(*object.cloud, viewpoint, view_params)
                                          : std::unexpected(object.cloud.error());
     }
     return slots;
@@ -301,8 +318,9 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
   if (options.views == ViewMode::kComplete) return slots;
   Result<Cloud> dense = SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1});
   for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
+    const ViewParams view_params = NoiseSeeded(options.view_params, seed, next, options.view_noise);
     Slot& slot = slots[next++];
-    slot.cloud = dense ? RenderPartialView(*dense, viewpoint, options.view_params) : std::unexpected(dense.error());
+    slot.cloud = dense ? RenderPartialView(*dense, viewpoint, view_params) : std::unexpected(dense.error());
   }
   return slots;
 }

@@ -11,6 +11,7 @@
 
 #include <gtest/gtest.h>
 
+#include "gsh/features.h"
 #include "support/expect_error.h"
 #include "support/synthetic_shapes.h"
 
@@ -285,6 +286,51 @@ TEST(RenderPartialView, InTheSensorFrameTheCameraIsTheOrigin) {
   for (std::size_t k = 0; k < world->size(); ++k) {
     EXPECT_EQ(local->points[k], (world->points[k] - camera).eval()) << k;
     EXPECT_EQ(local->normals[k], world->normals[k]) << k;
+  }
+}
+
+// Depth noise as a depth camera adds it: each visible point moves along its own camera ray, by
+// offsets whose spread is depth_noise object extents; the same seed gives the same view.
+TEST(RenderPartialView, DepthNoiseMovesPointsAlongTheirCameraRays) {
+  const Cloud torus = test::MakeTorus(4000);
+  const Viewpoint viewpoint{30.0f, 45.0f};
+  const Eigen::Vector3d camera = Camera(torus, viewpoint).cast<double>();
+  auto clean = RenderPartialView(torus, viewpoint);
+  ASSERT_TRUE(clean) << clean.error().message;
+  ViewParams noisy_params;
+  noisy_params.depth_noise = 0.01f;
+  noisy_params.noise_seed = 7;
+  auto noisy = RenderPartialView(torus, viewpoint, noisy_params);
+  ASSERT_TRUE(noisy) << noisy.error().message;
+  ASSERT_EQ(noisy->size(), clean->size());
+  EXPECT_TRUE(noisy->normals.empty());  // moved points: the normals no longer fit
+  const double extent = *EstimateObjectExtent(torus);
+  double sum = 0.0, sum_sq = 0.0;
+  std::size_t moved = 0;
+  for (std::size_t k = 0; k < clean->size(); ++k) {
+    const Eigen::Vector3d before = clean->points[k].cast<double>() - camera;
+    const Eigen::Vector3d after = noisy->points[k].cast<double>() - camera;
+    // On the same ray: the offset is along `before`, nothing across it.
+    EXPECT_LT(before.normalized().cross(after).norm(), 1e-5 * after.norm()) << k;
+    const double offset = after.norm() - before.norm();
+    sum += offset;
+    sum_sq += offset * offset;
+    moved += offset != 0.0 ? 1 : 0;
+  }
+  const double n = static_cast<double>(clean->size());
+  EXPECT_EQ(moved, clean->size());
+  EXPECT_NEAR(sum / n, 0.0, 0.002 * extent);  // unbiased
+  EXPECT_NEAR(std::sqrt(sum_sq / n), 0.01 * extent, 0.001 * extent);
+  auto again = RenderPartialView(torus, viewpoint, noisy_params);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->points, noisy->points);
+  noisy_params.noise_seed = 8;
+  auto other = RenderPartialView(torus, viewpoint, noisy_params);
+  ASSERT_TRUE(other);
+  EXPECT_NE(other->points, noisy->points);
+  for (float bad : {-0.01f, 0.3f, std::numeric_limits<float>::quiet_NaN()}) {
+    noisy_params.depth_noise = bad;
+    test::ExpectError(RenderPartialView(torus, viewpoint, noisy_params), ErrorCode::kInvalidArgument, "depth_noise");
   }
 }
 

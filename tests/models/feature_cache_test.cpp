@@ -130,6 +130,38 @@ TEST(FeatureCacheTest, ConcurrentWritersAndReadersSeeWholeEntries) {
   EXPECT_FALSE(FeatureCache().Contains("shared0"));
 }
 
+// Noisy views (TrainOptions::view_noise) are other samples than clean ones: a cache filled by a
+// clean training must not serve a noisy one.
+TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
+  SilenceLibsvmOutput();
+  TempDir data, cache_dir;
+  WriteDataset(data.path(), 3, 43);
+  Result<Dataset> dataset = ScanDataset(data.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options;
+  options.descriptors = {DescriptorKind::kEsf};
+  options.views = ViewMode::kPartial;
+  options.viewpoints = {0, 4};
+  options.num_points = 600;
+  options.svm.c_grid = {1.0};
+  options.svm.gamma_factor_grid = {1.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  options.cache_dir = cache_dir.path();
+  CacheStats clean_stats, noisy_stats, again_stats;
+  Result<ModelBundle> clean = TrainModel(*dataset, options, {}, &clean_stats);
+  ASSERT_TRUE(clean) << clean.error().message;
+  options.view_noise = 0.02f;
+  Result<ModelBundle> noisy = TrainModel(*dataset, options, {}, &noisy_stats);
+  ASSERT_TRUE(noisy) << noisy.error().message;
+  EXPECT_EQ(noisy_stats.hits, 0u);
+  EXPECT_NE(noisy->svm.support_vectors, clean->svm.support_vectors);
+  Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
+  ASSERT_TRUE(again) << again.error().message;
+  EXPECT_EQ(again_stats.misses, 0u);
+  EXPECT_EQ(again->svm.support_vectors, noisy->svm.support_vectors);
+}
+
 TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {
   SilenceLibsvmOutput();
   TempDir data, cache_dir;

@@ -391,7 +391,7 @@ TEST(TrainModelTest, SyntheticShapesClassifyHeldOutObjects) {
   EXPECT_EQ(s.views, "complete");
   EXPECT_EQ(s.objects_per_class.at("box"), 4);
   int samples = std::stoi(s.notes.at("skipped_samples"));
-  for (const auto& [name, n] : s.samples_per_class) samples += n;
+  for (const auto& [name, count] : s.samples_per_class) samples += count;
   EXPECT_EQ(samples, 12);  // one complete cloud per object, used or skipped
   EXPECT_EQ(bundle->model_id.rfind("gsh-gsh-", 0), 0u) << bundle->model_id;
 

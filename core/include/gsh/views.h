@@ -75,6 +75,12 @@ struct ViewParams {
   // trainer and evaluator turn it on (TrainOptions), so VFH is computed with the camera as its
   // viewpoint, as in the paper.
   bool sensor_frame = false;
+  // Depth noise as a depth camera adds it: each visible point moved along its camera ray by a
+  // Gaussian offset of this standard deviation, as a fraction of the object's extent
+  // (EstimateObjectExtent of the complete cloud), in [0, 0.2]; 0 = none. Seeded by noise_seed:
+  // the same seed gives the same view. Normals are dropped from a noisy view (they no longer fit).
+  float depth_noise = 0.0f;
+  std::uint64_t noise_seed = 1;
 };
 
 // The trainer's and evaluator's views: the defaults, in the sensor frame.
@@ -109,8 +115,8 @@ Result<Eigen::Vector3f> CameraPosition(const Cloud& object, const Viewpoint& vie
 Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vector3f& camera,
                                             const HprParams& params = {});
 
-// The subset of `complete` visible from the viewpoint's camera (normals kept if present),
-// translated by -camera when params.sensor_frame.
+// The subset of `complete` visible from the viewpoint's camera (normals kept if present), with
+// params.depth_noise along the camera rays, translated by -camera when params.sensor_frame.
 Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params = {});
 
 // RenderPartialView for each of PaperViewpoints(), in that order.

@@ -148,7 +148,9 @@ struct ProtocolOptions {
   std::uint64_t seed = 1;   // splits; training and sampling seeds derive from it
   // Per run: descriptors, views and seed are set, viewpoints too where the protocol fixes them
   // (b); otherwise train.viewpoints / eval.viewpoints ({} = all 8) apply. Sampling, pipeline,
-  // codebook, SVM and threads come from `train`; of `eval` only the viewpoints are used.
+  // codebook, SVM and threads come from `train`; of `eval` only the viewpoints and the test
+  // views' depth noise (eval.view_params.depth_noise, fixed; train.view_noise draws the training
+  // views') are used.
   TrainOptions train;
   EvalOptions eval;
 };

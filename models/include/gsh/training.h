@@ -57,6 +57,10 @@ struct TrainOptions {
   // Partial views (of a kDenseViewSamples-point sampling), in the camera's frame as a sensor gives
   // them (VFH's viewpoint is the camera). Complete clouds keep the mesh's frame.
   ViewParams view_params = SensorFrameViews();
+  // Training views as a depth camera of unknown noise gives them: each view's depth noise
+  // (ViewParams::depth_noise, a fraction of the object's extent) drawn uniformly in [0, this],
+  // seeded per view, so that clean and noisy views are both trained on; 0 = clean views only.
+  float view_noise = 0.0f;
   std::vector<int> viewpoints;       // partial views: indices into PaperViewpoints(); {} = all 8
   // true: a mesh's complete cloud and its views come from one sampling of kDenseViewSamples
   // points (at least num_points), the views subsets of it, as in the paper (Sec. V.A: "a subset
