@@ -1,14 +1,21 @@
 #!/usr/bin/env python3
 """Write every mesh of a class-folder data set as a point file of its surface.
 
-    scripts/mesh_to_points.py SRC DST [--points 2048] [--seed 1]
+    scripts/mesh_to_points.py SRC DST [--points 2048] [--seed 1] [--copies 1]
 
 SRC/<Class>/<name>.obj|.off  ->  DST/<Class>/<name>.xyz: `--points` area-weighted uniform samples
 of the mesh's triangles (polygons fan-triangulated), one "x y z" line each. For experiments with
 point-file collections (README, "Training from point files"); pure Python, no numpy.
+
+--copies K > 1 writes K jittered copies <name>_<k>.xyz instead, each its own sampling, turned by
+a random rotation, stretched by 0.9-1.1 along each axis and moved by Gaussian noise of 0.5% of
+its bounding box's diagonal: many samples from a small collection, for training-scale
+measurements (README, "Training past one machine's kernel matrix"). The copies of one mesh are
+not independent objects: cross-validation over them is optimistic.
 """
 import argparse
 import bisect
+import math
 import pathlib
 import random
 import sys
@@ -60,7 +67,8 @@ def area(a, b, c):
     return 0.5 * (x * x + y * y + z * z) ** 0.5
 
 
-def sample(vertices, faces, count, rng):
+def surface(vertices, faces):
+    """The triangles and their cumulative areas, for sample()."""
     tris = list(triangles(vertices, faces))
     cumulative, total = [], 0.0
     for t in tris:
@@ -68,6 +76,11 @@ def sample(vertices, faces, count, rng):
         cumulative.append(total)
     if total <= 0.0:
         raise ValueError("no triangle with area")
+    return tris, cumulative
+
+
+def sample(tris, cumulative, count, rng):
+    total = cumulative[-1]
     points = []
     for _ in range(count):
         a, b, c = tris[min(bisect.bisect_left(cumulative, rng.random() * total), len(tris) - 1)]
@@ -78,12 +91,37 @@ def sample(vertices, faces, count, rng):
     return points
 
 
+def random_rotation(rng):
+    """A uniformly random rotation matrix (Shoemake's quaternion method)."""
+    u1, u2, u3 = rng.random(), rng.random(), rng.random()
+    a, b = (1 - u1) ** 0.5, u1 ** 0.5
+    w, x, y, z = a * math.sin(2 * math.pi * u2), a * math.cos(2 * math.pi * u2), \
+        b * math.sin(2 * math.pi * u3), b * math.cos(2 * math.pi * u3)
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+
+
+def jitter(points, rng):
+    r = random_rotation(rng)
+    stretch = [0.9 + 0.2 * rng.random() for _ in range(3)]
+    lo = [min(p[i] for p in points) for i in range(3)]
+    hi = [max(p[i] for p in points) for i in range(3)]
+    sigma = 0.005 * sum((hi[i] - lo[i]) ** 2 for i in range(3)) ** 0.5
+    out = []
+    for p in points:
+        q = [sum(r[i][j] * p[j] for j in range(3)) * stretch[i] for i in range(3)]
+        out.append(tuple(q[i] + rng.gauss(0.0, sigma) for i in range(3)))
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("src", type=pathlib.Path)
     parser.add_argument("dst", type=pathlib.Path)
     parser.add_argument("--points", type=int, default=2048)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--copies", type=int, default=1)
     args = parser.parse_args()
     rng = random.Random(args.seed)
     written = 0
@@ -91,15 +129,20 @@ def main():
         reader = {".obj": read_obj, ".off": read_off}.get(mesh.suffix.lower())
         if reader is None:
             continue
-        out = args.dst / mesh.parent.name / (mesh.stem + ".xyz")
-        out.parent.mkdir(parents=True, exist_ok=True)
+        (args.dst / mesh.parent.name).mkdir(parents=True, exist_ok=True)
         try:
-            points = sample(*reader(mesh), args.points, rng)
+            tris, cumulative = surface(*reader(mesh))
+            for k in range(args.copies):
+                points = sample(tris, cumulative, args.points, rng)
+                name = mesh.stem + (f"_{k}" if args.copies > 1 else "") + ".xyz"
+                if args.copies > 1:
+                    points = jitter(points, rng)
+                (args.dst / mesh.parent.name / name).write_text(
+                    "".join(f"{x:.6g} {y:.6g} {z:.6g}\n" for x, y, z in points))
+                written += 1
         except (ValueError, IndexError) as error:
             print(f"{mesh}: skipped ({error})", file=sys.stderr)
             continue
-        out.write_text("".join(f"{x:.6g} {y:.6g} {z:.6g}\n" for x, y, z in points))
-        written += 1
     print(f"wrote {written} point files to {args.dst}", file=sys.stderr)
 
 

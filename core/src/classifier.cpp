@@ -375,10 +375,7 @@ Result<LibsvmModel> TrainRows(PrecomputedKernel& kernel, std::span<const std::si
 
 // ---- Platt scaling ------------------------------------------------------------------------------
 
-struct Sigmoid {
-  double a = 0.0;
-  double b = 0.0;
-};
+using Sigmoid = PlattSigmoid;
 
 // Platt's model p = 1 / (1 + exp(a f + b)) fitted to targets t by cross-entropy.
 class PlattObjective {
@@ -427,10 +424,12 @@ class PlattObjective {
   std::vector<double> t_;
 };
 
+}  // namespace
+
 // Lin, Lin & Weng (2007), "A note on Platt's probabilistic outputs for support vector machines",
 // Algorithm 1: Newton's method with backtracking on Platt's smoothed targets
 // (N+ + 1) / (N+ + 2) and 1 / (N- + 2). libsvm fits the same model the same way.
-Sigmoid FitPlattSigmoid(std::span<const double> f, std::span<const char> positive) {
+PlattSigmoid FitPlattSigmoid(std::span<const double> f, std::span<const char> positive) {
   constexpr int kMaxIterations = 100;
   constexpr double kMinStep = 1e-10;
   const double n1 = static_cast<double>(std::count(positive.begin(), positive.end(), 1));
@@ -457,6 +456,8 @@ Sigmoid FitPlattSigmoid(std::span<const double> f, std::span<const char> positiv
   }
   return s;
 }
+
+namespace {
 
 // ---- Cross-validation ---------------------------------------------------------------------------
 
@@ -657,19 +658,6 @@ Result<Problem> MakeProblem(std::span<const int> labels, std::span<const int> gr
   return p;
 }
 
-// Best mean accuracy; ties to the smaller C, then the gamma factor nearest 1, then the smaller.
-std::size_t ChooseGridPoint(const std::vector<GridPointScore>& grid) {
-  const auto key = [&](std::size_t i) {
-    return std::make_tuple(-grid[i].mean_accuracy, grid[i].c, std::abs(std::log(grid[i].gamma_factor)),
-                           grid[i].gamma_factor);
-  };
-  std::size_t best = 0;
-  for (std::size_t i = 1; i < grid.size(); ++i) {
-    if (key(i) < key(best)) best = i;
-  }
-  return best;
-}
-
 KernelSpec Scaled(const KernelSpec& base, double factor) {
   KernelSpec s = base;
   for (double& g : s.gammas) g *= factor;
@@ -850,7 +838,10 @@ Status CheckSupportVectorShape(const SvmModel& model) {
     sum += static_cast<std::size_t>(c);
   }
   if (sum != l) return BadModel("num_support_vectors does not sum to the support vectors");
-  if (model.coefficients.size() != model.labels.size() - 1) return BadModel("coefficients need K-1 rows");
+  const bool one_vs_rest = model.decision == SvmDecision::kOneVsRest;
+  if (model.coefficients.size() != model.labels.size() - (one_vs_rest ? 0 : 1)) {
+    return BadModel(one_vs_rest ? "a one-vs-rest model needs K coefficient rows" : "coefficients need K-1 rows");
+  }
   for (const auto& row : model.coefficients) {
     if (row.size() != l) return BadModel("a coefficient row does not match the support vectors");
   }
@@ -859,9 +850,19 @@ Status CheckSupportVectorShape(const SvmModel& model) {
 
 // Sizes only (O(K^2 + l)); ValidateSvmModel checks the values.
 Status CheckModelShape(const SvmModel& model) {
+  if (model.decision != SvmDecision::kOneVsOne && model.decision != SvmDecision::kOneVsRest) {
+    return BadModel("unknown decision kind");
+  }
   if (auto ok = CheckModelLabels(model); !ok) return ok;
   if (auto ok = CheckSupportVectorShape(model); !ok) return ok;
   if (auto ok = CheckModelKernelShape(model.kernel, model.Dimension()); !ok) return ok;
+  if (model.decision == SvmDecision::kOneVsRest) {
+    const auto k = static_cast<std::size_t>(model.num_classes);
+    if (model.rho.size() != k || model.prob_a.size() != k || model.prob_b.size() != k) {
+      return BadModel("a one-vs-rest model needs K entries in rho, prob_a and prob_b");
+    }
+    return {};
+  }
   const std::size_t pairs = NumPairs(model.num_classes);
   if (model.rho.size() != pairs || model.prob_a.size() != pairs || model.prob_b.size() != pairs) {
     return BadModel("rho, prob_a and prob_b need K(K-1)/2 entries");
@@ -872,22 +873,31 @@ Status CheckModelShape(const SvmModel& model) {
 // A non-owning libsvm view of an SvmModel plus the query's kernel row, in libsvm's precomputed
 // form: support vector i is {0: serial i + 1}, the query is {i + 1: K(query, sv_i)}. libsvm's
 // predictors only read the model; its pointers are non-const in the C API only.
+// K(x, sv_i) for every support vector i: the query's kernel row, computed once per query.
+std::vector<double> KernelRowOf(const SvmModel& model, std::span<const float> x) {
+  const auto start = BlockStarts(model.kernel);
+  std::vector<double> chi2(model.kernel.block_sizes.size());
+  std::vector<double> row(model.support_vectors.size());
+  for (std::size_t i = 0; i < row.size(); ++i) {
+    BlockChi2(start, x.data(), model.support_vectors[i].data(), chi2.data());
+    row[i] = CombineBlocks(model.kernel, chi2.data());
+  }
+  return row;
+}
+
 class LibsvmQuery {
  public:
-  LibsvmQuery(const SvmModel& model, std::span<const float> x)
+  LibsvmQuery(const SvmModel& model, const std::vector<double>& kernel_row)
       : sv_nodes_(2 * model.support_vectors.size()),
         sv_(model.support_vectors.size()),
         query_(model.support_vectors.size() + 2) {
     const std::size_t l = sv_.size();
-    const auto start = BlockStarts(model.kernel);
-    std::vector<double> chi2(model.kernel.block_sizes.size());
     query_[0] = {0, 0.0};
     for (std::size_t i = 0; i < l; ++i) {
       sv_nodes_[2 * i] = {0, static_cast<double>(i + 1)};
       sv_nodes_[2 * i + 1] = {-1, 0.0};
       sv_[i] = &sv_nodes_[2 * i];
-      BlockChi2(start, x.data(), model.support_vectors[i].data(), chi2.data());
-      query_[i + 1] = {static_cast<int>(i + 1), CombineBlocks(model.kernel, chi2.data())};
+      query_[i + 1] = {static_cast<int>(i + 1), kernel_row[i]};
     }
     query_[l + 1] = {-1, 0.0};
     for (const auto& row : model.coefficients) coef_.push_back(const_cast<double*>(row.data()));
@@ -908,12 +918,6 @@ class LibsvmQuery {
 
   const svm_model* Model() const { return &model_; }
   const svm_node* Query() const { return query_.data(); }
-  // K(x, sv_i) for every support vector i, as computed for libsvm.
-  std::vector<double> KernelRow() const {
-    std::vector<double> row(sv_.size());
-    for (std::size_t i = 0; i < row.size(); ++i) row[i] = query_[i + 1].value;
-    return row;
-  }
 
  private:
   std::vector<svm_node> sv_nodes_;
@@ -998,6 +1002,38 @@ Result<Eigen::MatrixXd> ChiSquaredKernelMatrix(const KernelSpec& spec, Features 
   return k;
 }
 
+Result<std::vector<Eigen::MatrixXf>> ChiSquaredBlockDistances(std::span<const int> block_sizes, Features a,
+                                                              Features b) {
+  if (auto ok = CheckFeatures(a); !ok) return std::unexpected(ok.error());
+  if (auto ok = CheckFeatures(b); !ok) return std::unexpected(ok.error());
+  if (a[0].size() != b[0].size()) {
+    return MakeError(ErrorCode::kInvalidArgument, "distances between vectors of different sizes");
+  }
+  KernelSpec layout;
+  layout.block_sizes.assign(block_sizes.begin(), block_sizes.end());
+  std::size_t total = 0;
+  for (int size : block_sizes) {
+    if (size <= 0) return MakeError(ErrorCode::kInvalidArgument, "kernel block size <= 0");
+    total += static_cast<std::size_t>(size);
+  }
+  if (block_sizes.empty() || total != a[0].size()) {
+    return MakeError(ErrorCode::kInvalidArgument, "kernel blocks do not cover the feature vectors");
+  }
+  const auto start = BlockStarts(layout);
+  std::vector<double> chi2(block_sizes.size());
+  std::vector<Eigen::MatrixXf> d(block_sizes.size(),
+                                 Eigen::MatrixXf(static_cast<Eigen::Index>(a.size()), static_cast<Eigen::Index>(b.size())));
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    for (std::size_t j = 0; j < b.size(); ++j) {
+      BlockChi2(start, a[i].data(), b[j].data(), chi2.data());
+      for (std::size_t k = 0; k < chi2.size(); ++k) {
+        d[k](static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = static_cast<float>(chi2[k]);
+      }
+    }
+  }
+  return d;
+}
+
 Result<KernelSpec> ResolveKernelSpec(const KernelSpec& layout, Features features) {
   if (auto ok = CheckFeatures(features); !ok) return std::unexpected(ok.error());
   auto spec = ResolveLayout(layout, features[0].size());
@@ -1037,6 +1073,19 @@ Result<std::vector<int>> AssignGroupedFolds(std::span<const int> labels, std::sp
 }
 
 // ---- Public: training ---------------------------------------------------------------------------
+
+// Best mean accuracy; ties to the smaller C, then the gamma factor nearest 1, then the smaller.
+std::size_t ChooseGridPoint(std::span<const GridPointScore> grid) {
+  const auto key = [&](std::size_t i) {
+    return std::make_tuple(-grid[i].mean_accuracy, grid[i].c, std::abs(std::log(grid[i].gamma_factor)),
+                           grid[i].gamma_factor);
+  };
+  std::size_t best = 0;
+  for (std::size_t i = 1; i < grid.size(); ++i) {
+    if (key(i) < key(best)) best = i;
+  }
+  return best;
+}
 
 Result<TrainedSvm> TrainSvmWithReport(Features features, std::span<const int> labels,
                                       std::span<const int> groups, const SvmTrainParams& params) {
@@ -1099,10 +1148,55 @@ Status ValidateSvmModel(const SvmModel& model) {
 
 namespace {
 
-// The class probabilities of a prepared query, indexed by class label.
-std::vector<double> ProbabilitiesOf(const SvmModel& model, const LibsvmQuery& query) {
+// The K one-vs-rest decision values f_c of a query's kernel row, in `labels` order.
+std::vector<double> OneVsRestDecisions(const SvmModel& model, const std::vector<double>& row) {
+  std::vector<double> f(model.coefficients.size());
+  for (std::size_t c = 0; c < f.size(); ++c) {
+    double sum = 0.0;
+    for (std::size_t j = 0; j < row.size(); ++j) sum += model.coefficients[c][j] * row[j];
+    f[c] = sum - model.rho[c];
+  }
+  return f;
+}
+
+// Decision values from a query's kernel row: K(K-1)/2 pairwise ones, or K one-vs-rest ones.
+std::vector<double> DecisionsOf(const SvmModel& model, const std::vector<double>& row) {
+  if (model.decision == SvmDecision::kOneVsRest) return OneVsRestDecisions(model, row);
+  const LibsvmQuery query(model, row);
+  std::vector<double> values(NumPairs(model.num_classes));
+  svm_predict_values(query.Model(), query.Query(), values.data());
+  return values;
+}
+
+int LabelOf(const SvmModel& model, const std::vector<double>& row) {
+  if (model.decision == SvmDecision::kOneVsRest) {
+    const std::vector<double> f = OneVsRestDecisions(model, row);
+    const auto best = std::max_element(f.begin(), f.end()) - f.begin();
+    return model.labels[static_cast<std::size_t>(best)];
+  }
+  const LibsvmQuery query(model, row);
+  return static_cast<int>(svm_predict(query.Model(), query.Query()));
+}
+
+// The class probabilities of a query's kernel row, indexed by class label. One-vs-rest: each
+// class's Platt probability 1 / (1 + exp(z_c)), z_c = A_c f_c + B_c, normalised to sum 1 (in
+// logarithms, so that no class underflows to 0 / 0).
+std::vector<double> ProbabilitiesOf(const SvmModel& model, const std::vector<double>& row) {
   std::vector<double> by_class(static_cast<std::size_t>(model.num_classes));
-  svm_predict_probability(query.Model(), query.Query(), by_class.data());
+  if (model.decision == SvmDecision::kOneVsRest) {
+    const std::vector<double> f = OneVsRestDecisions(model, row);
+    for (std::size_t c = 0; c < f.size(); ++c) {
+      const double z = model.prob_a[c] * f[c] + model.prob_b[c];
+      by_class[c] = -(z > 0 ? z + std::log1p(std::exp(-z)) : std::log1p(std::exp(z)));  // log p_c
+    }
+    const double top = *std::max_element(by_class.begin(), by_class.end());
+    double sum = 0.0;
+    for (double& v : by_class) sum += (v = std::exp(v - top));
+    for (double& v : by_class) v /= sum;
+  } else {
+    const LibsvmQuery query(model, row);
+    svm_predict_probability(query.Model(), query.Query(), by_class.data());
+  }
   std::vector<double> by_label(by_class.size());
   for (std::size_t c = 0; c < by_class.size(); ++c) {
     by_label[static_cast<std::size_t>(model.labels[c])] = by_class[c];
@@ -1114,22 +1208,18 @@ std::vector<double> ProbabilitiesOf(const SvmModel& model, const LibsvmQuery& qu
 
 Result<std::vector<double>> PredictProbabilities(const SvmModel& model, std::span<const float> features) {
   if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
-  return ProbabilitiesOf(model, LibsvmQuery(model, features));
+  return ProbabilitiesOf(model, KernelRowOf(model, features));
 }
 
 Result<int> PredictLabel(const SvmModel& model, std::span<const float> features) {
   if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
-  const LibsvmQuery query(model, features);
-  return static_cast<int>(svm_predict(query.Model(), query.Query()));
+  return LabelOf(model, KernelRowOf(model, features));
 }
 
 Result<std::vector<double>> PredictDecisionValues(const SvmModel& model,
                                                   std::span<const float> features) {
   if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
-  const LibsvmQuery query(model, features);
-  std::vector<double> values(NumPairs(model.num_classes));
-  svm_predict_values(query.Model(), query.Query(), values.data());
-  return values;
+  return DecisionsOf(model, KernelRowOf(model, features));
 }
 
 namespace {
@@ -1161,16 +1251,16 @@ Result<double> TopMean(std::vector<double> values, int k, std::span<const std::u
 Result<double> SupportSimilarity(const SvmModel& model, std::span<const float> features, int k,
                                  std::span<const std::uint8_t> excluded) {
   if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
-  return TopMean(LibsvmQuery(model, features).KernelRow(), k, excluded);
+  return TopMean(KernelRowOf(model, features), k, excluded);
 }
 
 Result<ProbabilitiesAndSimilarity> PredictProbabilitiesAndSimilarity(const SvmModel& model,
                                                                      std::span<const float> features, int k) {
   if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
-  const LibsvmQuery query(model, features);
-  Result<double> similarity = TopMean(query.KernelRow(), k, {});
+  const std::vector<double> row = KernelRowOf(model, features);
+  Result<double> similarity = TopMean(row, k, {});
   if (!similarity) return std::unexpected(similarity.error());
-  return ProbabilitiesAndSimilarity{ProbabilitiesOf(model, query), *similarity};
+  return ProbabilitiesAndSimilarity{ProbabilitiesOf(model, row), *similarity};
 }
 
 void SilenceLibsvmOutput() { svm_set_print_string_function(&DiscardLibsvmMessage); }

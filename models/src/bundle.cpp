@@ -209,6 +209,7 @@ TrainingSummary FromProto(const v1::TrainingSummary& t) {
 v1::SvmData ToProto(const SvmModel& m) {
   v1::SvmData d;
   d.set_num_classes(m.num_classes);
+  d.set_decision(static_cast<int>(m.decision));
   d.mutable_labels()->Add(m.labels.begin(), m.labels.end());
   d.mutable_kernel_block_sizes()->Add(m.kernel.block_sizes.begin(), m.kernel.block_sizes.end());
   d.mutable_kernel_weights()->Add(m.kernel.weights.begin(), m.kernel.weights.end());
@@ -225,6 +226,10 @@ v1::SvmData ToProto(const SvmModel& m) {
 
 Result<SvmModel> FromProto(const v1::SvmData& d) {
   SvmModel m;
+  if (d.decision() != static_cast<int>(SvmDecision::kOneVsOne) && d.decision() != static_cast<int>(SvmDecision::kOneVsRest)) {
+    return MakeError(ErrorCode::kDataLoss, "unknown SVM decision kind " + std::to_string(d.decision()));
+  }
+  m.decision = static_cast<SvmDecision>(d.decision());
   m.num_classes = d.num_classes();
   m.labels.assign(d.labels().begin(), d.labels().end());
   m.kernel.block_sizes.assign(d.kernel_block_sizes().begin(), d.kernel_block_sizes().end());
@@ -241,11 +246,12 @@ Result<SvmModel> FromProto(const v1::SvmData& d) {
   m.num_support_vectors.assign(d.num_support_vectors().begin(), d.num_support_vectors().end());
   // In 64 bits: (num_classes - 1) * l in int wraps for a crafted bundle (2^30 + 2 classes and 4
   // support vectors claim 4 coefficients), and the copy below would read far past them.
+  const int rows = m.decision == SvmDecision::kOneVsRest ? m.num_classes : m.num_classes - 1;
   if (m.num_classes < 2 ||
-      static_cast<std::int64_t>(d.coefficients_size()) != static_cast<std::int64_t>(m.num_classes - 1) * l) {
+      static_cast<std::int64_t>(d.coefficients_size()) != static_cast<std::int64_t>(rows) * l) {
     return MakeError(ErrorCode::kDataLoss, "the SVM coefficients do not match its classes and support vectors");
   }
-  for (int k = 0; k + 1 < m.num_classes; ++k) {
+  for (int k = 0; k < rows; ++k) {
     m.coefficients.emplace_back(d.coefficients().begin() + k * l, d.coefficients().begin() + (k + 1) * l);
   }
   m.rho.assign(d.rho().begin(), d.rho().end());

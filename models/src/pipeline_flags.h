@@ -27,6 +27,8 @@ struct PipelineFlags {
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
   std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
   float view_noise = TrainOptions{}.view_noise;  // TrainOptions::view_noise
+  std::string svm = "auto";          // auto | exact | linear (TrainOptions::svm_path)
+  std::size_t landmarks = LinearSvmParams{}.landmarks;  // LinearSvmParams::landmarks
 };
 
 inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
@@ -68,6 +70,14 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
                  "(0 = clean views)")
       ->check(CLI::Range(0.0f, 0.2f))
       ->capture_default_str();
+  app.add_option("--svm", flags.svm,
+                 "SVM training: exact (libsvm on the whole kernel matrix, memory n^2), linear (Nystrom on "
+                 "--landmarks samples and linear machines, memory n x landmarks) or auto (linear above " +
+                     std::to_string(SvmTrainParams{}.max_samples) + " samples)")
+      ->capture_default_str();
+  app.add_option("--landmarks", flags.landmarks, "the linear SVM's Nystrom landmarks")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{20000}))
+      ->capture_default_str();
 }
 
 // The value a word names, from a list of (word, value); kInvalidArgument naming the flag and
@@ -107,6 +117,10 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
     return MakeError(ErrorCode::kInvalidArgument, "--point-files: " + point_files.error().message);
   }
   options.point_files = *point_files;
+  const Result<SvmPath> svm_path = ParseSvmPath(flags.svm);
+  if (!svm_path) return MakeError(ErrorCode::kInvalidArgument, "--svm: " + svm_path.error().message);
+  options.svm_path = *svm_path;
+  options.linear.landmarks = flags.landmarks;
   p.spacing.extent_divisions = flags.extent_divisions;
   p.fpfh.radius_factor = flags.fpfh_radius;
   p.gsh.range_extents = flags.range_extents;

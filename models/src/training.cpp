@@ -380,7 +380,10 @@ Result<TrainedSvm> TrainClassifier(std::span<const std::vector<float>> features,
     }
   }
   if (params.weight_grid.empty()) params.weight_grid = DefaultWeightGrid(params.kernel.block_sizes.size());
-  Result<TrainedSvm> svm = TrainSvmWithReport(features, labels, groups, params);
+  const bool linear = options.svm_path == SvmPath::kLinear ||
+                      (options.svm_path == SvmPath::kAuto && features.size() > params.max_samples);
+  Result<TrainedSvm> svm = linear ? TrainLinearSvmWithReport(features, labels, groups, params, options.linear)
+                                  : TrainSvmWithReport(features, labels, groups, params);
   if (!svm) return MakeError(svm.error().code, "SVM: " + svm.error().message);
   return svm;
 }
@@ -498,6 +501,22 @@ Result<ViewMode> ParseViewMode(std::string_view name) {
   }
   return MakeError(ErrorCode::kInvalidArgument,
                    "unknown views '" + std::string(name) + "' (complete, partial or both)");
+}
+
+std::string_view SvmPathName(SvmPath path) {
+  switch (path) {
+    case SvmPath::kAuto: return "auto";
+    case SvmPath::kExact: return "exact";
+    case SvmPath::kLinear: return "linear";
+  }
+  return "unknown";
+}
+
+Result<SvmPath> ParseSvmPath(std::string_view name) {
+  for (SvmPath path : {SvmPath::kAuto, SvmPath::kExact, SvmPath::kLinear}) {
+    if (name == SvmPathName(path)) return path;
+  }
+  return MakeError(ErrorCode::kInvalidArgument, "unknown SVM path '" + std::string(name) + "' (auto, exact or linear)");
 }
 
 std::string_view PointFileModeName(PointFileMode mode) {
@@ -814,6 +833,10 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   std::string weights;
   for (double w : best.weights) weights += (weights.empty() ? "" : ",") + std::to_string(w);
   summary.notes["kernel_weights"] = weights;
+  summary.notes["svm"] = bundle.svm.decision == SvmDecision::kOneVsRest
+                             ? "linear: Nystrom on " + std::to_string(bundle.svm.support_vectors.size()) +
+                                   " landmarks, one-vs-rest"
+                             : "exact: libsvm on the whole kernel matrix, one-vs-one";
   if (!first_error.empty()) summary.notes["first_skip_reason"] = first_error;
   summary.notes["num_points"] = std::to_string(options.num_points);
   summary.notes["seed"] = std::to_string(options.seed);

@@ -4,10 +4,37 @@
 
 #include <gtest/gtest.h>
 
+#include "gsh/linear_svm.h"
 #include "gsh/v1/bundle.pb.h"
 
 namespace gsh {
 namespace {
+
+// 12 separable BOW + ESF feature vectors of two classes, one object each.
+struct TwoClasses {
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+};
+
+TwoClasses TwoClassFeatures() {
+  TwoClasses d;
+  for (int i = 0; i < 12; ++i) {
+    std::vector<float> f(3 + kEsfSize, 0.001f);
+    f[static_cast<std::size_t>(i % 2)] = 1.0f;
+    f[3 + static_cast<std::size_t>((i % 2) * 100 + i)] = 1.0f;
+    d.features.push_back(f);
+    d.labels.push_back(i % 2);
+    d.groups.push_back(i);
+  }
+  return d;
+}
+
+SvmTrainParams TwoClassParams() {
+  SvmTrainParams params;
+  params.kernel.block_sizes = {3, kEsfSize};
+  params.folds = 3;
+  return params;
+}
 
 // A small but complete bundle: BOW + ESF features, a 3-type codebook, a 2-class SVM trained on
 // separable synthetic histograms.
@@ -21,20 +48,8 @@ ModelBundle SmallBundle() {
   codebook.centres.row(1).setConstant(2.0f);
   codebook.centres.row(2).setConstant(3.0f);
   b.codebook = codebook;
-  std::vector<std::vector<float>> features;
-  std::vector<int> labels, groups;
-  for (int i = 0; i < 12; ++i) {
-    std::vector<float> f(3 + kEsfSize, 0.001f);
-    f[static_cast<std::size_t>(i % 2)] = 1.0f;
-    f[3 + static_cast<std::size_t>((i % 2) * 100 + i)] = 1.0f;
-    features.push_back(f);
-    labels.push_back(i % 2);
-    groups.push_back(i);
-  }
-  SvmTrainParams params;
-  params.kernel.block_sizes = {3, kEsfSize};
-  params.folds = 3;
-  auto svm = TrainSvm(features, labels, groups, params);
+  const TwoClasses data = TwoClassFeatures();
+  auto svm = TrainSvm(data.features, data.labels, data.groups, TwoClassParams());
   EXPECT_TRUE(svm) << svm.error().message;
   b.svm = *svm;
   b.classes = {"Bottle", "Mug"};
@@ -67,6 +82,34 @@ TEST(Bundle, RoundTripKeepsEverything) {
   // And the model predicts the same.
   const auto& sv = original.svm.support_vectors.front();
   EXPECT_EQ(*PredictProbabilities(decoded->svm, sv), *PredictProbabilities(original.svm, sv));
+}
+
+// A model of the linear-memory path (one-vs-rest over landmarks) keeps its kind and its answers.
+TEST(Bundle, AOneVsRestModelRoundTrips) {
+  ModelBundle original = SmallBundle();
+  const TwoClasses data = TwoClassFeatures();
+  LinearSvmParams linear;
+  linear.landmarks = 8;
+  auto svm = TrainLinearSvmWithReport(data.features, data.labels, data.groups, TwoClassParams(), linear);
+  ASSERT_TRUE(svm) << svm.error().message;
+  original.svm = svm->model;
+  ASSERT_TRUE(ValidateBundle(original)) << ValidateBundle(original).error().message;
+  const std::string bytes = EncodeBundle(original);
+  auto decoded = DecodeBundle(bytes);
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->svm.decision, SvmDecision::kOneVsRest);
+  EXPECT_EQ(decoded->svm.coefficients.size(), 2u);
+  EXPECT_TRUE(EncodeBundle(*decoded) == bytes);
+  for (const auto& f : data.features) {
+    EXPECT_EQ(*PredictProbabilities(decoded->svm, f), *PredictProbabilities(original.svm, f));
+  }
+  // An unknown decision kind is refused, not read as either.
+  v1::ModelBundle proto;
+  ASSERT_TRUE(proto.ParseFromString(bytes.substr(8 + 4 + 4 + 8)));  // after the header (bundle.h)
+  proto.mutable_svm()->set_decision(5);
+  auto refused = DecodeBundle(FrameBundlePayload(proto.SerializeAsString()));
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("decision"), std::string::npos) << refused.error().message;
 }
 
 TEST(Bundle, TheViewConsistentPipelineChoicesRoundTrip) {

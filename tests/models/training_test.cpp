@@ -435,6 +435,39 @@ TEST(TrainModelTest, PartialViewsWithoutCodebookAreDeterministicAcrossThreads) {
   EXPECT_EQ(one->svm.coefficients, two->svm.coefficients);
 }
 
+// Above svm.max_samples, --svm auto trains the linear-memory path; the bundle says so, keeps its
+// OOD calibration (over the landmarks) and classifies as the exact model does.
+TEST(TrainModelTest, AutoTakesTheLinearPathAboveTheExactLimit) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 3, 21);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  options.views = ViewMode::kBoth;
+  options.svm_path = SvmPath::kExact;
+  Result<ModelBundle> exact = TrainModel(*dataset, options);
+  ASSERT_TRUE(exact) << exact.error().message;
+  EXPECT_EQ(exact->svm.decision, SvmDecision::kOneVsOne);
+  EXPECT_EQ(exact->summary.notes.at("svm").rfind("exact", 0), 0u);
+  options.svm_path = SvmPath::kAuto;
+  options.svm.max_samples = 40;  // of 81 samples
+  options.linear.landmarks = 30;
+  Result<ModelBundle> linear = TrainModel(*dataset, options);
+  ASSERT_TRUE(linear) << linear.error().message;
+  EXPECT_EQ(linear->svm.decision, SvmDecision::kOneVsRest);
+  EXPECT_EQ(linear->svm.support_vectors.size(), 30u);
+  EXPECT_EQ(linear->summary.notes.at("svm").rfind("linear", 0), 0u) << linear->summary.notes.at("svm");
+  ASSERT_TRUE(linear->ood);
+  EXPECT_FALSE(linear->ood->held_out.empty());
+  EXPECT_GE(linear->summary.cv_accuracy, exact->summary.cv_accuracy - 0.15);
+  options.svm_path = SvmPath::kExact;  // the exact path refuses what it cannot hold
+  EXPECT_FALSE(TrainModel(*dataset, options));
+  EXPECT_EQ(*ParseSvmPath("linear"), SvmPath::kLinear);
+  EXPECT_FALSE(ParseSvmPath("nystrom"));
+}
+
 TEST(TrainModelTest, AlwaysCodebookKeepsOneForAnEsfModel) {
   SilenceLibsvmOutput();
   TempDir dir;

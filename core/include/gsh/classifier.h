@@ -70,6 +70,13 @@ Status ValidateKernelSpec(const KernelSpec& spec, std::size_t dimension);
 Result<double> ChiSquaredKernel(const KernelSpec& spec, std::span<const float> x,
                                 std::span<const float> y);
 
+// Per-block chi^2 distances of every row of `a` against every row of `b`: one rows(a) x rows(b)
+// matrix per block of `block_sizes` (which must sum to the rows' dimension), as the kernel
+// computes them. Inputs as for ChiSquaredDistance.
+Result<std::vector<Eigen::MatrixXf>> ChiSquaredBlockDistances(std::span<const int> block_sizes,
+                                                              std::span<const std::vector<float>> a,
+                                                              std::span<const std::vector<float>> b);
+
 // rows(a) x rows(b) matrix of K(a_i, b_j) under a concrete spec.
 Result<Eigen::MatrixXd> ChiSquaredKernelMatrix(const KernelSpec& spec,
                                                std::span<const std::vector<float>> a,
@@ -94,6 +101,15 @@ Result<std::vector<int>> AssignGroupedFolds(std::span<const int> labels, std::sp
 
 // ---- Training -----------------------------------------------------------------------------------
 
+// Platt's sigmoid P(positive | f) = 1 / (1 + exp(a f + b)) for decision values f, fitted by
+// FitPlattSigmoid (Lin, Lin & Weng 2007, Algorithm 1, libsvm's own method) to held-out decision
+// values and their classes (positive[i] = 1 or 0). Deterministic; sizes must match.
+struct PlattSigmoid {
+  double a = 0.0;
+  double b = 0.0;
+};
+PlattSigmoid FitPlattSigmoid(std::span<const double> decision_values, std::span<const char> positive);
+
 struct SvmTrainParams {
   KernelSpec kernel;  // block layout; given gammas replace the 1/mean heuristic as base gammas
   std::vector<double> c_grid = {0.1, 1.0, 10.0, 100.0, 1000.0};  // C-SVC costs tried
@@ -112,10 +128,24 @@ struct SvmTrainParams {
   StageProgressFn progress;
 };
 
+// How a model's decision values are formed from the query's kernel values K(x, sv_j).
+enum class SvmDecision {
+  // libsvm's K(K-1)/2 pairwise machines, voted (TrainSvm, the exact kernel).
+  kOneVsOne = 0,
+  // K machines f_c(x) = sum_j coefficients[c][j] K(x, sv_j) - rho[c], class c against the rest,
+  // over the same support vectors (the linear-memory path's landmarks, gsh/linear_svm.h); the
+  // label is the largest f_c; one Platt sigmoid per class (prob_a[c], prob_b[c]) and the K
+  // probabilities normalised to sum 1.
+  kOneVsRest = 1,
+};
+
 // A trained model, self-contained and serialisable field by field (no libsvm file format). The
 // layout is libsvm's: support vectors grouped by class, classes in `labels` order, pairs
-// (0,1), (0,2), ..., (0,K-1), (1,2), ..., (K-2,K-1) for rho, prob_a and prob_b.
+// (0,1), (0,2), ..., (0,K-1), (1,2), ..., (K-2,K-1) for rho, prob_a and prob_b. A kOneVsRest
+// model has K coefficient rows and K entries in rho, prob_a and prob_b, one per class in `labels`
+// order.
 struct SvmModel {
+  SvmDecision decision = SvmDecision::kOneVsOne;
   int num_classes = 0;                              // K >= 2
   std::vector<int> labels;                          // label of libsvm class c; a permutation of 0..K-1
   KernelSpec kernel;                                // concrete
@@ -125,6 +155,7 @@ struct SvmModel {
   std::vector<double> rho;                          // K(K-1)/2 decision offsets
   std::vector<double> prob_a;                       // K(K-1)/2 Platt slopes A
   std::vector<double> prob_b;                       // K(K-1)/2 Platt offsets B
+  // (kOneVsRest: K rows of l coefficients; K entries in rho, prob_a, prob_b.)
 
   std::size_t Dimension() const { return support_vectors.empty() ? 0 : support_vectors[0].size(); }
 };
@@ -145,6 +176,10 @@ struct SvmTrainingReport {
   std::size_t chosen = 0;            // index into grid: best mean accuracy; ties to smaller C,
                                      // then to the gamma factor nearest 1
 };
+
+// The grid point a search keeps: the best mean accuracy; ties to the smaller C, then to the gamma
+// factor nearest 1, then to the smaller (SvmTrainingReport::chosen). grid must not be empty.
+std::size_t ChooseGridPoint(std::span<const GridPointScore> grid);
 
 struct TrainedSvm {
   SvmModel model;
@@ -177,10 +212,12 @@ Status ValidateSvmModel(const SvmModel& model);
 // K class probabilities summing to 1, indexed by class label.
 Result<std::vector<double>> PredictProbabilities(const SvmModel& model, std::span<const float> features);
 
-// The one-vs-one vote winner (libsvm's svm_predict; ties to the first class in `labels`).
+// The one-vs-one vote winner (libsvm's svm_predict; ties to the first class in `labels`); for a
+// kOneVsRest model the class of the largest decision value (ties to the first).
 Result<int> PredictLabel(const SvmModel& model, std::span<const float> features);
 
 // K(K-1)/2 pairwise decision values in the pair order above; > 0 votes for the pair's first class.
+// A kOneVsRest model gives its K values f_c, in `labels` order.
 Result<std::vector<double>> PredictDecisionValues(const SvmModel& model,
                                                   std::span<const float> features);
 

@@ -16,6 +16,7 @@
 #include "gsh/dataset.h"
 #include "gsh/error.h"
 #include "gsh/feature_cache.h"
+#include "gsh/linear_svm.h"
 #include "gsh/progress.h"
 #include "gsh/views.h"
 
@@ -42,6 +43,14 @@ Result<PointFileMode> ParsePointFileMode(std::string_view name);
 // Meshes are left alone.
 std::size_t ResolvePointFiles(std::vector<DatasetItem>& items, PointFileMode mode, int threads,
                               const FeatureCache& cache = FeatureCache());
+
+// How the SVM is trained: kExact, libsvm on the whole chi^2 kernel matrix (memory O(n^2),
+// refused above SvmTrainParams::max_samples); kLinear, Nystrom landmarks and linear machines
+// (gsh/linear_svm.h, memory O(n x landmarks)); kAuto, exact up to max_samples samples, linear above.
+enum class SvmPath { kAuto, kExact, kLinear };
+// "auto", "exact", "linear"; kInvalidArgument on any other name.
+std::string_view SvmPathName(SvmPath path);
+Result<SvmPath> ParseSvmPath(std::string_view name);
 
 // "gsh,esf" -> {kGsh, kEsf}; kInvalidArgument on an unknown, repeated or missing name.
 Result<std::vector<DescriptorKind>> ParseDescriptorList(std::string_view list);
@@ -85,6 +94,8 @@ struct TrainOptions {
   // bundle can still compute GSH, BOW and GFPFH descriptors on request.
   bool always_codebook = false;
   SvmTrainParams svm;                // grids and folds; seed, threads and block sizes set from below
+  SvmPath svm_path = SvmPath::kAuto;  // exact kernel up to svm.max_samples samples, linear above
+  LinearSvmParams linear;             // the linear path's landmarks and solver
   std::uint64_t seed = 1;            // sampling, codebook and folds
   int threads = 0;                   // worker threads; 0 = std::thread::hardware_concurrency()
   std::string command_line;          // recorded in the summary
