@@ -234,30 +234,45 @@ struct Machine {
   std::vector<double> w;
 };
 
+// Hsieh et al. (2008), Algorithm 3 with liblinear's shrinking: a variable at its bound (alpha = 0)
+// whose gradient exceeds the last pass's largest projected gradient is left out of the passes
+// until the active ones have converged; then every variable is checked once more.
 void Solve(const RowMatrixF& x, std::span<const std::size_t> rows, std::span<const char> positive, double c,
            const LinearSvmParams& linear, std::mt19937_64& rng, Machine& machine) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
   const std::size_t n = rows.size();
   const double diag = 0.5 / c;
   std::vector<double> qd(n);
   for (std::size_t i = 0; i < n; ++i) qd[i] = x.row(static_cast<Eigen::Index>(rows[i])).cast<double>().squaredNorm() + 1.0 + diag;
   std::vector<std::size_t> order(n);
   std::iota(order.begin(), order.end(), std::size_t{0});
+  std::size_t active = n;
+  double pg_max_old = kInf;  // (no upper bound on alpha: only the lower one shrinks)
   for (int epoch = 0; epoch < linear.max_epochs; ++epoch) {
-    for (std::size_t i = 0; i + 1 < n; ++i) {
-      std::uniform_int_distribution<std::size_t> pick(i, n - 1);
+    for (std::size_t i = 0; i + 1 < active; ++i) {
+      std::uniform_int_distribution<std::size_t> pick(i, active - 1);
       std::swap(order[i], order[pick(rng)]);
     }
-    double pg_max = -std::numeric_limits<double>::infinity();
-    double pg_min = std::numeric_limits<double>::infinity();
-    for (std::size_t i : order) {
+    double pg_max = -kInf, pg_min = kInf;
+    for (std::size_t s = 0; s < active; ++s) {
+      const std::size_t i = order[s];
       const auto row = static_cast<Eigen::Index>(rows[i]);
       const double y = positive[i] ? 1.0 : -1.0;
       double& a = machine.alpha[i];
       const double g = y * Dot(x, row, machine.w) - 1.0 + diag * a;
-      const double pg = a == 0.0 ? std::min(g, 0.0) : g;
+      double pg = g;
+      if (a == 0.0) {
+        if (g > pg_max_old) {  // at its bound and pushed further: shrink
+          --active;
+          std::swap(order[s], order[active]);
+          --s;
+          continue;
+        }
+        pg = std::min(g, 0.0);
+      }
       pg_max = std::max(pg_max, pg);
       pg_min = std::min(pg_min, pg);
-      if (pg == 0.0) continue;
+      if (std::abs(pg) <= 1e-12) continue;
       const double next = std::max(a - g / qd[i], 0.0);
       const double step = (next - a) * y;
       a = next;
@@ -265,7 +280,13 @@ void Solve(const RowMatrixF& x, std::span<const std::size_t> rows, std::span<con
       for (std::size_t j = 0; j + 1 < machine.w.size(); ++j) machine.w[j] += step * static_cast<double>(xi[j]);
       machine.w.back() += step;
     }
-    if (pg_max - pg_min <= linear.tolerance) break;
+    if (pg_max - pg_min <= linear.tolerance) {
+      if (active == n) break;
+      active = n;  // converged on the active set: check every variable once more
+      pg_max_old = kInf;
+      continue;
+    }
+    pg_max_old = pg_max <= 0.0 ? kInf : pg_max;
   }
 }
 

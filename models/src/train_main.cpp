@@ -183,6 +183,7 @@ int main(int argc, char** argv) {
   std::printf("CV         %.3f +- %.3f over %d folds (grouped by object)\n", s.cv_accuracy, s.cv_accuracy_std,
               s.cv_folds);
   std::printf("chosen     C = %g, gamma factor = %g\n", s.chosen_c, s.chosen_gamma_factor);
+  if (auto svm = s.notes.find("svm"); svm != s.notes.end()) std::printf("svm        %s\n", svm->second.c_str());
   if (!options.cache_dir.empty()) {
     std::printf("cache      %s: %zu hits, %zu misses\n", options.cache_dir.c_str(), cache.hits, cache.misses);
   }
