@@ -8,7 +8,7 @@
 #   bash scripts/ood_experiment.sh [DATA] [DESCRIPTOR]   # defaults ../shared/data/psb-dev, gsh,esf (as the default model)
 #
 # Environment: BIN (build/release/models), OUT (a temporary directory), THRESHOLD (the bundle's
-# --unknown-threshold, 0.95).
+# --unknown-threshold, 0.95), TRAIN_FLAGS (more gsh-train flags, e.g. "--svm exact").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=$(realpath "${1:-../shared/data/psb-dev}")
@@ -43,7 +43,7 @@ for ((g = 0; g + 2 < ${#CLASSES[@]}; g += 3)); do
     done < <(find "$DATA/$c" -maxdepth 1 -type f \( -name '*.obj' -o -name '*.off' -o -name '*.ply' -o -name '*.stl' \) | sort)
   done
   "$BIN/gsh-train" --data "$dir/train" --out "$dir/model.gshm" --descriptor "$DESCRIPTOR" --no-cache \
-      --unknown-threshold "$THRESHOLD" > "$dir/train.log" 2>&1
+      --unknown-threshold "$THRESHOLD" ${TRAIN_FLAGS:-} > "$dir/train.log" 2>&1
   "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial > "$dir/eval.log" 2>&1
   known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
   unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')

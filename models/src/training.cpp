@@ -836,7 +836,8 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   summary.notes["svm"] = bundle.svm.decision == SvmDecision::kOneVsRest
                              ? "linear: Nystrom on " + std::to_string(bundle.svm.support_vectors.size()) +
                                    " landmarks, one-vs-rest"
-                             : "exact: libsvm on the whole kernel matrix, one-vs-one";
+                             : "exact: libsvm on the whole kernel matrix, one-vs-one, " +
+                                   std::to_string(bundle.svm.support_vectors.size()) + " support vectors";
   if (!first_error.empty()) summary.notes["first_skip_reason"] = first_error;
   summary.notes["num_points"] = std::to_string(options.num_points);
   summary.notes["seed"] = std::to_string(options.seed);
