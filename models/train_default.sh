@@ -4,10 +4,13 @@
 # "Results") it is ahead of ESF alone in (a), (b) and (c), and of every other model in (b) + (c),
 # which weigh most (training on complete objects or other viewpoints than the queries'). The
 # bundle carries the n_C = 7, B = 10 codebook its GSH needs (so the server also computes BOW and
-# GFPFH on request) and an OOD calibration (threshold 0.95).
+# GFPFH on request) and an OOD calibration (threshold 0.95). The SVM is the linear path's
+# one-vs-rest machines on the chi^2 kernel (--svm linear; README, "Training past one machine's
+# kernel matrix"): on psb-dev ahead of libsvm's one-vs-one in (a), (c) and (d), level in (b), with
+# fewer false `unknown`s on known classes.
 # Usage: bash models/train_default.sh [extra gsh-train flags]   (after `make build`)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${GSH_PSB_DEV:-../shared/data/psb-dev}"
 exec build/release/models/gsh-train --data "$data" --out models/default.gshm \
-  --descriptor gsh,esf --with-codebook --types 7 --bins 10 --views both --points 2048 --view-noise 0.02 --seed 1 "$@"
+  --descriptor gsh,esf --with-codebook --types 7 --bins 10 --views both --points 2048 --view-noise 0.02 --svm linear --seed 1 "$@"
