@@ -25,8 +25,9 @@
 // 1 / the mean chi^2_b between samples and landmarks (no labels used). Above search_samples the
 // grid runs on a subset of whole objects; the chosen point's Platt sigmoids (one per class) are
 // fitted on held-out decision values of every sample, then the final machines on all of them.
-// Memory: B n x m floats of distances and 2 n x m floats of kernel values and features, so
-// ~4 GB at n = 64,000, m = 2,000 and B = 2 (12 B per sample and landmark).
+// Memory: B n x m floats of distances and n x r (r <= m) floats of features, so ~1.5 GB at
+// n = 64,000, m = 2,000 and B = 2 (12 B per sample and landmark); the kernel values are made
+// in chunks of rows.
 
 #include <cstddef>
 #include <span>
