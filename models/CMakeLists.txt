@@ -10,9 +10,12 @@ target_link_libraries(gsh_runtime PUBLIC gsh_core PRIVATE gsh_proto)
 set_target_properties(gsh_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
 gsh_target_warnings(gsh_runtime)
 
-add_library(gsh_training STATIC src/dataset.cpp src/evaluation.cpp src/feature_cache.cpp src/linear_svm.cpp
-  src/training.cpp)
-target_link_libraries(gsh_training PUBLIC gsh_runtime gsh_core gsh_io PRIVATE gsh_proto)
+# gsh_training also holds what makes a codebook and an SVM (k-means, libsvm's solver, the grid
+# searches); core keeps only what serves them, and starts no threads.
+add_library(gsh_training STATIC src/codebook_training.cpp src/dataset.cpp src/evaluation.cpp
+  src/feature_cache.cpp src/linear_svm.cpp src/svm_training.cpp src/training.cpp)
+target_link_libraries(gsh_training PUBLIC gsh_runtime gsh_core gsh_io PRIVATE gsh_proto ${GSH_LIBSVM})
+target_include_directories(gsh_training SYSTEM PRIVATE ${GSH_LIBSVM_INCLUDE})
 target_compile_definitions(gsh_training PRIVATE GSH_VERSION="${PROJECT_VERSION}")
 set_target_properties(gsh_training PROPERTIES POSITION_INDEPENDENT_CODE ON)
 gsh_target_warnings(gsh_training)

@@ -48,7 +48,9 @@ function(gsh_add_tests folder label)
   endforeach()
 endfunction()
 
-gsh_add_tests(core core gsh_core gsh::pcl_core)  # PCL: tests compare with it directly
+# PCL: tests compare with it directly. gsh_training: the core tests make their codebooks and SVMs
+# with the trainers (k-means and the SVM's training left core with issue 15) and test them there.
+gsh_add_tests(core core gsh_core gsh_training gsh::pcl_core)
 gsh_add_tests(io io gsh_io gsh::pcl_io)
 gsh_add_tests(models models gsh_training gsh_io)
 # The sampling tests reach the trainer's private sample maker (models/src/training_internal.h).
@@ -59,8 +61,8 @@ target_link_libraries(bundle_test PRIVATE gsh_proto)
 target_compile_definitions(cli_test PRIVATE GSH_TRAIN_BINARY="$<TARGET_FILE:gsh-train>"
                                             GSH_EVAL_BINARY="$<TARGET_FILE:gsh-eval>")
 add_dependencies(cli_test gsh-train gsh-eval)
-gsh_add_tests(data data gsh_io gsh_core gsh::pcl_io)
-gsh_add_tests(server server gsh_service)
+gsh_add_tests(data data gsh_io gsh_core gsh_training gsh::pcl_io)
+gsh_add_tests(server server gsh_service gsh_training)  # training: the tests' small models
 
 # The judge of the TSan logs, checked on a fixture log in every build: one race between two
 # accesses of our code (an unannotated hand-over through gRPC), one inside gRPC.

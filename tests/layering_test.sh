@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The layering of the tree (README "Layout"), checked on the sources and on the binaries:
 #   core (and its file readers, core/io) includes nothing of models, proto, server or client,
-#   and the pipeline (core/src) reads no files;
+#   the pipeline (core/src) reads no files, and core starts no threads (training, which does,
+#   lives in the training library);
 #   the client includes nothing of models;
 #   the server includes nothing of the training library;
 #   gsh-server and gsh-client carry no training code (nm).
@@ -13,14 +14,15 @@ client_bin=${3:-}
 train_bin=${4:-}
 failures=0
 
-models_headers='gsh/(bundle|classify|dataset|evaluation|feature_cache|training)\.h'
-training_headers='gsh/(dataset|evaluation|feature_cache|training)\.h|pipeline_flags\.h|training_internal\.h'
+models_headers='gsh/(bundle|classify|codebook_training|dataset|evaluation|feature_cache|linear_svm|svm_training|training)\.h'
+training_headers='gsh/(codebook_training|dataset|evaluation|feature_cache|linear_svm|svm_training|training)\.h|pipeline_flags\.h|training_internal\.h|svm_common\.h'
 
-# forbid DIRS PATTERN WHAT: no #include in DIRS matching PATTERN.
-forbid() {
-  local dirs=$1 pattern=$2 what=$3 hits
+
+# forbid_code DIRS REGEX WHAT: no line of the sources in DIRS matches REGEX.
+forbid_code() {
+  local dirs=$1 regex=$2 what=$3 hits
   # shellcheck disable=SC2086
-  hits=$(grep -rnE --include='*.h' --include='*.cpp' "^[[:space:]]*#[[:space:]]*include[[:space:]]*[<\"]($pattern)" $dirs)
+  hits=$(grep -rnE --include='*.h' --include='*.cpp' "$regex" $dirs)
   if [ -n "$hits" ]; then
     echo "FAIL: $what"
     echo "$hits" | sed 's/^/  /'
@@ -30,15 +32,24 @@ forbid() {
   fi
 }
 
+# forbid DIRS PATTERN WHAT: no #include in DIRS matching PATTERN.
+forbid() {
+  forbid_code "$1" "^[[:space:]]*#[[:space:]]*include[[:space:]]*[<\"]($2)" "$3"
+}
+
 cd "$src" || exit 2
 forbid "core" "$models_headers|gsh/v1/|gsh/server/|gsh/client/|gsh/rpc\.h|grpc|spdlog" \
   "core includes nothing of models, proto, server, client, gRPC or logging"
 forbid "core/src core/include" "gsh/io\.h|fstream|filesystem" "the pipeline (core/src, core/include) reads no files"
+forbid "core" "thread|future" "core includes no thread library"
+forbid_code "core" 'std::(j?thread|async)\b|pthread_create' "core starts no threads"
 forbid "client" "$models_headers" "the client includes nothing of models"
 forbid "server" "$training_headers" "the server includes nothing of the training library"
 
-# Symbols only the training library defines (models/src/{training,evaluation,dataset,feature_cache}.cpp).
-training_symbols='gsh::TrainModel|gsh::RunProtocols?\b|gsh::ScanDataset|gsh::FeatureCache|gsh::SplitByInstance'
+# Symbols only the training library defines (models/src/{training,evaluation,dataset,feature_cache,
+# svm_training,linear_svm,codebook_training}.cpp).
+training_symbols='gsh::TrainModel|gsh::RunProtocols?\b|gsh::ScanDataset|gsh::FeatureCache|gsh::SplitByInstance|gsh::TrainSvm|gsh::TrainLinearSvm|gsh::TrainCodebook|gsh::RefineCodebook|svm_train\b'
+
 for bin in $server_bin $client_bin; do
   [ -x "$bin" ] || { echo "FAIL: $bin is not an executable"; failures=$((failures + 1)); continue; }
   count=$(nm -C "$bin" | grep -cE "$training_symbols")

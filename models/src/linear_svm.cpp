@@ -7,15 +7,14 @@
 #include <cstdint>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <numeric>
 #include <optional>
 #include <random>
-#include <set>
 #include <string>
 #include <utility>
 
 #include "parallel.h"
+#include "svm_common.h"
 
 namespace gsh {
 namespace {
@@ -23,70 +22,33 @@ namespace {
 using Features = std::span<const std::vector<float>>;
 using RowMatrixF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using models_detail::ParallelFor;
+using models_detail::ProgressCounter;
 
 std::unexpected<Error> Invalid(const std::string& why) { return MakeError(ErrorCode::kInvalidArgument, why); }
 
 // ---- Inputs -------------------------------------------------------------------------------------
 
-bool AllFinitePositive(const std::vector<double>& v) {
-  return !v.empty() && std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x) && x > 0.0; });
-}
-
 Status CheckParams(const SvmTrainParams& params, const LinearSvmParams& linear) {
-  if (!AllFinitePositive(params.c_grid) || !AllFinitePositive(params.gamma_factor_grid)) {
-    return Invalid("the C and gamma-factor grids must be non-empty, finite and > 0");
-  }
-  if (params.folds < 2) return Invalid("folds must be >= 2");
+  if (auto ok = models_detail::CheckParams(params); !ok) return ok;
   if (linear.landmarks < 1) return Invalid("the linear SVM needs at least one landmark");
   if (!(std::isfinite(linear.tolerance) && linear.tolerance > 0.0)) return Invalid("linear SVM tolerance must be > 0");
   if (linear.max_epochs < 1) return Invalid("linear SVM max_epochs must be >= 1");
   return {};
 }
 
-// K = max label + 1 with every class present and at least two of them.
-Result<int> CountClasses(std::span<const int> labels, std::size_t n, std::size_t groups) {
-  if (n == 0) return Invalid("no training samples");
-  if (labels.size() != n || groups != n) return Invalid("features, labels and groups differ in length");
-  int k = 0;
-  for (int label : labels) {
-    if (label < 0) return Invalid("negative label");
-    k = std::max(k, label + 1);
-  }
-  std::vector<char> seen(static_cast<std::size_t>(k), 0);
-  for (int label : labels) seen[static_cast<std::size_t>(label)] = 1;
-  if (std::count(seen.begin(), seen.end(), 0) > 0) return Invalid("labels must cover 0..K-1");
-  if (k < 2) return MakeError(ErrorCode::kFailedPrecondition, "a classifier needs at least two classes");
-  return k;
-}
-
-// Block sizes (default: one block) and the weight vectors to try, each normalised to sum 1.
+// Block sizes (default: one block) and the weight vectors to try, each normalised to sum 1; the
+// given gammas checked (or none).
 struct Layout {
-  std::vector<int> block_sizes;
+  KernelSpec spec;
   std::vector<std::vector<double>> weight_grid;
 };
 
 Result<Layout> ResolveLayout(const SvmTrainParams& params, std::size_t dim) {
-  Layout layout;
-  layout.block_sizes = params.kernel.block_sizes;
-  if (layout.block_sizes.empty()) layout.block_sizes = {static_cast<int>(dim)};
-  const std::size_t blocks = layout.block_sizes.size();
-  std::vector<std::vector<double>> grid = params.weight_grid;
-  if (grid.empty()) grid.push_back(params.kernel.weights.empty() ? std::vector<double>(blocks, 1.0) : params.kernel.weights);
-  for (std::vector<double>& w : grid) {
-    if (w.size() != blocks) return Invalid("a kernel weight vector does not have one weight per block");
-    double sum = 0.0;
-    for (double v : w) {
-      if (!std::isfinite(v) || v < 0.0) return Invalid("kernel weights must be finite and >= 0");
-      sum += v;
-    }
-    if (!(sum > 0.0)) return Invalid("a kernel weight vector sums to 0");
-    for (double& v : w) v /= sum;
-  }
-  layout.weight_grid = std::move(grid);
-  if (!params.kernel.gammas.empty() && (params.kernel.gammas.size() != blocks || !AllFinitePositive(params.kernel.gammas))) {
-    return Invalid("given gammas must be one per block, finite and > 0");
-  }
-  return layout;
+  auto spec = ResolveKernelLayout(params.kernel, dim);
+  if (!spec) return std::unexpected(spec.error());
+  auto grid = models_detail::WeightVectors(*spec, params);
+  if (!grid) return std::unexpected(grid.error());
+  return Layout{std::move(*spec), std::move(*grid)};
 }
 
 // ---- Landmarks and distances --------------------------------------------------------------------
@@ -120,7 +82,7 @@ Result<std::vector<Eigen::MatrixXf>> LandmarkDistances(Features features, const 
   std::vector<Eigen::MatrixXf> d(block_sizes.size(), Eigen::MatrixXf(static_cast<Eigen::Index>(n), m));
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
   std::vector<Status> status(chunks);
-  const ProgressFn rows = [&](const StageProgress& p) {
+  const StageProgressFn rows = [&](const StageProgress& p) {
     if (progress) progress({"kernel distances", std::min(n, p.done * kChunk), n, "rows"});
   };
   ParallelFor(chunks, threads, "kernel distances", rows, [&](std::size_t c) {
@@ -349,23 +311,6 @@ std::vector<std::size_t> SearchSubset(std::span<const int> labels, std::span<con
   return subset;
 }
 
-// Reports fits ("SVM search") as they finish, from any thread.
-class FitCounter {
- public:
-  FitCounter(const StageProgressFn& progress, std::size_t total) : progress_(progress), total_(total) {}
-  void Tick() {
-    if (!progress_) return;
-    std::lock_guard lock(mutex_);
-    progress_({"SVM search", ++done_, total_, "fits"});
-  }
-
- private:
-  const StageProgressFn& progress_;
-  std::size_t total_;
-  std::size_t done_ = 0;
-  std::mutex mutex_;
-};
-
 // Rows of `members` in fold f (test) and not (train).
 std::pair<std::vector<std::size_t>, std::vector<std::size_t>> Split(std::span<const std::size_t> members,
                                                                       std::span<const int> fold_of_member, int f) {
@@ -379,7 +324,7 @@ std::pair<std::vector<std::size_t>, std::vector<std::size_t>> Split(std::span<co
 std::vector<std::vector<double>> ScoreCs(const RowMatrixF& phi, std::span<const int> member_labels,
                                          std::span<const int> member_fold, int folds, int num_classes,
                                          std::span<const double> cs_ascending, const LinearSvmParams& linear,
-                                         std::uint64_t seed, int threads, FitCounter& fits) {
+                                         std::uint64_t seed, int threads, ProgressCounter& fits) {
   std::vector<std::size_t> rows(phi.rows());
   std::iota(rows.begin(), rows.end(), std::size_t{0});
   std::vector<std::vector<double>> accuracy(cs_ascending.size(), std::vector<double>(static_cast<std::size_t>(folds)));
@@ -405,28 +350,26 @@ std::vector<std::vector<double>> ScoreCs(const RowMatrixF& phi, std::span<const 
 Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const int> labels, std::span<const int> groups,
                                             const SvmTrainParams& params, const LinearSvmParams& linear) {
   if (auto ok = CheckParams(params, linear); !ok) return std::unexpected(ok.error());
-  Result<int> num_classes = CountClasses(labels, features.size(), groups.size());
+  if (auto ok = ValidateFeatures(features); !ok) return std::unexpected(ok.error());
+  Result<int> num_classes = models_detail::CheckLabels(labels, features.size(), groups.size());
   if (!num_classes) return std::unexpected(num_classes.error());
   const auto k = static_cast<std::size_t>(*num_classes);
   Result<Layout> layout = ResolveLayout(params, features[0].size());
   if (!layout) return std::unexpected(layout.error());
-  const int threads = std::max(1, params.threads);
+  const std::vector<int>& block_sizes = layout->spec.block_sizes;
+  const int threads = params.threads;
 
   // Folds over every sample (for the Platt fits and the report), as the exact path makes them.
-  int folds = params.folds;
-  {
-    std::vector<std::set<int>> groups_of(k);
-    for (std::size_t i = 0; i < labels.size(); ++i) groups_of[static_cast<std::size_t>(labels[i])].insert(groups[i]);
-    for (const auto& g : groups_of) folds = std::min(folds, static_cast<int>(g.size()));
-    if (folds < 2) return MakeError(ErrorCode::kFailedPrecondition, "a class has fewer than two objects (groups)");
-  }
+  Result<int> usable = models_detail::UsableFolds(labels, groups, *num_classes, params.folds);
+  if (!usable) return std::unexpected(usable.error());
+  const int folds = *usable;
   Result<std::vector<int>> fold_of = AssignGroupedFolds(labels, groups, folds, params.seed);
   if (!fold_of) return std::unexpected(fold_of.error());
 
   const std::vector<std::size_t> landmark_rows = ChooseLandmarks(labels, linear.landmarks, params.seed);
   std::vector<std::vector<float>> landmarks;
   for (std::size_t i : landmark_rows) landmarks.push_back(features[i]);
-  auto distances = LandmarkDistances(features, landmarks, layout->block_sizes, threads, params.progress);
+  auto distances = LandmarkDistances(features, landmarks, block_sizes, threads, params.progress);
   if (!distances) return std::unexpected(distances.error());
   std::vector<double> base_gammas = params.kernel.gammas;
   if (base_gammas.empty()) {
@@ -452,14 +395,14 @@ Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const i
   for (std::size_t ci : c_order) cs_ascending.push_back(params.c_grid[ci]);
 
   const std::size_t points = layout->weight_grid.size() * params.gamma_factor_grid.size();
-  FitCounter fits(params.progress, points * params.c_grid.size() * static_cast<std::size_t>(folds) + static_cast<std::size_t>(folds) + 1);
+  ProgressCounter fits(params.progress, "SVM search", "fits", points * params.c_grid.size() * static_cast<std::size_t>(folds) + static_cast<std::size_t>(folds) + 1);
   TrainedSvm out;
   out.report.folds = folds;
   out.report.fold_of_sample = *fold_of;
   out.report.base_gammas = base_gammas;
   for (const std::vector<double>& weights : layout->weight_grid) {
     for (double factor : params.gamma_factor_grid) {
-      const KernelSpec spec = SpecAt(layout->block_sizes, weights, base_gammas, factor);
+      const KernelSpec spec = SpecAt(block_sizes, weights, base_gammas, factor);
       auto t = NystromTransform(*distances, landmark_rows, spec);
       if (!t) return std::unexpected(t.error());
       const RowMatrixF phi = NystromFeatures(*distances, subset, spec, *t, threads);
@@ -478,7 +421,7 @@ Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const i
   const GridPointScore& chosen = out.report.grid[out.report.chosen];
 
   // The chosen point on every sample: held-out decisions for the Platt fits, then the final machines.
-  const KernelSpec spec = SpecAt(layout->block_sizes, chosen.weights, base_gammas, chosen.gamma_factor);
+  const KernelSpec spec = SpecAt(block_sizes, chosen.weights, base_gammas, chosen.gamma_factor);
   auto t = NystromTransform(*distances, landmark_rows, spec);
   if (!t) return std::unexpected(t.error());
   std::vector<std::size_t> all(features.size());

@@ -1,5 +1,6 @@
 #pragma once
-// Private to gsh_training: the one parallel loop the trainer and the evaluator share.
+// Private to gsh_training: the one parallel loop of the trainer, the evaluator, the SVM trainers
+// and k-means (core starts no threads), and a progress counter that many workers tick.
 
 #include <algorithm>
 #include <atomic>
@@ -9,7 +10,7 @@
 #include <thread>
 #include <vector>
 
-#include "gsh/training.h"
+#include "gsh/progress.h"
 
 namespace gsh::models_detail {
 
@@ -19,7 +20,7 @@ inline int ResolveThreads(int threads) {
 
 // Runs fn(i) for i in [0, n) on `threads` jthreads; progress is serialised by a mutex.
 template <typename Fn>
-void ParallelFor(std::size_t n, int threads, std::string_view step, const ProgressFn& progress, Fn fn) {
+void ParallelFor(std::size_t n, int threads, std::string_view step, const StageProgressFn& progress, Fn fn) {
   std::atomic<std::size_t> next{0};
   std::size_t done = 0;
   std::mutex mutex;
@@ -39,5 +40,25 @@ void ParallelFor(std::size_t n, int threads, std::string_view step, const Progre
   std::vector<std::jthread> pool;
   for (std::size_t t = 0; t < workers; ++t) pool.emplace_back(work);
 }
+
+// Counts finished units of one step towards a fixed total for a StageProgressFn: Tick() from any
+// thread, the callback one call at a time. An empty callback makes Tick() free.
+class ProgressCounter {
+ public:
+  ProgressCounter(const StageProgressFn& fn, std::string_view step, std::string_view unit, std::size_t total)
+      : fn_(fn), step_(step), unit_(unit), total_(total) {}
+  void Tick() {
+    if (!fn_) return;
+    std::lock_guard lock(mutex_);
+    fn_({step_, ++done_, total_, unit_});
+  }
+
+ private:
+  const StageProgressFn& fn_;
+  std::string_view step_, unit_;
+  std::size_t total_;
+  std::size_t done_ = 0;
+  std::mutex mutex_;
+};
 
 }  // namespace gsh::models_detail

@@ -164,7 +164,6 @@ int main(int argc, char** argv) {
 
   // Third-party noise off once, process-wide (the libraries themselves never do this).
   pcl::console::setVerbosityLevel(pcl::console::L_ERROR);
-  gsh::SilenceLibsvmOutput();
 
   gsh::Result<gsh::ModelBundle> bundle = gsh::ReadBundle(flags.model);
   if (!bundle) {

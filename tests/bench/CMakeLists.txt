@@ -7,7 +7,7 @@ list(FILTER GSH_BENCH_SOURCES EXCLUDE REGEX "/(service|hostile)_bench\\.cpp$")
 if(GSH_BENCH_SOURCES)
   add_executable(gsh_bench ${GSH_BENCH_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/allocation_counter.cpp)
   target_include_directories(gsh_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
-  target_link_libraries(gsh_bench PRIVATE gsh_core gsh::pcl_core benchmark::benchmark benchmark::benchmark_main)
+  target_link_libraries(gsh_bench PRIVATE gsh_core gsh_training gsh::pcl_core benchmark::benchmark benchmark::benchmark_main)
   gsh_target_warnings(gsh_bench)
 endif()
 

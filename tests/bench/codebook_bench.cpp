@@ -5,6 +5,7 @@
 #include <random>
 
 #include "gsh/codebook.h"
+#include "gsh/codebook_training.h"
 
 namespace gsh {
 namespace {

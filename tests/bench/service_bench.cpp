@@ -186,7 +186,6 @@ std::string LoadAverage() {
 }  // namespace gsh
 
 int main(int argc, char** argv) {
-  gsh::SilenceLibsvmOutput();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::AddCustomContext("load_average_at_start", gsh::LoadAverage());

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "gsh/classifier.h"
+#include "gsh/svm_training.h"
 
 namespace gsh {
 namespace {

@@ -1,4 +1,5 @@
 #include "gsh/classifier.h"
+#include "gsh/svm_training.h"
 #include "support/synthetic_histograms.h"
 
 #include <iostream>

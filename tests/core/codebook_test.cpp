@@ -1,4 +1,5 @@
 #include "gsh/codebook.h"
+#include "gsh/codebook_training.h"
 
 #include <gtest/gtest.h>
 

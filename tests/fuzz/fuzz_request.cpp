@@ -16,6 +16,7 @@
 
 #include "fuzz_support.h"
 #include "gsh/classifier.h"
+#include "gsh/svm_training.h"
 #include "gsh/server/handlers.h"
 #include "small_bundle.h"
 

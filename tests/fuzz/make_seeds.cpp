@@ -12,6 +12,7 @@
 
 #include "fuzz_support.h"
 #include "gsh/classifier.h"
+#include "gsh/svm_training.h"
 #include "gsh/rpc.h"
 #include "small_bundle.h"
 #include "support/synthetic_shapes.h"

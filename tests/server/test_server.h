@@ -20,6 +20,7 @@
 #include <spdlog/sinks/base_sink.h>
 
 #include "gsh/bundle.h"
+#include "gsh/svm_training.h"
 #include "gsh/rpc.h"
 #include "gsh/server/grpc_handoff.h"
 #include "gsh/server/server.h"

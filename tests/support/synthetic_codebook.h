@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "gsh/codebook.h"
+#include "gsh/codebook_training.h"
 #include "gsh/pipeline.h"
 
 namespace gsh::test {

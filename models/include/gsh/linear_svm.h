@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "gsh/classifier.h"
+#include "gsh/svm_training.h"
 #include "gsh/error.h"
 
 namespace gsh {

@@ -13,11 +13,13 @@
 #include <vector>
 
 #include "gsh/bundle.h"
+#include "gsh/codebook_training.h"
 #include "gsh/dataset.h"
 #include "gsh/error.h"
 #include "gsh/feature_cache.h"
 #include "gsh/linear_svm.h"
 #include "gsh/progress.h"
+#include "gsh/svm_training.h"
 #include "gsh/views.h"
 
 namespace gsh {
