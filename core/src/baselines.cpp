@@ -16,6 +16,7 @@
 #include <pcl/point_types.h>
 
 #include "gsh/features.h"
+#include "gsh/names.h"
 #include "checked_stages.h"
 #include "pcl_convert.h"
 
@@ -25,7 +26,7 @@ namespace {
 using internal::G;
 using internal::Prefix;
 
-constexpr std::array<std::pair<DescriptorKind, std::string_view>, 5> kKindNames{{
+constexpr NameTable<DescriptorKind, 5> kKindNames{{
     {DescriptorKind::kGsh, "gsh"},
     {DescriptorKind::kBow, "bow"},
     {DescriptorKind::kVfh, "vfh"},
@@ -496,12 +497,7 @@ Status CheckLabels(std::size_t points, std::span<const int> labels, int num_clas
 
 }  // namespace
 
-std::string_view DescriptorKindName(DescriptorKind kind) {
-  for (const auto& [k, name] : kKindNames) {
-    if (k == kind) return name;
-  }
-  return "unknown";
-}
+std::string_view DescriptorKindName(DescriptorKind kind) { return NameIn(kKindNames, kind); }
 
 std::string DescriptorKindNames(std::span<const DescriptorKind> kinds, char separator) {
   std::string out;
@@ -512,13 +508,7 @@ std::string DescriptorKindNames(std::span<const DescriptorKind> kinds, char sepa
   return out;
 }
 
-Result<DescriptorKind> ParseDescriptorKind(std::string_view name) {
-  for (const auto& [kind, known] : kKindNames) {
-    if (known == name) return kind;
-  }
-  return MakeError(ErrorCode::kInvalidArgument,
-                   "unknown descriptor '" + std::string(name) + "' (expected gsh, bow, vfh, esf or gfpfh)");
-}
+Result<DescriptorKind> ParseDescriptorKind(std::string_view name) { return ParseIn(kKindNames, name, "descriptor"); }
 
 Status ValidateParams(const VfhParams& params) {
   if (!params.viewpoint.allFinite()) return MakeError(ErrorCode::kInvalidArgument, "VFH: the viewpoint is not finite");

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "gsh/io.h"
+#include "gsh/names.h"
 #include "gsh/figures.h"
 #include "gsh/text.h"
 
@@ -352,22 +353,13 @@ std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view t
 
 // ---- The paper's protocols ----------------------------------------------------------------------
 
-std::string_view ProtocolName(Protocol protocol) {
-  switch (protocol) {
-    case Protocol::kA: return "a";
-    case Protocol::kB: return "b";
-    case Protocol::kC: return "c";
-    case Protocol::kD: return "d";
-  }
-  return "unknown";
-}
+namespace {
+constexpr NameTable<Protocol, 4> kProtocolNames{{
+    {Protocol::kA, "a"}, {Protocol::kB, "b"}, {Protocol::kC, "c"}, {Protocol::kD, "d"}}};
+}  // namespace
 
-Result<Protocol> ParseProtocol(std::string_view name) {
-  for (Protocol p : {Protocol::kA, Protocol::kB, Protocol::kC, Protocol::kD}) {
-    if (name == ProtocolName(p)) return p;
-  }
-  return MakeError(ErrorCode::kInvalidArgument, "unknown protocol '" + std::string(name) + "' (a, b, c or d)");
-}
+std::string_view ProtocolName(Protocol protocol) { return NameIn(kProtocolNames, protocol); }
+Result<Protocol> ParseProtocol(std::string_view name) { return ParseIn(kProtocolNames, name, "protocol"); }
 
 ProtocolViews ViewsOf(Protocol protocol) {
   ProtocolViews views;

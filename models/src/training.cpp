@@ -20,6 +20,7 @@
 #include "gsh/classify.h"
 #include "gsh/feature_cache.h"
 #include "gsh/io.h"
+#include "gsh/names.h"
 #include "gsh/preprocess.h"
 
 namespace gsh {
@@ -486,54 +487,26 @@ Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::ve
 
 }  // namespace models_detail
 
-std::string_view ViewModeName(ViewMode mode) {
-  switch (mode) {
-    case ViewMode::kComplete: return "complete";
-    case ViewMode::kPartial: return "partial";
-    case ViewMode::kBoth: return "both";
-  }
-  return "unknown";
-}
+namespace {
 
-Result<ViewMode> ParseViewMode(std::string_view name) {
-  for (ViewMode mode : {ViewMode::kComplete, ViewMode::kPartial, ViewMode::kBoth}) {
-    if (name == ViewModeName(mode)) return mode;
-  }
-  return MakeError(ErrorCode::kInvalidArgument,
-                   "unknown views '" + std::string(name) + "' (complete, partial or both)");
-}
+constexpr NameTable<ViewMode, 3> kViewModeNames{{
+    {ViewMode::kComplete, "complete"}, {ViewMode::kPartial, "partial"}, {ViewMode::kBoth, "both"}}};
+constexpr NameTable<SvmPath, 3> kSvmPathNames{{
+    {SvmPath::kAuto, "auto"}, {SvmPath::kExact, "exact"}, {SvmPath::kLinear, "linear"}}};
+constexpr NameTable<PointFileMode, 3> kPointFileModeNames{{
+    {PointFileMode::kAsIs, "as-is"}, {PointFileMode::kComplete, "complete"}, {PointFileMode::kAuto, "auto"}}};
 
-std::string_view SvmPathName(SvmPath path) {
-  switch (path) {
-    case SvmPath::kAuto: return "auto";
-    case SvmPath::kExact: return "exact";
-    case SvmPath::kLinear: return "linear";
-  }
-  return "unknown";
-}
+}  // namespace
 
-Result<SvmPath> ParseSvmPath(std::string_view name) {
-  for (SvmPath path : {SvmPath::kAuto, SvmPath::kExact, SvmPath::kLinear}) {
-    if (name == SvmPathName(path)) return path;
-  }
-  return MakeError(ErrorCode::kInvalidArgument, "unknown SVM path '" + std::string(name) + "' (auto, exact or linear)");
-}
+std::string_view ViewModeName(ViewMode mode) { return NameIn(kViewModeNames, mode); }
+Result<ViewMode> ParseViewMode(std::string_view name) { return ParseIn(kViewModeNames, name, "views"); }
 
-std::string_view PointFileModeName(PointFileMode mode) {
-  switch (mode) {
-    case PointFileMode::kAsIs: return "as-is";
-    case PointFileMode::kComplete: return "complete";
-    case PointFileMode::kAuto: return "auto";
-  }
-  return "unknown";
-}
+std::string_view SvmPathName(SvmPath path) { return NameIn(kSvmPathNames, path); }
+Result<SvmPath> ParseSvmPath(std::string_view name) { return ParseIn(kSvmPathNames, name, "SVM path"); }
 
+std::string_view PointFileModeName(PointFileMode mode) { return NameIn(kPointFileModeNames, mode); }
 Result<PointFileMode> ParsePointFileMode(std::string_view name) {
-  for (PointFileMode mode : {PointFileMode::kAsIs, PointFileMode::kComplete, PointFileMode::kAuto}) {
-    if (name == PointFileModeName(mode)) return mode;
-  }
-  return MakeError(ErrorCode::kInvalidArgument,
-                   "unknown point-file mode '" + std::string(name) + "' (as-is, complete or auto)");
+  return ParseIn(kPointFileModeNames, name, "point-file mode");
 }
 
 namespace {
