@@ -23,10 +23,7 @@ namespace {
 struct Flags {
   std::string model = "models/default.gshm";
   std::string address = "localhost:50051";
-  int workers = 0;
-  int queue = -1;
-  std::size_t max_points = 1'000'000;
-  std::size_t max_message_bytes = 64u << 20;
+  gsh::server::ServiceLimits limits;
   int max_concurrent_streams = 100;
   std::size_t memory_quota_mb = 256;
   double max_connection_age_seconds = 1800.0;
@@ -46,19 +43,19 @@ void AddFlags(CLI::App& app, Flags& f) {
   app.add_option("--address", f.address, "host:port to listen on (port 0 picks one)")
       ->envname("GSH_ADDRESS")
       ->capture_default_str();
-  app.add_option("--workers", f.workers, "pipeline worker threads; 0 = hardware cores")
+  app.add_option("--workers", f.limits.workers, "pipeline worker threads; 0 = hardware cores")
       ->envname("GSH_WORKERS")
       ->check(CLI::Range(0, 4096))
       ->capture_default_str();
-  app.add_option("--queue", f.queue, "requests that may wait for a worker; -1 = 2 x workers (full: RESOURCE_EXHAUSTED)")
+  app.add_option("--queue", f.limits.queue_capacity, "requests that may wait for a worker; -1 = 2 x workers (full: RESOURCE_EXHAUSTED)")
       ->envname("GSH_QUEUE_CAPACITY")
       ->check(CLI::Range(-1, 1'000'000))
       ->capture_default_str();
-  app.add_option("--max-points", f.max_points, "largest cloud accepted, in points (larger: INVALID_ARGUMENT)")
+  app.add_option("--max-points", f.limits.max_points, "largest cloud accepted, in points (larger: INVALID_ARGUMENT)")
       ->envname("GSH_MAX_POINTS")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.add_option("--max-message-bytes", f.max_message_bytes,
+  app.add_option("--max-message-bytes", f.limits.max_message_bytes,
                  "largest request message, in bytes (larger: RESOURCE_EXHAUSTED from gRPC)")
       ->envname("GSH_MAX_MESSAGE_BYTES")
       ->check(CLI::Range(std::size_t{1}, std::size_t{2147483647}))
@@ -173,10 +170,7 @@ int main(int argc, char** argv) {
 
   gsh::server::ServerConfig config;
   config.address = flags.address;
-  config.workers = flags.workers;
-  config.queue_capacity = flags.queue;
-  config.max_points = flags.max_points;
-  config.max_message_bytes = flags.max_message_bytes;
+  config.limits = flags.limits;
   config.max_concurrent_streams = flags.max_concurrent_streams;
   config.memory_quota_bytes = flags.memory_quota_mb << 20;
   config.max_connection_age_seconds = flags.max_connection_age_seconds;

@@ -153,7 +153,7 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
                                               TestHooks test_hooks) {
   if (!bundle) return MakeError(ErrorCode::kInvalidArgument, "no model bundle");
   if (Status s = ValidateBundle(*bundle); !s) return std::unexpected(s.error());
-  if (config.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
+  if (config.limits.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
   if (config.max_concurrent_streams < 1) {
     return MakeError(ErrorCode::kInvalidArgument, "max_concurrent_streams must be at least 1");
   }
@@ -164,27 +164,27 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   if (!seconds_ok(config.stream_idle_timeout_seconds)) {
     return MakeError(ErrorCode::kInvalidArgument, "the stream idle timeout must be in [0, 1 year] seconds");
   }
-  if (config.memory_quota_bytes != 0 && config.memory_quota_bytes < config.max_message_bytes) {
+  if (config.memory_quota_bytes != 0 && config.memory_quota_bytes < config.limits.max_message_bytes) {
     return MakeError(ErrorCode::kInvalidArgument, "the memory quota (" + std::to_string(config.memory_quota_bytes) +
                                                       " bytes) must hold at least one largest message (" +
-                                                      std::to_string(config.max_message_bytes) + " bytes), or be 0");
+                                                      std::to_string(config.limits.max_message_bytes) + " bytes), or be 0");
   }
-  if (config.max_message_bytes == 0 || config.max_message_bytes > static_cast<std::size_t>(INT_MAX)) {
+  if (config.limits.max_message_bytes == 0 || config.limits.max_message_bytes > static_cast<std::size_t>(INT_MAX)) {
     return MakeError(ErrorCode::kInvalidArgument, "max message bytes must be 1.." + std::to_string(INT_MAX));
   }
   Result<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeCredentials(config);
   if (!credentials) return std::unexpected(credentials.error());
 
-  const int workers =
-      config.workers > 0 ? config.workers : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  const int queue = config.queue_capacity >= 0 ? config.queue_capacity : 2 * workers;
+  ServiceLimits& limits = config.limits;  // resolved here, once
+  if (limits.workers <= 0) limits.workers = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  if (limits.queue_capacity < 0) limits.queue_capacity = 2 * limits.workers;
   auto impl = std::make_unique<Impl>(std::move(config), std::move(bundle));
   const ServerConfig& c = impl->config;
-  impl->pool = std::make_unique<WorkerPool>(workers, static_cast<std::size_t>(queue));
+  impl->pool = std::make_unique<WorkerPool>(c.limits.workers, static_cast<std::size_t>(c.limits.queue_capacity));
   impl->watchdog = std::make_unique<StreamWatchdog>(
       std::chrono::milliseconds(static_cast<long long>(std::llround(c.stream_idle_timeout_seconds * 1000.0))));
   impl->service = std::make_unique<ClassifierService>(ServiceContext{
-      impl->bundle, ServiceLimits{c.max_points, c.max_message_bytes, workers, queue}, impl->pool.get(),
+      impl->bundle, c.limits, impl->pool.get(),
       &impl->metrics, &impl->log, std::move(test_hooks), impl->watchdog.get()});
 
   // The metrics endpoint comes first: gRPC's default health service answers SERVING from the
@@ -212,7 +212,7 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   // gRPC sets SO_REUSEPORT by default: a second server on the same port would then silently
   // share its traffic instead of failing to start.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  builder.SetMaxReceiveMessageSize(static_cast<int>(c.max_message_bytes));
+  builder.SetMaxReceiveMessageSize(static_cast<int>(c.limits.max_message_bytes));
   builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, c.max_concurrent_streams);
   if (c.memory_quota_bytes > 0) {
     grpc::ResourceQuota quota("gsh-server");
@@ -233,8 +233,8 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
   impl->log.Info("started", {{"model_id", impl->bundle->model_id},
                              {"address", c.address},
                              {"port", impl->port},
-                             {"workers", workers},
-                             {"queue_capacity", queue},
+                             {"workers", c.limits.workers},
+                             {"queue_capacity", c.limits.queue_capacity},
                              {"tls", c.tls_cert.empty() ? "off" : (c.tls_client_ca.empty() ? "on" : "mutual")},
                              {"metrics", c.metrics_address.empty() ? "off" : c.metrics_address},
                              {"classes", impl->bundle->classes.size()}});

@@ -25,8 +25,8 @@ v1::ClassifyCloudRequest SphereRequest(const std::string& tag = "") {
 struct HeldServer {
   explicit HeldServer(int queue_capacity, std::function<void(grpc::CallbackServerContext&)> hold = {}) {
     ServerConfig config = test::TestConfig();
-    config.workers = 1;
-    config.queue_capacity = queue_capacity;
+    config.limits.workers = 1;
+    config.limits.queue_capacity = queue_capacity;
     TestHooks hooks;
     hooks.on_task_start = [this, hold](std::string_view, grpc::CallbackServerContext& context) {
       if (held_.exchange(true)) return;  // only the first task is held
@@ -199,7 +199,7 @@ TEST(ServerCancel, CancelledStreamIsAbandoned) {
 TEST(ServerStreams, IdleTimeoutsRaceWithClientsEndingTheirStreams) {
   ServerConfig config = test::TestConfig();
   config.stream_idle_timeout_seconds = 1.0;
-  config.queue_capacity = 32;  // every first message is answered
+  config.limits.queue_capacity = 32;  // every first message is answered
   auto server = test::StartServer(config);
   ASSERT_TRUE(server);
   auto stub = test::Stub(server->port());
@@ -290,8 +290,8 @@ TEST(ServerShutdown, InFlightRequestFinishesAndNewOnesAreRefused) {
 
 TEST(ServerConcurrency, ManyClientsAndStreamsGetTheSameAnswersAsOne) {
   ServerConfig config = test::TestConfig();
-  config.workers = 2;
-  config.queue_capacity = 64;
+  config.limits.workers = 2;
+  config.limits.queue_capacity = 64;
   auto server = test::StartServer(config);
   ASSERT_TRUE(server);
   const std::vector<Cloud> clouds = {test::QuerySphere(), test::MakeBoxSurface(320, {0.9f, 0.6f, 0.5f}, 7),

@@ -394,7 +394,7 @@ TEST(ServerLogging, EveryRequestLineCarriesItsIdMethodCodePointsAndTime) {
 
 TEST(ServerLimits, OverMaxPointsIsInvalidArgument) {
   ServerConfig config = test::TestConfig();
-  config.max_points = 100;
+  config.limits.max_points = 100;
   auto server = test::StartServer(config);
   ASSERT_TRUE(server);
   auto stub = test::Stub(server->port());
@@ -411,7 +411,7 @@ TEST(ServerLimits, OverMaxPointsIsInvalidArgument) {
 
 TEST(ServerLimits, OversizedMessageIsResourceExhaustedFromGrpc) {
   ServerConfig config = test::TestConfig();
-  config.max_message_bytes = 64 << 10;
+  config.limits.max_message_bytes = 64 << 10;
   auto server = test::StartServer(config);
   ASSERT_TRUE(server);
   auto stub = test::Stub(server->port());

@@ -139,8 +139,8 @@ inline server::ServerConfig TestConfig() {
   // An IP literal, not "localhost": name resolution goes through c-ares, which leaks a few bytes
   // that LeakSanitizer reports.
   config.address = "127.0.0.1:0";
-  config.workers = 2;
-  config.queue_capacity = 8;
+  config.limits.workers = 2;
+  config.limits.queue_capacity = 8;
   config.metrics_address = "";
   config.log_level = server::LogLevel::kInfo;
   config.log_sink = std::make_shared<CaptureSink>();

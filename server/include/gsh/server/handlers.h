@@ -15,12 +15,14 @@
 
 namespace gsh::server {
 
-// What GetModelInfo reports as the server's limits.
+// The request limits, one struct from gsh-server's flags (ServerConfig::limits) to the handlers
+// and GetModelInfo. In a ServerConfig, workers and queue_capacity may keep their defaults (0: the
+// hardware cores; < 0: 2 x workers); Server::Start resolves them before any handler sees them.
 struct ServiceLimits {
-  std::size_t max_points = 1'000'000;
-  std::size_t max_message_bytes = 64u << 20;
-  int workers = 1;
-  int queue_capacity = 2;
+  std::size_t max_points = 1'000'000;         // larger clouds: INVALID_ARGUMENT
+  std::size_t max_message_bytes = 64u << 20;  // larger requests: RESOURCE_EXHAUSTED from gRPC itself
+  int workers = 0;                            // pipeline threads; 0 = hardware cores
+  int queue_capacity = -1;                    // tasks waiting for a worker; < 0 = 2 x workers
 };
 
 // Checked on the gRPC thread before any work is queued.

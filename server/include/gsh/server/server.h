@@ -12,6 +12,7 @@
 
 #include "gsh/bundle.h"
 #include "gsh/error.h"
+#include "gsh/server/handlers.h"
 #include "gsh/server/logging.h"
 
 namespace grpc {
@@ -29,10 +30,7 @@ struct TestHooks {
 
 struct ServerConfig {
   std::string address = "localhost:50051";  // host:port; port 0 picks a free one (see port())
-  int workers = 0;                            // pipeline threads; 0 = hardware cores
-  int queue_capacity = -1;                    // tasks waiting for a worker; < 0 = 2 x workers
-  std::size_t max_points = 1'000'000;         // larger clouds: INVALID_ARGUMENT
-  std::size_t max_message_bytes = 64u << 20;  // larger requests: RESOURCE_EXHAUSTED from gRPC itself
+  ServiceLimits limits;                       // points, message size, workers, queue
   int max_concurrent_streams = 100;           // per connection (HTTP/2 SETTINGS); more wait on the client
   // gRPC's memory quota (grpc::ResourceQuota) over what its transport holds: messages being
   // received and parsed. Past it gRPC refuses new calls' messages (RESOURCE_EXHAUSTED) instead
