@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <string>
 #include <string_view>
@@ -39,75 +40,93 @@ bool ParseCorner(std::string_view word, long long& index) {
   return ec == std::errc() && end == vertex.data() + vertex.size() && !vertex.empty();
 }
 
+using ObjError = std::function<std::unexpected<Error>(std::size_t line, const std::string& what)>;
+
+// The next statement: a line, joined with the ones after it while it ends in '\' (at the end of
+// the file, with nothing), its comment cut. false at the end of the text.
+bool NextStatement(TextLines& lines, std::string& joined, std::string_view& line) {
+  if (!lines.Next(line)) return false;
+  joined.clear();
+  while (true) {
+    std::size_t last = line.size();
+    while (last > 0 && IsBlank(line[last - 1])) --last;
+    if (last == 0 || line[last - 1] != '\\') break;
+    joined.append(line.substr(0, last - 1)).push_back(' ');
+    if (!lines.Next(line)) {
+      line = {};
+      break;
+    }
+  }
+  if (!joined.empty()) {
+    joined.append(line);
+    line = joined;
+  }
+  if (const auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+  return true;
+}
+
+// "v x y z [anything]", from `pos` (after the keyword).
+Status ParseVertex(std::string_view line, std::size_t pos, std::size_t number, Cloud& vertices, const ObjError& bad) {
+  Eigen::Vector3f p;
+  for (int k = 0; k < 3; ++k) {
+    const std::string_view word = NextWord(line, pos);
+    if (word.empty()) return bad(number, "a vertex needs x y z, found " + std::to_string(k) + " numbers");
+    if (!ParseFloat(word, p[k])) return bad(number, "vertex coordinate " + Quote(word) + " is not a number");
+  }
+  vertices.points.push_back(p);
+  return {};
+}
+
+// "f c1 c2 c3 ...": the corners resolved to 0-based indices (negative ones against the vertices
+// read so far), the polygon added as a fan; indices past the vertices so far are checked later.
+Status ParseFace(std::string_view line, std::size_t pos, std::size_t number, Geometry& out,
+                 std::vector<std::size_t>& face_lines, const ObjError& bad) {
+  std::vector<long long> corners;
+  const auto defined = static_cast<long long>(out.vertices.points.size());
+  for (std::string_view word = NextWord(line, pos); !word.empty(); word = NextWord(line, pos)) {
+    long long index = 0;
+    if (!ParseCorner(word, index) || index == 0) {
+      return bad(number, "face corner " + Quote(word) + " is not a vertex index (1-based or negative)");
+    }
+    if (index < 0 && index < -defined) {  // not -index: LLONG_MIN has no negation
+      return bad(number, "face corner " + Quote(word) + " refers back past the first vertex (" +
+                             std::to_string(defined) + " defined so far)");
+    }
+    corners.push_back(index > 0 ? index - 1 : defined + index);
+  }
+  if (corners.size() < 3) return bad(number, "a face needs at least 3 corners, has " + std::to_string(corners.size()));
+  for (std::size_t k = 1; k + 1 < corners.size(); ++k) {  // a fan: (0, k, k+1)
+    for (long long c : {corners[0], corners[k], corners[k + 1]}) {
+      if (c > std::numeric_limits<int>::max()) return bad(number, "face index " + std::to_string(c + 1) + " is too large");
+    }
+    out.triangles.push_back({static_cast<int>(corners[0]), static_cast<int>(corners[k]), static_cast<int>(corners[k + 1])});
+    face_lines.push_back(number);
+  }
+  return {};
+}
+
 }  // namespace
 
 Result<Geometry> ReadObj(const std::filesystem::path& path) {
   auto bytes = ReadFileBytes(path);
   if (!bytes) return std::unexpected(bytes.error());
-  const std::string_view text = *bytes;
-  const auto bad = [&](std::size_t line, const std::string& what) {
+  const ObjError bad = [&](std::size_t line, const std::string& what) {
     return std::unexpected(LineError(path, line, what));
   };
   Geometry out;
   // Faces keep their 0-based indices unchecked until every vertex is known: a face may refer to a
   // vertex defined after it, which assimp and most writers accept.
   std::vector<std::size_t> face_lines;  // the line of each triangle, for messages
-  std::vector<long long> corners;
-  std::string joined;  // a statement continued over lines with '\'
-  TextLines lines(text);
-  for (std::string_view line; lines.Next(line);) {
-    const std::size_t statement_line = lines.number();
-    // Continuations: a line whose last non-blank character is '\' goes on with the next line
-    // (at the end of the file, with nothing).
-    joined.clear();
-    while (true) {
-      std::size_t last = line.size();
-      while (last > 0 && IsBlank(line[last - 1])) --last;
-      if (last == 0 || line[last - 1] != '\\') break;
-      joined.append(line.substr(0, last - 1)).push_back(' ');
-      if (!lines.Next(line)) {
-        line = {};
-        break;
-      }
-    }
-    if (!joined.empty()) {
-      joined.append(line);
-      line = joined;
-    }
-    if (const auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+  std::string joined;                   // a statement continued over lines with '\'
+  TextLines lines(*bytes);
+  std::string_view line;
+  for (std::size_t number = 1; NextStatement(lines, joined, line); number = lines.number() + 1) {
     std::size_t pos = 0;
     const std::string_view keyword = NextWord(line, pos);
-    if (keyword == "v") {
-      Eigen::Vector3f p;
-      for (int k = 0; k < 3; ++k) {
-        const std::string_view word = NextWord(line, pos);
-        if (word.empty()) return bad(statement_line, "a vertex needs x y z, found " + std::to_string(k) + " numbers");
-        if (!ParseFloat(word, p[k])) return bad(statement_line, "vertex coordinate " + Quote(word) + " is not a number");
-      }
-      out.vertices.points.push_back(p);
-    } else if (keyword == "f") {
-      corners.clear();
-      const auto defined = static_cast<long long>(out.vertices.points.size());
-      for (std::string_view word = NextWord(line, pos); !word.empty(); word = NextWord(line, pos)) {
-        long long index = 0;
-        if (!ParseCorner(word, index) || index == 0) {
-          return bad(statement_line, "face corner " + Quote(word) + " is not a vertex index (1-based or negative)");
-        }
-        if (index < 0 && index < -defined) {  // not -index: LLONG_MIN has no negation
-          return bad(statement_line, "face corner " + Quote(word) + " refers back past the first vertex (" +
-                                         std::to_string(defined) + " defined so far)");
-        }
-        corners.push_back(index > 0 ? index - 1 : defined + index);
-      }
-      if (corners.size() < 3) return bad(statement_line, "a face needs at least 3 corners, has " + std::to_string(corners.size()));
-      for (std::size_t k = 1; k + 1 < corners.size(); ++k) {  // a fan: (0, k, k+1)
-        for (long long c : {corners[0], corners[k], corners[k + 1]}) {
-          if (c > std::numeric_limits<int>::max()) return bad(statement_line, "face index " + std::to_string(c + 1) + " is too large");
-        }
-        out.triangles.push_back({static_cast<int>(corners[0]), static_cast<int>(corners[k]), static_cast<int>(corners[k + 1])});
-        face_lines.push_back(statement_line);
-      }
-    }
+    Status ok;
+    if (keyword == "v") ok = ParseVertex(line, pos, number, out.vertices, bad);
+    if (keyword == "f") ok = ParseFace(line, pos, number, out, face_lines, bad);
+    if (!ok) return std::unexpected(ok.error());
   }
   if (out.vertices.points.empty()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no vertices");
   const auto count = static_cast<long long>(out.vertices.points.size());

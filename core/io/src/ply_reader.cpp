@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <string>
@@ -85,8 +86,66 @@ struct Header {
   std::size_t body_offset = 0;  // the first byte after the end_header line
 };
 
+using HeaderError = std::function<std::unexpected<Error>(std::size_t line, const std::string& what)>;
+
+// "format ascii|binary_little_endian|binary_big_endian 1.0".
+Status ParseFormat(std::string_view line, std::size_t pos, std::size_t number, Header& header, const HeaderError& bad) {
+  const std::string_view format = NextWord(line, pos);
+  const std::string_view version = NextWord(line, pos);
+  if (format == "ascii") {
+    header.format = Format::kAscii;
+  } else if (format == "binary_little_endian") {
+    header.format = Format::kLittleEndian;
+  } else if (format == "binary_big_endian") {
+    header.format = Format::kBigEndian;
+  } else {
+    return bad(number, "unknown format " + Quote(format) + " (ascii, binary_little_endian, binary_big_endian)");
+  }
+  if (version != "1.0") return bad(number, "format version " + Quote(version) + ", this reader knows 1.0");
+  return {};
+}
+
+// "element <name> <count>".
+Status ParseElement(std::string_view line, std::size_t pos, std::size_t number, Header& header, const HeaderError& bad) {
+  Element element;
+  element.name = std::string(NextWord(line, pos));
+  element.line = number;
+  const std::string_view count = NextWord(line, pos);
+  double value = -1.0;
+  if (element.name.empty() || !ParseNumber(count, value) || !IsWholeNumber(value) || value < 0 || value > 1e18) {
+    return bad(number, "element " + Quote(element.name) + " has count " + Quote(count));
+  }
+  element.count = static_cast<std::uint64_t>(value);
+  header.elements.push_back(std::move(element));
+  return {};
+}
+
+// "property <type> <name>" or "property list <count type> <item type> <name>".
+Status ParseProperty(std::string_view line, std::size_t pos, std::size_t number, Header& header, const HeaderError& bad) {
+  if (header.elements.empty()) return bad(number, "a property before any element");
+  Property property;
+  std::string_view type = NextWord(line, pos);
+  if (type == "list") {
+    property.list = true;
+    const std::string_view count_type = NextWord(line, pos);
+    const auto counted = ScalarFromName(count_type);
+    if (!counted || !IsIntegerType(*counted)) {
+      return bad(number, "a list's count type " + Quote(count_type) + " is not an integer type");
+    }
+    property.count_type = *counted;
+    type = NextWord(line, pos);
+  }
+  const auto scalar = ScalarFromName(type);
+  if (!scalar) return bad(number, "unknown property type " + Quote(type));
+  property.type = *scalar;
+  property.name = std::string(NextWord(line, pos));
+  if (property.name.empty()) return bad(number, "a property without a name");
+  header.elements.back().properties.push_back(std::move(property));
+  return {};
+}
+
 Result<Header> ParseHeader(const std::filesystem::path& path, std::string_view bytes) {
-  const auto bad = [&](std::size_t line, const std::string& what) {
+  const HeaderError bad = [&](std::size_t line, const std::string& what) {
     return std::unexpected(LineError(path, line, "bad PLY header: " + what));
   };
   Header header;
@@ -102,57 +161,21 @@ Result<Header> ParseHeader(const std::filesystem::path& path, std::string_view b
     const std::size_t number = lines.number();
     std::size_t pos = 0;
     const std::string_view keyword = NextWord(line, pos);
+    Status ok;
     if (keyword.empty() || keyword == "comment" || keyword == "obj_info") continue;
     if (keyword == "end_header") {
       ended = true;
     } else if (keyword == "format") {
-      const std::string_view format = NextWord(line, pos);
-      const std::string_view version = NextWord(line, pos);
-      if (format == "ascii") {
-        header.format = Format::kAscii;
-      } else if (format == "binary_little_endian") {
-        header.format = Format::kLittleEndian;
-      } else if (format == "binary_big_endian") {
-        header.format = Format::kBigEndian;
-      } else {
-        return bad(number, "unknown format " + Quote(format) + " (ascii, binary_little_endian, binary_big_endian)");
-      }
-      if (version != "1.0") return bad(number, "format version " + Quote(version) + ", this reader knows 1.0");
+      ok = ParseFormat(line, pos, number, header, bad);
       format_seen = true;
     } else if (keyword == "element") {
-      Element element;
-      element.name = std::string(NextWord(line, pos));
-      element.line = number;
-      const std::string_view count = NextWord(line, pos);
-      double value = -1.0;
-      if (element.name.empty() || !ParseNumber(count, value) || !IsWholeNumber(value) || value < 0 || value > 1e18) {
-        return bad(number, "element " + Quote(element.name) + " has count " + Quote(count));
-      }
-      element.count = static_cast<std::uint64_t>(value);
-      header.elements.push_back(std::move(element));
+      ok = ParseElement(line, pos, number, header, bad);
     } else if (keyword == "property") {
-      if (header.elements.empty()) return bad(number, "a property before any element");
-      Property property;
-      std::string_view type = NextWord(line, pos);
-      if (type == "list") {
-        property.list = true;
-        const std::string_view count_type = NextWord(line, pos);
-        const auto counted = ScalarFromName(count_type);
-        if (!counted || !IsIntegerType(*counted)) {
-          return bad(number, "a list's count type " + Quote(count_type) + " is not an integer type");
-        }
-        property.count_type = *counted;
-        type = NextWord(line, pos);
-      }
-      const auto scalar = ScalarFromName(type);
-      if (!scalar) return bad(number, "unknown property type " + Quote(type));
-      property.type = *scalar;
-      property.name = std::string(NextWord(line, pos));
-      if (property.name.empty()) return bad(number, "a property without a name");
-      header.elements.back().properties.push_back(std::move(property));
+      ok = ParseProperty(line, pos, number, header, bad);
     } else {
       return bad(number, "unknown statement " + Quote(keyword));
     }
+    if (!ok) return std::unexpected(ok.error());
   }
   if (!ended) {
     return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PLY header: no end_header line in the first " +
@@ -251,6 +274,138 @@ std::uint64_t LeastBytes(const Element& element, Format format) {
   return std::max<std::uint64_t>(bytes, 1);
 }
 
+// Where the geometry sits in the elements: the vertex element with its x, y, z (and normal)
+// properties, the face element's index list; every element's count checked against the bytes.
+struct Layout {
+  const Element* vertex = nullptr;
+  std::array<std::size_t, 3> xyz{};
+  std::optional<std::array<std::size_t, 3>> normal;
+  std::optional<std::size_t> face_list;
+};
+
+Result<Layout> FindLayout(const std::filesystem::path& path, const Header& header, std::uint64_t body_size) {
+  const auto bad = [&](const Element& e, const std::string& what) {
+    return std::unexpected(LineError(path, e.line, "bad PLY header: " + what));
+  };
+  Layout layout;
+  std::uint64_t needed = 0;
+  for (const Element& e : header.elements) {
+    const std::uint64_t per = LeastBytes(e, header.format);
+    if (e.count > body_size / per || (needed += e.count * per) > body_size) {
+      return bad(e, "declares " + std::to_string(e.count) + " " + e.name + " elements, but only " +
+                        std::to_string(body_size) + " bytes follow the header");
+    }
+    if (e.name == "vertex") {
+      if (layout.vertex) return bad(e, "a second vertex element");
+      layout.vertex = &e;
+      const auto x = FindProperty(e, {"x"}), y = FindProperty(e, {"y"}), z = FindProperty(e, {"z"});
+      if (!x || !y || !z) return bad(e, "the vertex element has no x, y and z properties");
+      layout.xyz = {*x, *y, *z};
+      for (std::size_t i : layout.xyz) {
+        if (e.properties[i].list) return bad(e, "the vertex coordinate '" + e.properties[i].name + "' is a list");
+      }
+      const auto nx = FindProperty(e, {"nx", "normal_x"}), ny = FindProperty(e, {"ny", "normal_y"}),
+                 nz = FindProperty(e, {"nz", "normal_z"});
+      if (nx && ny && nz && !e.properties[*nx].list && !e.properties[*ny].list && !e.properties[*nz].list) {
+        layout.normal = std::array<std::size_t, 3>{*nx, *ny, *nz};
+      }
+    } else if (e.name == "face" && e.count > 0) {  // PCL writes "element face 0" without properties
+      layout.face_list = FindProperty(e, {"vertex_indices", "vertex_index"});
+      if (!layout.face_list || !e.properties[*layout.face_list].list ||
+          !IsIntegerType(e.properties[*layout.face_list].type)) {
+        return bad(e, "the face element has no integer list vertex_indices");
+      }
+    }
+  }
+  if (!layout.vertex) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PLY header: no vertex element");
+  if (layout.vertex->count > static_cast<std::uint64_t>(std::numeric_limits<int>::max())) {
+    return bad(*layout.vertex, "more vertices than this reader indexes");
+  }
+  return layout;
+}
+
+// Reads every instance of one element from the body; keeps the vertices' coordinates and normals
+// and the faces' triangles (a fan over each face's corners), drops everything else.
+class ElementDecoder {
+ public:
+  ElementDecoder(const std::filesystem::path& path, const Layout& layout, Body& body, std::uint64_t body_size)
+      : path_(path), layout_(layout), body_(body), body_size_(body_size) {}
+
+  Status Decode(const Element& e, Geometry& out) {
+    const bool is_vertex = &e == layout_.vertex;
+    const bool is_face = e.name == "face" && layout_.face_list;
+    values_.assign(e.properties.size(), 0.0);
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      for (std::size_t k = 0; k < e.properties.size(); ++k) {
+        const Property& p = e.properties[k];
+        std::string_view word;
+        if (!p.list) {
+          if (!body_.Read(p.type, values_[k], word)) return Truncated(word, e, i, p);
+          continue;
+        }
+        if (auto ok = DecodeList(e, i, p, is_face && k == *layout_.face_list, out); !ok) return ok;
+      }
+      if (is_vertex) AddVertex(out.vertices);
+    }
+    return {};
+  }
+
+ private:
+  std::unexpected<Error> Truncated(std::string_view word, const Element& e, std::uint64_t i, const Property& p) const {
+    const std::string what = word.empty() ? "the data ends" : "value " + Quote(word) + " is not a number";
+    return MakeError(ErrorCode::kDataLoss, Describe(path_) + ", " + body_.Where() + ": " + what + " in " + e.name +
+                                               " " + std::to_string(i) + " of " + std::to_string(e.count) +
+                                               " (property '" + p.name + "')");
+  }
+
+  // One list value; the face's corners are checked against the vertex count and fanned.
+  Status DecodeList(const Element& e, std::uint64_t i, const Property& p, bool corners_here, Geometry& out) {
+    std::string_view word;
+    double count = 0.0;
+    if (!body_.Read(p.count_type, count, word)) return Truncated(word, e, i, p);
+    if (!IsWholeNumber(count) || count < 0 || count > static_cast<double>(body_size_)) {
+      return MakeError(ErrorCode::kDataLoss, Describe(path_) + ", " + body_.Where() + ": " + e.name + " " +
+                                                 std::to_string(i) + " has a list of " + FormatNumber(count) +
+                                                 " values (property '" + p.name + "')");
+    }
+    const auto vertex_count = static_cast<long long>(layout_.vertex->count);
+    if (corners_here) corners_.clear();
+    for (std::uint64_t c = 0; c < static_cast<std::uint64_t>(count); ++c) {
+      double item = 0.0;
+      if (!body_.Read(p.type, item, word)) return Truncated(word, e, i, p);
+      if (!corners_here) continue;
+      if (!IsWholeNumber(item) || item < 0 || item >= static_cast<double>(vertex_count)) {
+        return MakeError(ErrorCode::kDataLoss, Describe(path_) + ", " + body_.Where() + ": face " + std::to_string(i) +
+                                                   " refers to vertex " + FormatNumber(item) + " of " +
+                                                   std::to_string(vertex_count));
+      }
+      corners_.push_back(static_cast<long long>(item));
+    }
+    for (std::size_t c = 1; corners_here && c + 1 < corners_.size(); ++c) {  // a fan: (0, c, c+1)
+      out.triangles.push_back(
+          {static_cast<int>(corners_[0]), static_cast<int>(corners_[c]), static_cast<int>(corners_[c + 1])});
+    }
+    return {};
+  }
+
+  void AddVertex(Cloud& vertices) const {
+    const auto& xyz = layout_.xyz;
+    vertices.points.emplace_back(static_cast<float>(values_[xyz[0]]), static_cast<float>(values_[xyz[1]]),
+                                 static_cast<float>(values_[xyz[2]]));
+    if (const auto& n = layout_.normal) {
+      vertices.normals.emplace_back(static_cast<float>(values_[(*n)[0]]), static_cast<float>(values_[(*n)[1]]),
+                                    static_cast<float>(values_[(*n)[2]]));
+    }
+  }
+
+  const std::filesystem::path& path_;
+  const Layout& layout_;
+  Body& body_;
+  std::uint64_t body_size_;
+  std::vector<double> values_;
+  std::vector<long long> corners_;
+};
+
 }  // namespace
 
 Result<Geometry> ReadPly(const std::filesystem::path& path) {
@@ -259,108 +414,15 @@ Result<Geometry> ReadPly(const std::filesystem::path& path) {
   auto header = ParseHeader(path, *bytes);
   if (!header) return std::unexpected(header.error());
   const std::string_view body_bytes = std::string_view(*bytes).substr(header->body_offset);
-  const std::uint64_t body_size = body_bytes.size();
-  const auto bad_header = [&](const Element& e, const std::string& what) {
-    return std::unexpected(LineError(path, e.line, "bad PLY header: " + what));
-  };
-
-  const Element* vertex_element = nullptr;
-  std::array<std::size_t, 3> xyz{};
-  std::optional<std::array<std::size_t, 3>> normal;
-  std::optional<std::size_t> face_list;
-  std::uint64_t needed = 0;
-  for (const Element& e : header->elements) {
-    const std::uint64_t per = LeastBytes(e, header->format);
-    if (e.count > body_size / per || (needed += e.count * per) > body_size) {
-      return bad_header(e, "declares " + std::to_string(e.count) + " " + e.name + " elements, but only " +
-                               std::to_string(body_size) + " bytes follow the header");
-    }
-    if (e.name == "vertex") {
-      if (vertex_element) return bad_header(e, "a second vertex element");
-      vertex_element = &e;
-      const auto x = FindProperty(e, {"x"}), y = FindProperty(e, {"y"}), z = FindProperty(e, {"z"});
-      if (!x || !y || !z) return bad_header(e, "the vertex element has no x, y and z properties");
-      xyz = {*x, *y, *z};
-      for (std::size_t i : xyz) {
-        if (e.properties[i].list) return bad_header(e, "the vertex coordinate '" + e.properties[i].name + "' is a list");
-      }
-      const auto nx = FindProperty(e, {"nx", "normal_x"}), ny = FindProperty(e, {"ny", "normal_y"}),
-                 nz = FindProperty(e, {"nz", "normal_z"});
-      if (nx && ny && nz && !e.properties[*nx].list && !e.properties[*ny].list && !e.properties[*nz].list) {
-        normal = std::array<std::size_t, 3>{*nx, *ny, *nz};
-      }
-    } else if (e.name == "face" && e.count > 0) {  // PCL writes "element face 0" without properties
-      face_list = FindProperty(e, {"vertex_indices", "vertex_index"});
-      if (!face_list || !e.properties[*face_list].list || !IsIntegerType(e.properties[*face_list].type)) {
-        return bad_header(e, "the face element has no integer list vertex_indices");
-      }
-    }
-  }
-  if (!vertex_element) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PLY header: no vertex element");
-  if (vertex_element->count > static_cast<std::uint64_t>(std::numeric_limits<int>::max())) {
-    return bad_header(*vertex_element, "more vertices than this reader indexes");
-  }
-  const auto vertex_count = static_cast<long long>(vertex_element->count);
-
+  Result<Layout> layout = FindLayout(path, *header, body_bytes.size());
+  if (!layout) return std::unexpected(layout.error());
   Geometry out;
-  out.vertices.points.reserve(vertex_element->count);  // bounded by the file's size above
-  if (normal) out.vertices.normals.reserve(vertex_element->count);
+  out.vertices.points.reserve(layout->vertex->count);  // bounded by the file's size above
+  if (layout->normal) out.vertices.normals.reserve(layout->vertex->count);
   Body body(body_bytes, header->format, header->lines);
-  std::vector<double> values;
-  std::vector<long long> corners;
+  ElementDecoder decoder(path, *layout, body, body_bytes.size());
   for (const Element& e : header->elements) {
-    const bool is_vertex = &e == vertex_element;
-    const bool is_face = e.name == "face" && face_list;
-    values.assign(e.properties.size(), 0.0);
-    for (std::uint64_t i = 0; i < e.count; ++i) {
-      const auto truncated = [&](std::string_view word, const Property& p) {
-        const std::string what = word.empty() ? "the data ends" : "value " + Quote(word) + " is not a number";
-        return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": " + what + " in " + e.name +
-                                                   " " + std::to_string(i) + " of " + std::to_string(e.count) +
-                                                   " (property '" + p.name + "')");
-      };
-      for (std::size_t k = 0; k < e.properties.size(); ++k) {
-        const Property& p = e.properties[k];
-        std::string_view word;
-        if (!p.list) {
-          if (!body.Read(p.type, values[k], word)) return truncated(word, p);
-          continue;
-        }
-        double count = 0.0;
-        if (!body.Read(p.count_type, count, word)) return truncated(word, p);
-        if (!IsWholeNumber(count) || count < 0 || count > static_cast<double>(body_size)) {
-          return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": " + e.name + " " +
-                                                     std::to_string(i) + " has a list of " + FormatNumber(count) +
-                                                     " values (property '" + p.name + "')");
-        }
-        const bool corners_here = is_face && k == *face_list;
-        if (corners_here) corners.clear();
-        for (std::uint64_t c = 0; c < static_cast<std::uint64_t>(count); ++c) {
-          double item = 0.0;
-          if (!body.Read(p.type, item, word)) return truncated(word, p);
-          if (!corners_here) continue;
-          if (!IsWholeNumber(item) || item < 0 || item >= static_cast<double>(vertex_count)) {
-            return MakeError(ErrorCode::kDataLoss, Describe(path) + ", " + body.Where() + ": face " +
-                                                       std::to_string(i) + " refers to vertex " + FormatNumber(item) +
-                                                       " of " + std::to_string(vertex_count));
-          }
-          corners.push_back(static_cast<long long>(item));
-        }
-        for (std::size_t c = 1; corners_here && c + 1 < corners.size(); ++c) {  // a fan: (0, c, c+1)
-          out.triangles.push_back(
-              {static_cast<int>(corners[0]), static_cast<int>(corners[c]), static_cast<int>(corners[c + 1])});
-        }
-      }
-      if (is_vertex) {
-        out.vertices.points.emplace_back(static_cast<float>(values[xyz[0]]), static_cast<float>(values[xyz[1]]),
-                                         static_cast<float>(values[xyz[2]]));
-        if (normal) {
-          out.vertices.normals.emplace_back(static_cast<float>(values[(*normal)[0]]),
-                                            static_cast<float>(values[(*normal)[1]]),
-                                            static_cast<float>(values[(*normal)[2]]));
-        }
-      }
-    }
+    if (auto ok = decoder.Decode(e, out); !ok) return std::unexpected(ok.error());
   }
   if (out.vertices.points.empty()) return MakeError(ErrorCode::kDataLoss, Describe(path) + ": holds no vertices");
   return out;

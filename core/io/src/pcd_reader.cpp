@@ -1,12 +1,14 @@
 // PCD, read here into PCL's blob type (pcl::PCLPointCloud2) and converted from it; PCL's own
-// reader reported many problems only on stderr or by returning partial data.
+// reader reported many problems only on stderr or by returning partial data. The reader is a
+// header parser, then the record layout, then one decoder per encoding (ascii, binary,
+// binary_compressed), each checking what it reads against the bytes present.
 #include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
+#include <functional>
 #include <iterator>
 #include <optional>
 #include <set>
@@ -192,77 +194,99 @@ bool LzfDecompress(const std::uint8_t* in, std::size_t in_size, std::uint8_t* ou
   return op == out_end;
 }
 
-Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
-  auto read = ReadFileBytes(path);
-  if (!read) return std::unexpected(read.error());
-  const std::string& bytes = *read;
-  const auto bad = [&](const std::string& what) {
-    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD file: " + what);
-  };
+// ---- PCD: header -> layout -> one decoder per encoding -------------------------------------------
+
+enum class PcdEncoding { kAscii, kBinary, kCompressed };
+
+// The header's lines as written, checked for form only; the body starts at body_offset.
+struct PcdHeader {
   std::vector<std::string> fields, sizes, types, counts;
   std::uint64_t width = 0, height = 1, points = 0;
   bool has_width = false, has_points = false;
-  std::string data;
-  TextLines header(bytes);
+  PcdEncoding encoding = PcdEncoding::kAscii;
+  std::size_t body_offset = 0;
+};
+
+using PcdError = std::function<std::unexpected<Error>(const std::string&)>;
+
+// One header line's value into the header; false (with the error) on a bad line.
+Status ReadPcdKeyword(const std::string& keyword, std::vector<std::string> words, PcdHeader& h, bool& data_seen,
+                      const PcdError& bad) {
+  const auto one = [&](std::uint64_t& out) { return words.size() == 1 && ParsePositive(words[0], out); };
+  if (keyword == "VERSION" || keyword == "VIEWPOINT") return {};
+  if (keyword == "FIELDS") {
+    h.fields = std::move(words);
+  } else if (keyword == "SIZE") {
+    h.sizes = std::move(words);
+  } else if (keyword == "TYPE") {
+    h.types = std::move(words);
+  } else if (keyword == "COUNT") {
+    h.counts = std::move(words);
+  } else if (keyword == "WIDTH") {
+    if (!one(h.width)) return bad("WIDTH is not one positive integer");
+    h.has_width = true;
+  } else if (keyword == "HEIGHT") {
+    if (!one(h.height)) return bad("HEIGHT is not one positive integer");
+  } else if (keyword == "POINTS") {
+    if (!one(h.points)) return bad("POINTS is not one positive integer");
+    h.has_points = true;
+  } else if (keyword == "DATA") {
+    if (words.size() != 1 || (words[0] != "ascii" && words[0] != "binary" && words[0] != "binary_compressed")) {
+      return bad("DATA is not ascii, binary or binary_compressed");
+    }
+    h.encoding = words[0] == "ascii" ? PcdEncoding::kAscii : words[0] == "binary" ? PcdEncoding::kBinary
+                                                                                   : PcdEncoding::kCompressed;
+    data_seen = true;
+  } else {
+    return bad("unknown header line '" + keyword + "'");
+  }
+  return {};
+}
+
+// The header up to its DATA line, each keyword once, the field lists of one length and the
+// point count consistent.
+Result<PcdHeader> ParsePcdHeader(std::string_view bytes, const PcdError& bad) {
+  PcdHeader h;
+  TextLines lines(bytes);
   std::set<std::string> seen;
-  while (data.empty()) {
+  for (bool data_seen = false; !data_seen;) {
     std::string_view text;
-    if (!header.Next(text)) return bad("no DATA line");
+    if (!lines.Next(text)) return bad("no DATA line");
     std::istringstream line{std::string(text)};
     std::string keyword;
     if (!(line >> keyword) || keyword[0] == '#') continue;
     if (!seen.insert(keyword).second) return bad(keyword + " is given twice");
     std::vector<std::string> words;
     for (std::string w; line >> w;) words.push_back(w);
-    const auto one = [&](std::uint64_t& out) {
-      return words.size() == 1 && ParsePositive(words[0], out);
-    };
-    if (keyword == "VERSION" || keyword == "VIEWPOINT") continue;
-    if (keyword == "FIELDS") {
-      fields = words;
-    } else if (keyword == "SIZE") {
-      sizes = words;
-    } else if (keyword == "TYPE") {
-      types = words;
-    } else if (keyword == "COUNT") {
-      counts = words;
-    } else if (keyword == "WIDTH") {
-      if (!one(width)) return bad("WIDTH is not one positive integer");
-      has_width = true;
-    } else if (keyword == "HEIGHT") {
-      if (!one(height)) return bad("HEIGHT is not one positive integer");
-    } else if (keyword == "POINTS") {
-      if (!one(points)) return bad("POINTS is not one positive integer");
-      has_points = true;
-    } else if (keyword == "DATA") {
-      if (words.size() != 1 || (words[0] != "ascii" && words[0] != "binary" && words[0] != "binary_compressed")) {
-        return bad("DATA is not ascii, binary or binary_compressed");
-      }
-      data = words[0];
-    } else {
-      return bad("unknown header line '" + keyword + "'");
-    }
+    if (auto ok = ReadPcdKeyword(keyword, std::move(words), h, data_seen, bad); !ok) return std::unexpected(ok.error());
   }
-  if (fields.empty() || !has_width) return bad("no FIELDS or no WIDTH");
-  if (sizes.size() != fields.size() || types.size() != fields.size() ||
-      (!counts.empty() && counts.size() != fields.size())) {
+  h.body_offset = lines.offset();
+  if (h.fields.empty() || !h.has_width) return bad("no FIELDS or no WIDTH");
+  if (h.sizes.size() != h.fields.size() || h.types.size() != h.fields.size() ||
+      (!h.counts.empty() && h.counts.size() != h.fields.size())) {
     return bad("FIELDS, SIZE, TYPE and COUNT do not list the same number of fields");
   }
-  if (width > UINT32_MAX || height > UINT32_MAX || width * height > UINT32_MAX) return bad("too many points");
-  if (has_points && points != width * height) return bad("POINTS is not WIDTH x HEIGHT");
-  points = width * height;
+  if (h.width > UINT32_MAX || h.height > UINT32_MAX || h.width * h.height > UINT32_MAX) return bad("too many points");
+  if (h.has_points && h.points != h.width * h.height) return bad("POINTS is not WIDTH x HEIGHT");
+  h.points = h.width * h.height;
+  return h;
+}
 
+// The blob's fields and record layout (no data yet) from the header's field lists.
+Result<pcl::PCLPointCloud2> PcdLayout(const PcdHeader& h, const PcdError& bad) {
   pcl::PCLPointCloud2 blob;
   std::uint64_t step = 0, values = 0;
-  for (std::size_t i = 0; i < fields.size(); ++i) {
+  for (std::size_t i = 0; i < h.fields.size(); ++i) {
     std::uint64_t size = 0, count = 1;
-    if (!ParsePositive(sizes[i], size) || types[i].size() != 1) return bad("field '" + fields[i] + "': bad SIZE or TYPE");
-    if (!counts.empty() && !ParsePositive(counts[i], count)) return bad("field '" + fields[i] + "': bad COUNT");
-    const std::uint8_t datatype = PcdDatatype(types[i][0], size);
-    if (datatype == 0) return bad("field '" + fields[i] + "': TYPE " + types[i] + " with SIZE " + sizes[i]);
+    if (!ParsePositive(h.sizes[i], size) || h.types[i].size() != 1) {
+      return bad("field '" + h.fields[i] + "': bad SIZE or TYPE");
+    }
+    if (!h.counts.empty() && !ParsePositive(h.counts[i], count)) return bad("field '" + h.fields[i] + "': bad COUNT");
+    const std::uint8_t datatype = PcdDatatype(h.types[i][0], size);
+    if (datatype == 0) return bad("field '" + h.fields[i] + "': TYPE " + h.types[i] + " with SIZE " + h.sizes[i]);
     if (count > kMaxPcdValuesPerPoint || values + count > kMaxPcdValuesPerPoint) return bad("too many values per point");
     pcl::PCLPointField field;
-    field.name = fields[i];
+    field.name = h.fields[i];
     field.offset = static_cast<std::uint32_t>(step);
     field.datatype = datatype;
     field.count = static_cast<std::uint32_t>(count);
@@ -270,71 +294,120 @@ Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
     step += size * count;
     values += count;
   }
-  const std::size_t at = header.offset();  // the body begins after the DATA line
-  const std::uint64_t body = bytes.size() > at ? bytes.size() - at : 0;
-  const auto* p = reinterpret_cast<const std::uint8_t*>(bytes.data()) + std::min(at, bytes.size());
-  // Every encoding needs at least a byte per point and value: bound the allocation by the file.
-  const std::uint64_t least = data == "binary" ? step : data == "ascii" ? 2 * values : 0;
-  if (least > 0 && points > body / least) {
-    return bad("declares " + std::to_string(points) + " points, the data holds fewer (" + std::to_string(body) +
-               " bytes)");
-  }
-  if (data == "binary_compressed") {
-    std::uint32_t compressed = 0, raw = 0;
-    if (body < 8) return bad("truncated compressed data");
-    std::memcpy(&compressed, p, 4);
-    std::memcpy(&raw, p + 4, 4);
-    if (compressed > body - 8) return bad("the compressed block is longer than the file");
-    if (raw != points * step) return bad("the compressed block does not hold WIDTH x HEIGHT points");
-    // LZF's longest back reference writes 264 bytes from 3, so no block expands more than 88-fold:
-    // a larger claim is garbage, refused before allocating (a 1000x bound let a 4 MB file
-    // zero-fill two 4 GB buffers before the decompression failed).
-    if (raw > 88 * std::uint64_t{compressed} + 264) return bad("the compressed block claims too much data");
-  }
-  blob.width = static_cast<std::uint32_t>(width);
-  blob.height = static_cast<std::uint32_t>(height);
+  blob.width = static_cast<std::uint32_t>(h.width);
+  blob.height = static_cast<std::uint32_t>(h.height);
   blob.point_step = static_cast<std::uint32_t>(step);
-  blob.row_step = static_cast<std::uint32_t>(step * width);
+  blob.row_step = static_cast<std::uint32_t>(step * h.width);
   blob.is_dense = false;
-  blob.data.resize(points * step);
+  return blob;
+}
 
-  if (data == "binary") {
-    std::memcpy(blob.data.data(), p, blob.data.size());
-  } else if (data == "binary_compressed") {
-    std::uint32_t compressed = 0;
-    std::memcpy(&compressed, p, 4);
-    std::vector<std::uint8_t> fieldwise(blob.data.size());
-    if (!LzfDecompress(p + 8, compressed, fieldwise.data(), fieldwise.size())) return bad("corrupt compressed data");
-    // Stored field by field (all points' x, then all y, ...): interleave into records.
-    std::size_t from = 0;
-    for (const auto& field : blob.fields) {
-      const std::size_t bytes_per = DatatypeSize(field.datatype) * field.count;
-      for (std::uint64_t i = 0; i < points; ++i, from += bytes_per) {
-        std::memcpy(blob.data.data() + i * step + field.offset, fieldwise.data() + from, bytes_per);
-      }
+std::uint64_t ValuesPerPoint(const pcl::PCLPointCloud2& blob) {
+  std::uint64_t values = 0;
+  for (const auto& field : blob.fields) values += field.count;
+  return values;
+}
+
+// A binary_compressed body: its 8-byte block header, read once.
+struct CompressedBlock {
+  std::uint32_t compressed = 0;  // bytes of LZF data after the header
+  std::uint32_t raw = 0;         // bytes once decompressed
+};
+
+// The block header, checked against the file and the layout before anything is allocated.
+Result<CompressedBlock> ReadCompressedBlock(std::string_view body, std::uint64_t raw_expected, const PcdError& bad) {
+  CompressedBlock block;
+  if (body.size() < 8) return bad("truncated compressed data");
+  std::memcpy(&block.compressed, body.data(), 4);
+  std::memcpy(&block.raw, body.data() + 4, 4);
+  if (block.compressed > body.size() - 8) return bad("the compressed block is longer than the file");
+  if (block.raw != raw_expected) return bad("the compressed block does not hold WIDTH x HEIGHT points");
+  // LZF's longest back reference writes 264 bytes from 3, so no block expands more than 88-fold:
+  // a larger claim is garbage, refused before allocating (a 1000x bound let a 4 MB file
+  // zero-fill two 4 GB buffers before the decompression failed).
+  if (block.raw > 88 * std::uint64_t{block.compressed} + 264) return bad("the compressed block claims too much data");
+  return block;
+}
+
+Status DecodeCompressed(std::string_view body, const CompressedBlock& block, pcl::PCLPointCloud2& blob,
+                        const PcdError& bad) {
+  std::vector<std::uint8_t> fieldwise(blob.data.size());
+  if (!LzfDecompress(reinterpret_cast<const std::uint8_t*>(body.data()) + 8, block.compressed, fieldwise.data(),
+                     fieldwise.size())) {
+    return bad("corrupt compressed data");
+  }
+  // Stored field by field (all points' x, then all y, ...): interleave into records.
+  const std::uint64_t points = std::uint64_t{blob.width} * blob.height;
+  std::size_t from = 0;
+  for (const auto& field : blob.fields) {
+    const std::size_t bytes_per = DatatypeSize(field.datatype) * field.count;
+    for (std::uint64_t i = 0; i < points; ++i, from += bytes_per) {
+      std::memcpy(blob.data.data() + i * blob.point_step + field.offset, fieldwise.data() + from, bytes_per);
     }
-  } else {
-    const char* c = bytes.data() + std::min(at, bytes.size());
-    const char* const end = bytes.data() + bytes.size();
-    for (std::uint64_t i = 0; i < points; ++i) {
-      for (const auto& field : blob.fields) {
-        const std::size_t size = DatatypeSize(field.datatype);
-        for (std::uint32_t k = 0; k < field.count; ++k) {
-          while (c < end && std::isspace(static_cast<unsigned char>(*c))) ++c;
-          const char* token = c;
-          while (c < end && !std::isspace(static_cast<unsigned char>(*c))) ++c;
-          if (token == c) return bad("the data holds fewer values than WIDTH x HEIGHT points need");
-          const std::string text(token, c);
-          char* parsed = nullptr;
-          const double v = std::strtod(text.c_str(), &parsed);
-          std::uint8_t* dst = blob.data.data() + i * step + field.offset + k * size;
-          if (parsed != text.c_str() + text.size() || !StoreAs(dst, field.datatype, v)) {
-            return bad("point " + std::to_string(i) + ": '" + text + "' is not a valid " + field.name + " value");
-          }
+  }
+  return {};
+}
+
+Status DecodeAscii(std::string_view body, pcl::PCLPointCloud2& blob, const PcdError& bad) {
+  const char* c = body.data();
+  const char* const end = body.data() + body.size();
+  const std::uint64_t points = std::uint64_t{blob.width} * blob.height;
+  for (std::uint64_t i = 0; i < points; ++i) {
+    for (const auto& field : blob.fields) {
+      const std::size_t size = DatatypeSize(field.datatype);
+      for (std::uint32_t k = 0; k < field.count; ++k) {
+        while (c < end && std::isspace(static_cast<unsigned char>(*c))) ++c;
+        const char* token = c;
+        while (c < end && !std::isspace(static_cast<unsigned char>(*c))) ++c;
+        if (token == c) return bad("the data holds fewer values than WIDTH x HEIGHT points need");
+        const std::string text(token, c);
+        char* parsed = nullptr;
+        const double v = std::strtod(text.c_str(), &parsed);
+        std::uint8_t* dst = blob.data.data() + i * blob.point_step + field.offset + k * size;
+        if (parsed != text.c_str() + text.size() || !StoreAs(dst, field.datatype, v)) {
+          return bad("point " + std::to_string(i) + ": '" + text + "' is not a valid " + field.name + " value");
         }
       }
     }
   }
+  return {};
+}
+
+Result<pcl::PCLPointCloud2> ParsePcd(const std::filesystem::path& path) {
+  auto read = ReadFileBytes(path);
+  if (!read) return std::unexpected(read.error());
+  const std::string_view bytes = *read;
+  const PcdError bad = [&](const std::string& what) {
+    return MakeError(ErrorCode::kDataLoss, Describe(path) + ": bad PCD file: " + what);
+  };
+  Result<PcdHeader> header = ParsePcdHeader(bytes, bad);
+  if (!header) return std::unexpected(header.error());
+  Result<pcl::PCLPointCloud2> blob = PcdLayout(*header, bad);
+  if (!blob) return std::unexpected(blob.error());
+  const std::string_view body = bytes.substr(std::min(header->body_offset, bytes.size()));
+  const std::uint64_t points = header->points, step = blob->point_step;
+  // Every encoding needs at least a byte per point and value: bound the allocation by the file.
+  const std::uint64_t least = header->encoding == PcdEncoding::kBinary  ? step
+                              : header->encoding == PcdEncoding::kAscii ? 2 * ValuesPerPoint(*blob)
+                                                                        : 0;
+  if (least > 0 && points > body.size() / least) {
+    return bad("declares " + std::to_string(points) + " points, the data holds fewer (" +
+               std::to_string(body.size()) + " bytes)");
+  }
+  std::optional<CompressedBlock> block;
+  if (header->encoding == PcdEncoding::kCompressed) {
+    Result<CompressedBlock> read_block = ReadCompressedBlock(body, points * step, bad);
+    if (!read_block) return std::unexpected(read_block.error());
+    block = *read_block;
+  }
+  blob->data.resize(points * step);
+  Status decoded;
+  switch (header->encoding) {
+    case PcdEncoding::kBinary: std::memcpy(blob->data.data(), body.data(), blob->data.size()); break;
+    case PcdEncoding::kCompressed: decoded = DecodeCompressed(body, *block, *blob, bad); break;
+    case PcdEncoding::kAscii: decoded = DecodeAscii(body, *blob, bad); break;
+  }
+  if (!decoded) return std::unexpected(decoded.error());
   return blob;
 }
 
