@@ -209,11 +209,16 @@ Neighbourhoods RadiusNeighbourhoods(const internal::PclTree& tree, std::size_t n
 // unless the two angles tie; near a tie both orders are computed. The radius search is
 // symmetric (the same float squared distance both ways), so each pair is met once from each end.
 // A point alone in its radius gets an all-zero row (PCL's too).
-DescriptorMatrix FpfhFromNeighbourhoods(const PclCloud& cloud, const Neighbourhoods& hoods) {
-  constexpr int kBins = kFpfhColumns / 3;  // FPFHEstimation's nr_bins_f1_ = f2 = f3 = 11
+constexpr int kFpfhBins = kFpfhColumns / 3;  // FPFHEstimation's nr_bins_f1_ = f2 = f3 = 11
+using SpfhRows = Eigen::Matrix<float, Eigen::Dynamic, kFpfhColumns, Eigen::RowMajor>;
+
+// The simplified point feature histograms (SPFH): each point's pair features with every
+// neighbour in its radius.
+SpfhRows ComputeSpfh(const PclCloud& cloud, const Neighbourhoods& hoods) {
+  constexpr int kBins = kFpfhBins;
   const float d_pi = 1.0f / (2.0f * static_cast<float>(M_PI));
   const std::size_t n = cloud.size();
-  using Rows = Eigen::Matrix<float, Eigen::Dynamic, kFpfhColumns, Eigen::RowMajor>;
+  using Rows = SpfhRows;
   Rows spfh = Rows::Zero(static_cast<Eigen::Index>(n), kFpfhColumns);
   std::vector<float> increment(n);
   for (std::size_t p = 0; p < n; ++p) {
@@ -252,6 +257,14 @@ DescriptorMatrix FpfhFromNeighbourhoods(const PclCloud& cloud, const Neighbourho
       add(q, f1, f2, f3);
     }
   }
+  return spfh;
+}
+
+// FPFH: each point's SPFH plus its neighbours', weighted by 1 / squared distance, each of the three
+// histograms scaled to sum 100.
+DescriptorMatrix WeightSpfh(const SpfhRows& spfh, const Neighbourhoods& hoods) {
+  constexpr int kBins = kFpfhBins;
+  const auto n = static_cast<std::size_t>(spfh.rows());
   DescriptorMatrix fpfh(static_cast<Eigen::Index>(n), kFpfhColumns);
   std::array<float, kFpfhColumns> histogram;
   for (std::size_t p = 0; p < n; ++p) {
@@ -278,6 +291,10 @@ DescriptorMatrix FpfhFromNeighbourhoods(const PclCloud& cloud, const Neighbourho
     }
   }
   return fpfh;
+}
+
+DescriptorMatrix FpfhFromNeighbourhoods(const PclCloud& cloud, const Neighbourhoods& hoods) {
+  return WeightSpfh(ComputeSpfh(cloud, hoods), hoods);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -854,6 +855,28 @@ void Bfs(const SurfaceGraph& graph, int source, std::vector<int>& depth, std::ve
 // source's (h, type) sums, if its index is above the source's (each pair once); then one outer
 // product per source and hop with the source's own weights. Sources are batched in BFS order
 // from vertex 0, so a batch's sources are close and a vertex is in its frontier for few hops.
+// One batch's per-source (hop, type) sums into the table: the outer product with each source's own
+// weights.
+void AddSourceSums(const TypeWeights& w, std::span<const int> sources,
+                   const std::vector<std::vector<std::uint64_t>>& sums, HopTable& table) {
+  const auto types = static_cast<std::size_t>(w.num_types);
+  const auto k = static_cast<std::size_t>(w.per_point);
+  for (std::size_t i = 0; i < sources.size(); ++i) {
+    const std::size_t self = static_cast<std::size_t>(sources[i]) * k;
+    const std::vector<std::uint64_t>& at = sums[i];
+    for (std::size_t h = 1; h * types < at.size(); ++h) {
+      for (std::size_t j = self; j < self + k; ++j) {
+        const int a = w.types[j];
+        const std::uint64_t wa = w.weights[j];
+        for (std::size_t b = 0; b < types; ++b) {
+          const std::uint64_t sum = at[h * types + b];
+          if (sum != 0) table.Add(table.Pair(a, static_cast<int>(b)), static_cast<int>(h), wa * sum);
+        }
+      }
+    }
+  }
+}
+
 void SoftHopSearch(const SurfaceGraph& graph, const TypeWeights& w, HopTable& table) {
   const int n = graph.num_vertices();
   const auto types = static_cast<std::size_t>(w.num_types);
@@ -910,20 +933,7 @@ void SoftHopSearch(const SurfaceGraph& graph, const TypeWeights& w, HopTable& ta
         }
       }
     }
-    for (std::size_t i = 0; i < count; ++i) {
-      const std::size_t self = static_cast<std::size_t>(order[first + i]) * k;
-      const std::vector<std::uint64_t>& at = sums[i];
-      for (std::size_t h = 1; h * types < at.size(); ++h) {
-        for (std::size_t j = self; j < self + k; ++j) {
-          const int a = w.types[j];
-          const std::uint64_t wa = w.weights[j];
-          for (std::size_t b = 0; b < types; ++b) {
-            const std::uint64_t sum = at[h * types + b];
-            if (sum != 0) table.Add(table.Pair(a, static_cast<int>(b)), static_cast<int>(h), wa * sum);
-          }
-        }
-      }
-    }
+    AddSourceSums(w, std::span<const int>(order).subspan(first, count), sums, table);
   }
 }
 
@@ -1010,7 +1020,7 @@ Result<PairDistanceCounts> FloydWarshallCounts(const SurfaceGraph& graph, std::s
   PairDistanceCounts out;
   out.num_types = num_types;
   out.max_hops = max_hops;
-  out.num_vertices = n;
+  out.num_vertices = static_cast<int>(n);
   const std::size_t columns = static_cast<std::size_t>(out.num_columns());
   out.counts.assign(static_cast<std::size_t>(NumTypePairs(num_types)) * columns, 0);
   for (std::size_t i = 0; i < n; ++i) {

@@ -104,13 +104,8 @@ v1::PipelineConfig ToProto(const PipelineParams& p) {
   return c;
 }
 
-Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
-  PipelineParams p;
-  if (c.budget_method() < 0 || c.budget_method() > 1 || c.normal_orientation() < 0 || c.normal_orientation() > 2 ||
-      c.local_feature() < 0 || c.local_feature() > 1 || c.spacing_scale() < 0 || c.spacing_scale() > 1 ||
-      c.gsh_normalization() < 0 || c.gsh_normalization() > 1 || c.gsh_range() < 0 || c.gsh_range() > 1) {
-    return MakeError(ErrorCode::kDataLoss, "an enumerated pipeline parameter is out of range");
-  }
+// The fields every bundle carries, whatever its modes.
+void LocalStagesFromProto(const v1::PipelineConfig& c, PipelineParams& p) {
   p.budget.max_points = c.budget_max_points();
   p.budget.method = static_cast<BudgetMethod>(c.budget_method());
   p.budget.presample_factor = c.budget_presample_factor();
@@ -147,6 +142,16 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   p.gfpfh.cells_across = c.gfpfh_cells_across();
   p.gfpfh.max_occupied_cells = c.gfpfh_max_occupied_cells();
   p.spacing.scale = static_cast<LocalScale>(c.spacing_scale());
+}
+
+Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
+  PipelineParams p;
+  if (c.budget_method() < 0 || c.budget_method() > 1 || c.normal_orientation() < 0 || c.normal_orientation() > 2 ||
+      c.local_feature() < 0 || c.local_feature() > 1 || c.spacing_scale() < 0 || c.spacing_scale() > 1 ||
+      c.gsh_normalization() < 0 || c.gsh_normalization() > 1 || c.gsh_range() < 0 || c.gsh_range() > 1) {
+    return MakeError(ErrorCode::kDataLoss, "an enumerated pipeline parameter is out of range");
+  }
+  LocalStagesFromProto(c, p);
   // Fields written only where they mean something (ToProto); one present elsewhere is not a
   // bundle this module wrote, and would not survive a re-encoding.
   // (By bits: protobuf writes -0.0, which compares equal to 0.)
@@ -370,8 +375,8 @@ std::string FrameBundlePayload(std::string_view payload) {
   return out;
 }
 
-Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source) {
-  const std::string where = "model bundle '" + std::string(source) + "'";
+// The header (magic, version, CRC-32, length) checked; the payload it frames.
+Result<std::string_view> FramedPayload(std::string_view bytes, const std::string& where) {
   const auto data_loss = [&](const std::string& what) { return MakeError(ErrorCode::kDataLoss, where + ": " + what); };
   // A file that does not start like a bundle is named as such, however short it is.
   if (bytes.substr(0, kMagic.size()) != kMagic.substr(0, std::min(bytes.size(), kMagic.size()))) {
@@ -395,8 +400,16 @@ Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source
   }
   const std::string_view payload = bytes.substr(kHeaderSize);
   if (Crc32(payload) != crc) return data_loss("corrupted (checksum mismatch)");
+  return payload;
+}
+
+Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source) {
+  const std::string where = "model bundle '" + std::string(source) + "'";
+  const auto data_loss = [&](const std::string& what) { return MakeError(ErrorCode::kDataLoss, where + ": " + what); };
+  Result<std::string_view> payload = FramedPayload(bytes, where);
+  if (!payload) return std::unexpected(payload.error());
   v1::ModelBundle message;
-  if (!message.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+  if (!message.ParseFromArray(payload->data(), static_cast<int>(payload->size()))) {
     return data_loss("corrupted (the payload does not parse)");
   }
 

@@ -79,6 +79,32 @@ void PrintOodReport(const gsh::ModelBundle& bundle, const std::vector<gsh::Predi
               total ? static_cast<double>(unknown_flagged) / static_cast<double>(total) : 0.0);
 }
 
+// --out of a bundle's evaluation: predictions.csv, summary.json, confusion_matrix.svg, gsh/.
+int WriteEvaluation(const Args& args, const gsh::ModelBundle& bundle, const gsh::ClassMapping& mapping,
+                    const std::vector<gsh::Prediction>& predictions, const gsh::ConfusionMatrix& matrix,
+                    const gsh::EvalOptions& options) {
+  std::error_code ec;
+  fs::create_directories(args.out, ec);
+  if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
+  const fs::path out = args.out;
+  std::string unknown = "[";
+  for (std::size_t i = 0; i < mapping.unknown_classes.size(); ++i) {
+    unknown += (i ? ", " : "") + gsh::JsonString(mapping.unknown_classes[i]);
+  }
+  unknown += "]";
+  const std::string json = gsh::SummaryJson(matrix, {{"model", gsh::JsonString(bundle.model_id)},
+                                                     {"data", gsh::JsonString(args.data)},
+                                                     {"views", gsh::JsonString(args.views)},
+                                                     {"unknown_class_files", std::to_string(mapping.unknown_items)},
+                                                     {"unknown_classes", unknown}});
+  const bool ok = WriteText(out / "predictions.csv", gsh::PredictionsCsv(predictions, bundle.classes)) &&
+                  WriteText(out / "summary.json", json) &&
+                  WriteText(out / "confusion_matrix.svg", gsh::ConfusionMatrixSvg(matrix, bundle.model_id));
+  if (!ok) return 1;
+  std::printf("\nwrote      %s/{predictions.csv,summary.json,confusion_matrix.svg}\n", args.out.c_str());
+  return WriteGshImages(bundle, mapping.items, options, out / "gsh");
+}
+
 int EvaluateModel(const Args& args) {
   auto mode = gsh::ParseViewMode(args.views);
   if (!mode) return Fail(mode.error().message);
@@ -126,26 +152,7 @@ int EvaluateModel(const Args& args) {
     }
   }
   if (args.out.empty()) return 0;
-  std::error_code ec;
-  fs::create_directories(args.out, ec);
-  if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
-  const fs::path out = args.out;
-  std::string unknown = "[";
-  for (std::size_t i = 0; i < mapping.unknown_classes.size(); ++i) {
-    unknown += (i ? ", " : "") + gsh::JsonString(mapping.unknown_classes[i]);
-  }
-  unknown += "]";
-  const std::string json = gsh::SummaryJson(*matrix, {{"model", gsh::JsonString(bundle->model_id)},
-                                                      {"data", gsh::JsonString(args.data)},
-                                                      {"views", gsh::JsonString(args.views)},
-                                                      {"unknown_class_files", std::to_string(mapping.unknown_items)},
-                                                      {"unknown_classes", unknown}});
-  const bool ok = WriteText(out / "predictions.csv", gsh::PredictionsCsv(*predictions, bundle->classes)) &&
-                  WriteText(out / "summary.json", json) &&
-                  WriteText(out / "confusion_matrix.svg", gsh::ConfusionMatrixSvg(*matrix, bundle->model_id));
-  if (!ok) return 1;
-  std::printf("\nwrote      %s/{predictions.csv,summary.json,confusion_matrix.svg}\n", args.out.c_str());
-  return WriteGshImages(*bundle, mapping.items, options, out / "gsh");
+  return WriteEvaluation(args, *bundle, mapping, *predictions, *matrix, options);
 }
 
 // One GSH matrix picture (paper Fig. 3) per class: its first file's, when the model has a codebook.
@@ -220,6 +227,48 @@ std::string CombinedMarkdown(const std::vector<gsh::ProtocolReport>& reports, co
   return out;
 }
 
+void PrintProtocolReports(const std::vector<gsh::ProtocolReport>& reports, const Args& args) {
+  if (!reports.empty() && reports.front().point_files > 0) {
+    const gsh::ProtocolReport& first = reports.front();
+    std::printf("point files %zu (--point-files %s): %zu whole objects, views rendered; %zu used as they are\n",
+                first.point_files, args.pipeline.point_files.c_str(), first.whole_point_files,
+                first.point_files - first.whole_point_files);
+  }
+  for (const gsh::ProtocolReport& report : reports) {
+    std::printf("protocol (%s): %s, %d repeats\n", std::string(gsh::ProtocolName(report.protocol)).c_str(),
+                std::string(gsh::ProtocolDescription(report.protocol)).c_str(), args.repeats);
+    std::printf("%-10s %10s %8s %5s\n", "descriptor", "accuracy", "std", "runs");
+    for (const gsh::ProtocolRow& row : report.rows) {
+      std::printf("%-10s %10.4f %8.4f %5d\n", gsh::DescriptorSetName(row.descriptor).c_str(), row.mean,
+                  row.stddev, row.runs);
+    }
+    for (const gsh::ProtocolRun& run : report.runs) {
+      if (!run.error.empty()) {
+        std::printf("failed: %s split %d: %s\n", gsh::DescriptorSetName(run.descriptor).c_str(),
+                    run.repeat + 1, run.error.c_str());
+      }
+    }
+    std::printf("\n");
+  }
+}
+
+int WriteProtocolReports(const std::vector<gsh::ProtocolReport>& reports, const Args& args) {
+  std::error_code ec;
+  fs::create_directories(args.out, ec);
+  if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
+  const fs::path out = args.out;
+  for (const gsh::ProtocolReport& report : reports) {
+    const std::string stem = "protocol_" + std::string(gsh::ProtocolName(report.protocol));
+    if (!WriteText(out / (stem + ".json"), gsh::ProtocolJson(report, args.data)) ||
+        !WriteText(out / (stem + ".md"), gsh::ProtocolMarkdown(report, args.data))) {
+      return 1;
+    }
+  }
+  if (!WriteText(out / "results.md", CombinedMarkdown(reports, args))) return 1;
+  std::printf("wrote      %s/{results.md,protocol_*.json,protocol_*.md}\n", args.out.c_str());
+  return 0;
+}
+
 int RunProtocols(const Args& args) {
   auto protocols = ParseProtocols(args.protocol);
   if (!protocols) return Fail(protocols.error().message);
@@ -244,44 +293,10 @@ int RunProtocols(const Args& args) {
   if (!reports) return Fail(reports.error().message);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-  if (!reports->empty() && reports->front().point_files > 0) {
-    const gsh::ProtocolReport& first = reports->front();
-    std::printf("point files %zu (--point-files %s): %zu whole objects, views rendered; %zu used as they are\n",
-                first.point_files, args.pipeline.point_files.c_str(), first.whole_point_files,
-                first.point_files - first.whole_point_files);
-  }
-  for (const gsh::ProtocolReport& report : *reports) {
-    std::printf("protocol (%s): %s, %d repeats\n", std::string(gsh::ProtocolName(report.protocol)).c_str(),
-                std::string(gsh::ProtocolDescription(report.protocol)).c_str(), args.repeats);
-    std::printf("%-10s %10s %8s %5s\n", "descriptor", "accuracy", "std", "runs");
-    for (const gsh::ProtocolRow& row : report.rows) {
-      std::printf("%-10s %10.4f %8.4f %5d\n", gsh::DescriptorSetName(row.descriptor).c_str(), row.mean,
-                  row.stddev, row.runs);
-    }
-    for (const gsh::ProtocolRun& run : report.runs) {
-      if (!run.error.empty()) {
-        std::printf("failed: %s split %d: %s\n", gsh::DescriptorSetName(run.descriptor).c_str(),
-                    run.repeat + 1, run.error.c_str());
-      }
-    }
-    std::printf("\n");
-  }
+  PrintProtocolReports(*reports, args);
   std::printf("total %.1f s\n", seconds);
   if (args.out.empty()) return 0;
-  std::error_code ec;
-  fs::create_directories(args.out, ec);
-  if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
-  const fs::path out = args.out;
-  for (const gsh::ProtocolReport& report : *reports) {
-    const std::string stem = "protocol_" + std::string(gsh::ProtocolName(report.protocol));
-    if (!WriteText(out / (stem + ".json"), gsh::ProtocolJson(report, args.data)) ||
-        !WriteText(out / (stem + ".md"), gsh::ProtocolMarkdown(report, args.data))) {
-      return 1;
-    }
-  }
-  if (!WriteText(out / "results.md", CombinedMarkdown(*reports, args))) return 1;
-  std::printf("wrote      %s/{results.md,protocol_*.json,protocol_*.md}\n", args.out.c_str());
-  return 0;
+  return WriteProtocolReports(*reports, args);
 }
 
 }  // namespace

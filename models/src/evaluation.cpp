@@ -505,6 +505,39 @@ Labelled DescribeLabelled(const std::vector<SampleRef>& samples, const Descripto
 // codebook_from_views every sample of the training objects).
 // train_views: the views of the training objects when the kernel weights are to be chosen on
 // them (select_weights_on_views in a protocol that trains on complete clouds); else empty.
+// The codebook of one run, pooled from codebook_train's local features (nullopt for descriptors
+// that need none).
+Result<std::optional<Codebook>> RunCodebook(const DescriptorSet& kind, const std::vector<SampleRef>& codebook_train,
+                                            const TrainOptions& train_options, int threads) {
+  if (!std::any_of(kind.begin(), kind.end(), NeedsCodebook)) return std::optional<Codebook>();
+  const std::size_t cap = models_detail::CodebookRowsPerSample(codebook_train.size(), train_options);
+  std::vector<DescriptorMatrix> pooled;
+  for (const SampleRef& s : codebook_train) {
+    if (s.prepared != nullptr) pooled.push_back(models_detail::StrideRows(s.prepared->local_features, cap));
+  }
+  Result<Codebook> trained = models_detail::TrainCodebookOnRows(pooled, train_options, threads);
+  if (!trained) return std::unexpected(trained.error());
+  return std::optional<Codebook>(std::move(*trained));
+}
+
+// The test samples classified by `model`: accuracy over those that could be described.
+void ScoreRun(const SvmModel& model, const std::vector<SampleRef>& test, const DescriptorSet& kind,
+              const Codebook* codebook, const ProtocolOptions& options, int threads, ProtocolRun& run) {
+  auto test_values = Describe(test, kind, codebook, options.train.pipeline, threads);
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < test.size(); ++i) {
+    Result<int> label = test_values[i] ? PredictLabel(model, *test_values[i])
+                                       : Result<int>(MakeError(ErrorCode::kInternal, "failed"));
+    if (!label) {
+      ++run.failed;
+      continue;
+    }
+    ++run.samples;
+    correct += *label == test[i].label;
+  }
+  run.accuracy = run.samples == 0 ? 0.0 : static_cast<double>(correct) / static_cast<double>(run.samples);
+}
+
 ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, const std::vector<SampleRef>& train,
                     const std::vector<SampleRef>& codebook_train, const std::vector<SampleRef>& train_views,
                     const std::vector<SampleRef>& test, const ProtocolOptions& options, int threads) {
@@ -514,24 +547,12 @@ ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, c
   TrainOptions train_options = options.train;
   train_options.descriptors = kind;
   train_options.seed = seed;
-  std::optional<Codebook> codebook;
-  const auto needs_codebook = [](DescriptorKind k) {
-    return k == DescriptorKind::kGsh || k == DescriptorKind::kBow || k == DescriptorKind::kGfpfh;
-  };
-  if (std::any_of(kind.begin(), kind.end(), needs_codebook)) {
-    const std::size_t cap = models_detail::CodebookRowsPerSample(codebook_train.size(), train_options);
-    std::vector<DescriptorMatrix> pooled;
-    for (const SampleRef& s : codebook_train) {
-      if (s.prepared != nullptr) pooled.push_back(models_detail::StrideRows(s.prepared->local_features, cap));
-    }
-    Result<Codebook> trained = models_detail::TrainCodebookOnRows(pooled, train_options, threads);
-    if (!trained) {
-      run.error = trained.error().message;
-      return run;
-    }
-    codebook = std::move(*trained);
+  Result<std::optional<Codebook>> codebook = RunCodebook(kind, codebook_train, train_options, threads);
+  if (!codebook) {
+    run.error = codebook.error().message;
+    return run;
   }
-  const Codebook* codebook_ptr = codebook ? &*codebook : nullptr;
+  const Codebook* codebook_ptr = *codebook ? &**codebook : nullptr;
   const Labelled training = DescribeLabelled(train, kind, codebook_ptr, options.train.pipeline, threads);
   const std::vector<std::vector<float>>& features = training.features;
   const std::vector<int>& labels = training.labels;
@@ -555,32 +576,22 @@ ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, c
     run.error = svm.error().message;
     return run;
   }
-  auto test_values = Describe(test, kind, codebook_ptr, options.train.pipeline, threads);
-  std::size_t correct = 0;
-  for (std::size_t i = 0; i < test.size(); ++i) {
-    Result<int> label = test_values[i] ? PredictLabel(svm->model, *test_values[i])
-                                       : Result<int>(MakeError(ErrorCode::kInternal, "failed"));
-    if (!label) {
-      ++run.failed;
-      continue;
-    }
-    ++run.samples;
-    correct += *label == test[i].label;
-  }
-  run.accuracy = run.samples == 0 ? 0.0 : static_cast<double>(correct) / static_cast<double>(run.samples);
+  ScoreRun(svm->model, test, kind, codebook_ptr, options, threads, run);
   return run;
 }
 
-}  // namespace
 
-Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::span<const Protocol> protocols,
-                                                 const ProtocolOptions& options, const ProtocolProgressFn& progress) {
+// Protocols, repeats, descriptors and viewpoints given, and every class with at least 4 objects.
+Status CheckProtocolInputs(const Dataset& dataset, std::span<const Protocol> protocols, const ProtocolOptions& options) {
   if (protocols.empty()) return MakeError(ErrorCode::kInvalidArgument, "no protocol selected");
   if (options.repeats < 1) return MakeError(ErrorCode::kInvalidArgument, "repeats must be >= 1");
   if (options.descriptors.empty()) return MakeError(ErrorCode::kInvalidArgument, "no descriptor selected");
-  if (Status s = ValidatePipelineParams(options.train.pipeline); !s) return std::unexpected(s.error());
-  if (Status s = ValidateViewpoints(options.train.viewpoints); !s) return std::unexpected(s.error());
-  if (Status s = ValidateViewpoints(options.eval.viewpoints); !s) return std::unexpected(s.error());
+  for (const DescriptorSet& set : options.descriptors) {
+    if (set.empty()) return MakeError(ErrorCode::kInvalidArgument, "an empty descriptor set");
+  }
+  if (Status s = ValidatePipelineParams(options.train.pipeline); !s) return s;
+  if (Status s = ValidateViewpoints(options.train.viewpoints); !s) return s;
+  if (Status s = ValidateViewpoints(options.eval.viewpoints); !s) return s;
   std::vector<int> objects_per_class(dataset.classes.size(), 0);
   for (const DatasetItem& item : dataset.train) {
     if (item.label < 0 || static_cast<std::size_t>(item.label) >= objects_per_class.size()) {
@@ -595,13 +606,26 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
                                                            " objects; a 50:50 split needs at least 4");
     }
   }
-  const int threads = models_detail::ResolveThreads(options.train.threads);
+  return {};
+}
 
-  // Every sample of every object once: complete cloud and all 8 views, the PCL stages of every
-  // descriptor done here, so the repeats and descriptors below only redo codebook-dependent work.
+// Every sample of every object once: complete cloud and all 8 views, the PCL stages of every
+// descriptor done here, so the repeats and descriptors only redo codebook-dependent work. Test
+// views with another depth noise than the training views (--view-noise's training views against
+// --test-view-noise's test views) are a second sampling.
+struct ProtocolSamples {
+  std::vector<DatasetItem> items;  // point files of whole objects resolved (they give views)
+  std::size_t point_files = 0;
+  std::size_t whole_point_files = 0;
+  std::vector<PreparedObject> prepared;
+  std::vector<PreparedObject> prepared_apart;  // the test sampling, when it differs
+  const std::vector<PreparedObject>& test() const { return prepared_apart.empty() ? prepared : prepared_apart; }
+};
+
+ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOptions& options, int threads,
+                                       const ProtocolProgressFn& progress) {
   std::vector<DescriptorKind> all_kinds;
   for (const DescriptorSet& set : options.descriptors) {
-    if (set.empty()) return MakeError(ErrorCode::kInvalidArgument, "an empty descriptor set");
     for (DescriptorKind kind : set) {
       if (std::find(all_kinds.begin(), all_kinds.end(), kind) == all_kinds.end()) all_kinds.push_back(kind);
     }
@@ -610,83 +634,95 @@ Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::sp
   sampling.views = ViewMode::kBoth;
   sampling.viewpoints = {};
   sampling.seed = options.seed;
-  // Point files of whole objects give views as meshes do (the protocols need them).
-  std::vector<DatasetItem> items = dataset.train;
+  ProtocolSamples out;
+  out.items = dataset.train;
   const FeatureCache cache =
       options.train.cache_dir.empty() ? FeatureCache() : FeatureCache(options.train.cache_dir);
-  const std::size_t whole_point_files = ResolvePointFiles(items, options.train.point_files, threads, cache);
-  const auto point_files = static_cast<std::size_t>(
-      std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
+  out.whole_point_files = ResolvePointFiles(out.items, options.train.point_files, threads, cache);
+  out.point_files = static_cast<std::size_t>(
+      std::count_if(out.items.begin(), out.items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
   auto forward_prepare = [&](const TrainingProgress& p) {
     if (progress) progress({-1, options.descriptors.front(), p});
   };
   const auto prepare_all = [&](const TrainOptions& how) {
-    std::vector<PreparedObject> out(items.size());
-    models_detail::ParallelFor(items.size(), threads, "prepare samples", forward_prepare, [&](std::size_t i) {
-      for (models_detail::Slot& slot : models_detail::MakeSamples(items[i], i, how)) {
-        std::optional<PreparedCloud>& one = out[i].slots.emplace_back();
+    std::vector<PreparedObject> prepared(out.items.size());
+    models_detail::ParallelFor(out.items.size(), threads, "prepare samples", forward_prepare, [&](std::size_t i) {
+      for (models_detail::Slot& slot : models_detail::MakeSamples(out.items[i], i, how)) {
+        std::optional<PreparedCloud>& one = prepared[i].slots.emplace_back();
         if (!slot.cloud) continue;
         Result<PreparedCloud> p = PrepareCloud(*slot.cloud, all_kinds, options.train.pipeline);
         if (p) one = std::move(*p);
       }
     });
-    return out;
+    return prepared;
   };
-  const std::vector<PreparedObject> prepared = prepare_all(sampling);
-  // Test views with another depth noise than the training views (--view-noise's training views
-  // against --test-view-noise's test views) are a second sampling.
+  out.prepared = prepare_all(sampling);
   TrainOptions test_sampling = sampling;
   test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
-  const bool test_apart = sampling.view_noise > 0.0f ||
-                          test_sampling.view_params.depth_noise != sampling.view_params.depth_noise;
-  const std::vector<PreparedObject> prepared_apart = test_apart ? prepare_all(test_sampling) : std::vector<PreparedObject>{};
-  const std::vector<PreparedObject>& prepared_test = test_apart ? prepared_apart : prepared;
+  if (sampling.view_noise > 0.0f || test_sampling.view_params.depth_noise != sampling.view_params.depth_noise) {
+    out.prepared_apart = prepare_all(test_sampling);
+  }
+  return out;
+}
+
+// One protocol's repeats: a split per repeat, every descriptor set trained and tested on it.
+Result<ProtocolReport> RunOneProtocol(Protocol protocol, const ProtocolSamples& samples, const ProtocolOptions& options,
+                                      int threads, const ProtocolProgressFn& progress) {
   std::map<int, std::size_t> index_of_group;
-  for (std::size_t i = 0; i < items.size(); ++i) index_of_group[items[i].group] = i;
+  for (std::size_t i = 0; i < samples.items.size(); ++i) index_of_group[samples.items[i].group] = i;
   auto indices = [&](const std::vector<DatasetItem>& side) {
     std::vector<std::size_t> out;
     for (const DatasetItem& item : side) out.push_back(index_of_group.at(item.group));
     return out;
   };
+  const ProtocolViews views = ViewsOf(protocol);
+  const std::vector<int>& train_viewpoints =
+      views.train_viewpoints.empty() ? options.train.viewpoints : views.train_viewpoints;
+  const std::vector<int>& test_viewpoints = views.test_viewpoints.empty() ? options.eval.viewpoints : views.test_viewpoints;
+  ProtocolReport report;
+  report.protocol = protocol;
+  report.repeats = options.repeats;
+  report.seed = options.seed;
+  report.point_files = samples.point_files;
+  report.whole_point_files = samples.whole_point_files;
+  for (int r = 0; r < options.repeats; ++r) {
+    const std::uint64_t seed = options.seed + static_cast<std::uint64_t>(r);
+    Result<InstanceSplit> split = SplitByInstance(samples.items, seed);
+    if (!split) return std::unexpected(split.error());
+    const std::vector<std::size_t> train_at = indices(split->train);
+    const std::vector<SampleRef> train = SamplesOf(split->train, train_at, samples.prepared, views.train_views, train_viewpoints);
+    const std::vector<SampleRef> test =
+        SamplesOf(split->test, indices(split->test), samples.test(), views.test_views, test_viewpoints);
+    const std::vector<SampleRef> train_views =
+        options.train.select_weights_on_views && views.train_views == ViewMode::kComplete
+            ? SamplesOf(split->train, train_at, samples.prepared, ViewMode::kPartial, {})
+            : std::vector<SampleRef>{};
+    const std::vector<SampleRef> codebook_train =
+        options.train.codebook_from_views ? SamplesOf(split->train, train_at, samples.prepared, ViewMode::kBoth, {})
+                                          : train;
+    for (const DescriptorSet& set : options.descriptors) {
+      if (progress) progress({r, set, {"train and test", 0, 1}});
+      report.runs.push_back(RunOnce(set, r, seed, train, codebook_train, train_views, test, options, threads));
+      if (progress) progress({r, set, {"train and test", 1, 1}});
+    }
+  }
+  report.rows = SummariseRuns(options.descriptors, report.runs);
+  return report;
+}
 
+}  // namespace
+
+Result<std::vector<ProtocolReport>> RunProtocols(const Dataset& dataset, std::span<const Protocol> protocols,
+                                                 const ProtocolOptions& options, const ProtocolProgressFn& progress) {
+  if (Status s = CheckProtocolInputs(dataset, protocols, options); !s) return std::unexpected(s.error());
+  const int threads = models_detail::ResolveThreads(options.train.threads);
+  const ProtocolSamples samples = PrepareProtocolSamples(dataset, options, threads, progress);
   std::vector<ProtocolReport> reports;
   for (Protocol protocol : protocols) {
-    const ProtocolViews views = ViewsOf(protocol);
-    const std::vector<int>& train_viewpoints =
-        views.train_viewpoints.empty() ? options.train.viewpoints : views.train_viewpoints;
-    const std::vector<int>& test_viewpoints =
-        views.test_viewpoints.empty() ? options.eval.viewpoints : views.test_viewpoints;
-    ProtocolReport report;
-    report.protocol = protocol;
-    report.repeats = options.repeats;
-    report.seed = options.seed;
-    report.point_files = point_files;
-    report.whole_point_files = whole_point_files;
-    for (int r = 0; r < options.repeats; ++r) {
-      const std::uint64_t seed = options.seed + static_cast<std::uint64_t>(r);
-      Result<InstanceSplit> split = SplitByInstance(items, seed);
-      if (!split) return std::unexpected(split.error());
-      const std::vector<SampleRef> train =
-          SamplesOf(split->train, indices(split->train), prepared, views.train_views, train_viewpoints);
-      const std::vector<SampleRef> test =
-          SamplesOf(split->test, indices(split->test), prepared_test, views.test_views, test_viewpoints);
-      const std::vector<SampleRef> train_views =
-          options.train.select_weights_on_views && views.train_views == ViewMode::kComplete
-              ? SamplesOf(split->train, indices(split->train), prepared, ViewMode::kPartial, {})
-              : std::vector<SampleRef>{};
-      const std::vector<SampleRef> codebook_train =
-          options.train.codebook_from_views
-              ? SamplesOf(split->train, indices(split->train), prepared, ViewMode::kBoth, {})
-              : train;
-      for (const DescriptorSet& set : options.descriptors) {
-        if (progress) progress({r, set, {"train and test", 0, 1}});
-        report.runs.push_back(RunOnce(set, r, seed, train, codebook_train, train_views, test, options, threads));
-        if (progress) progress({r, set, {"train and test", 1, 1}});
-      }
-    }
-    report.rows = SummariseRuns(options.descriptors, report.runs);
-    reports.push_back(std::move(report));
+    Result<ProtocolReport> report = RunOneProtocol(protocol, samples, options, threads, progress);
+    if (!report) return std::unexpected(report.error());
+    reports.push_back(std::move(*report));
   }
   return reports;
 }

@@ -345,123 +345,121 @@ std::vector<std::vector<double>> ScoreCs(const RowMatrixF& phi, std::span<const 
   return accuracy;
 }
 
-}  // namespace
+// Everything the grid and the final fit share: the checked inputs, the folds over every sample,
+// the landmarks and every sample's distances to them, and the base gammas.
+struct LinearSetup {
+  int num_classes = 0;
+  int folds = 0;
+  std::vector<int> fold_of;
+  Layout layout;
+  std::vector<std::size_t> landmark_rows;
+  std::vector<std::vector<float>> landmarks;
+  std::vector<Eigen::MatrixXf> distances;
+  std::vector<double> base_gammas;
+};
 
-Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const int> labels, std::span<const int> groups,
-                                            const SvmTrainParams& params, const LinearSvmParams& linear) {
+Result<LinearSetup> PrepareLinear(Features features, std::span<const int> labels, std::span<const int> groups,
+                                  const SvmTrainParams& params, const LinearSvmParams& linear) {
   if (auto ok = CheckParams(params, linear); !ok) return std::unexpected(ok.error());
   if (auto ok = ValidateFeatures(features); !ok) return std::unexpected(ok.error());
+  LinearSetup setup;
   Result<int> num_classes = models_detail::CheckLabels(labels, features.size(), groups.size());
   if (!num_classes) return std::unexpected(num_classes.error());
-  const auto k = static_cast<std::size_t>(*num_classes);
+  setup.num_classes = *num_classes;
   Result<Layout> layout = ResolveLayout(params, features[0].size());
   if (!layout) return std::unexpected(layout.error());
-  const std::vector<int>& block_sizes = layout->spec.block_sizes;
-  const int threads = params.threads;
-
+  setup.layout = std::move(*layout);
   // Folds over every sample (for the Platt fits and the report), as the exact path makes them.
-  Result<int> usable = models_detail::UsableFolds(labels, groups, *num_classes, params.folds);
-  if (!usable) return std::unexpected(usable.error());
-  const int folds = *usable;
-  Result<std::vector<int>> fold_of = AssignGroupedFolds(labels, groups, folds, params.seed);
+  Result<int> folds = models_detail::UsableFolds(labels, groups, setup.num_classes, params.folds);
+  if (!folds) return std::unexpected(folds.error());
+  setup.folds = *folds;
+  Result<std::vector<int>> fold_of = AssignGroupedFolds(labels, groups, setup.folds, params.seed);
   if (!fold_of) return std::unexpected(fold_of.error());
-
-  const std::vector<std::size_t> landmark_rows = ChooseLandmarks(labels, linear.landmarks, params.seed);
-  std::vector<std::vector<float>> landmarks;
-  for (std::size_t i : landmark_rows) landmarks.push_back(features[i]);
-  auto distances = LandmarkDistances(features, landmarks, block_sizes, threads, params.progress);
+  setup.fold_of = std::move(*fold_of);
+  setup.landmark_rows = ChooseLandmarks(labels, linear.landmarks, params.seed);
+  for (std::size_t i : setup.landmark_rows) setup.landmarks.push_back(features[i]);
+  auto distances =
+      LandmarkDistances(features, setup.landmarks, setup.layout.spec.block_sizes, params.threads, params.progress);
   if (!distances) return std::unexpected(distances.error());
-  std::vector<double> base_gammas = params.kernel.gammas;
-  if (base_gammas.empty()) {
-    auto g = BaseGammas(*distances, landmark_rows.size());
+  setup.distances = std::move(*distances);
+  setup.base_gammas = params.kernel.gammas;
+  if (setup.base_gammas.empty()) {
+    auto g = BaseGammas(setup.distances, setup.landmark_rows.size());
     if (!g) return std::unexpected(g.error());
-    base_gammas = std::move(*g);
+    setup.base_gammas = std::move(*g);
   }
+  return setup;
+}
 
-  // The grid, on a subset of whole objects with folds of its own.
+// The grid on a subset of whole objects with folds of its own: every (weights, gamma factor, C)
+// point's fold accuracies into `report`, and the chosen point's Nystrom transform (kept as the
+// grid goes, so that the final fit does not recompute it).
+Result<Eigen::MatrixXd> SearchGrid(const LinearSetup& setup, std::span<const int> labels, std::span<const int> groups,
+                                   const SvmTrainParams& params, const LinearSvmParams& linear, ProgressCounter& fits,
+                                   SvmTrainingReport& report) {
   const std::vector<std::size_t> subset =
-      SearchSubset(labels, groups, *num_classes, linear.search_samples, folds, params.seed);
+      SearchSubset(labels, groups, setup.num_classes, linear.search_samples, setup.folds, params.seed);
   std::vector<int> subset_labels, subset_groups;
   for (std::size_t i : subset) {
     subset_labels.push_back(labels[i]);
     subset_groups.push_back(groups[i]);
   }
-  Result<std::vector<int>> subset_fold = AssignGroupedFolds(subset_labels, subset_groups, folds, params.seed);
+  Result<std::vector<int>> subset_fold = AssignGroupedFolds(subset_labels, subset_groups, setup.folds, params.seed);
   if (!subset_fold) return std::unexpected(subset_fold.error());
   std::vector<std::size_t> c_order(params.c_grid.size());
   std::iota(c_order.begin(), c_order.end(), std::size_t{0});
-  std::stable_sort(c_order.begin(), c_order.end(), [&](std::size_t a, std::size_t b) { return params.c_grid[a] < params.c_grid[b]; });
+  std::stable_sort(c_order.begin(), c_order.end(),
+                   [&](std::size_t a, std::size_t b) { return params.c_grid[a] < params.c_grid[b]; });
   std::vector<double> cs_ascending;
   for (std::size_t ci : c_order) cs_ascending.push_back(params.c_grid[ci]);
-
-  const std::size_t points = layout->weight_grid.size() * params.gamma_factor_grid.size();
-  ProgressCounter fits(params.progress, "SVM search", "fits", points * params.c_grid.size() * static_cast<std::size_t>(folds) + static_cast<std::size_t>(folds) + 1);
-  TrainedSvm out;
-  out.report.folds = folds;
-  out.report.fold_of_sample = *fold_of;
-  out.report.base_gammas = base_gammas;
-  for (const std::vector<double>& weights : layout->weight_grid) {
+  Eigen::MatrixXd chosen_t;
+  for (const std::vector<double>& weights : setup.layout.weight_grid) {
     for (double factor : params.gamma_factor_grid) {
-      const KernelSpec spec = SpecAt(block_sizes, weights, base_gammas, factor);
-      auto t = NystromTransform(*distances, landmark_rows, spec);
+      const KernelSpec spec = SpecAt(setup.layout.spec.block_sizes, weights, setup.base_gammas, factor);
+      auto t = NystromTransform(setup.distances, setup.landmark_rows, spec);
       if (!t) return std::unexpected(t.error());
-      const RowMatrixF phi = NystromFeatures(*distances, subset, spec, *t, threads);
-      const auto accuracy = ScoreCs(phi, subset_labels, *subset_fold, folds, *num_classes, cs_ascending, linear,
-                                    params.seed, threads, fits);
-      std::vector<GridPointScore> scores(params.c_grid.size());
+      const RowMatrixF phi = NystromFeatures(setup.distances, subset, spec, *t, params.threads);
+      const auto accuracy = ScoreCs(phi, subset_labels, *subset_fold, setup.folds, setup.num_classes, cs_ascending,
+                                    linear, params.seed, params.threads, fits);
+      const std::size_t first = report.grid.size();
+      report.grid.resize(first + params.c_grid.size());
       for (std::size_t s = 0; s < c_order.size(); ++s) {
         const std::vector<double>& per_fold = accuracy[s];
         const double mean = std::accumulate(per_fold.begin(), per_fold.end(), 0.0) / static_cast<double>(per_fold.size());
-        scores[c_order[s]] = {params.c_grid[c_order[s]], factor, weights, mean, per_fold};
+        report.grid[first + c_order[s]] = {params.c_grid[c_order[s]], factor, weights, mean, per_fold};
       }
-      out.report.grid.insert(out.report.grid.end(), scores.begin(), scores.end());
+      // ChooseGridPoint over a longer grid keeps its answer or takes one of the new points.
+      if (ChooseGridPoint(report.grid) >= first) chosen_t = std::move(*t);
     }
   }
-  out.report.chosen = ChooseGridPoint(out.report.grid);
-  const GridPointScore& chosen = out.report.grid[out.report.chosen];
+  report.chosen = ChooseGridPoint(report.grid);
+  return chosen_t;
+}
 
-  // The chosen point on every sample: held-out decisions for the Platt fits, then the final machines.
-  const KernelSpec spec = SpecAt(block_sizes, chosen.weights, base_gammas, chosen.gamma_factor);
-  auto t = NystromTransform(*distances, landmark_rows, spec);
-  if (!t) return std::unexpected(t.error());
-  std::vector<std::size_t> all(features.size());
-  std::iota(all.begin(), all.end(), std::size_t{0});
-  const RowMatrixF phi = NystromFeatures(*distances, all, spec, *t, threads);
-  distances->clear();
-  const std::vector<double> c_chosen{chosen.c};
-  std::vector<double> held_out(features.size() * k);
-  std::vector<Machine> machines;
-  ParallelFor(static_cast<std::size_t>(folds) + 1, threads, "fits", {}, [&](std::size_t f) {
-    if (f == static_cast<std::size_t>(folds)) {  // the final machines, on every sample
-      OneVsRestDecisions(phi, labels, all, {}, *num_classes, c_chosen, linear, params.seed + 7919, &machines);
-    } else {
-      const auto [train, test] = Split(all, *fold_of, static_cast<int>(f));
-      const auto d = OneVsRestDecisions(phi, labels, train, test, *num_classes, c_chosen, linear, params.seed + 104729 + f);
-      for (std::size_t i = 0; i < test.size(); ++i) {
-        std::copy_n(&d[0][i * k], k, &held_out[test[i] * k]);
-      }
-    }
-    fits.Tick();
-  });
-
-  SvmModel& model = out.model;
+// The model: the landmarks as support vectors, each class's machine w mapped back through T to
+// coefficients over them, and one Platt sigmoid per class from the held-out decisions.
+SvmModel AssembleModel(const LinearSetup& setup, std::span<const int> labels, const KernelSpec& spec,
+                       const Eigen::MatrixXd& t, const std::vector<Machine>& machines,
+                       const std::vector<double>& held_out) {
+  const auto k = static_cast<std::size_t>(setup.num_classes);
+  const std::size_t n = labels.size();
+  SvmModel model;
   model.decision = SvmDecision::kOneVsRest;
-  model.num_classes = *num_classes;
+  model.num_classes = setup.num_classes;
   model.labels.resize(k);
   std::iota(model.labels.begin(), model.labels.end(), 0);
   model.kernel = spec;
-  model.support_vectors = std::move(landmarks);
+  model.support_vectors = setup.landmarks;
   model.num_support_vectors.assign(k, 0);
-  for (std::size_t i : landmark_rows) ++model.num_support_vectors[static_cast<std::size_t>(labels[i])];
-  const Eigen::Index r = t->cols();
+  for (std::size_t i : setup.landmark_rows) ++model.num_support_vectors[static_cast<std::size_t>(labels[i])];
   for (std::size_t c = 0; c < k; ++c) {
-    const Eigen::Map<const Eigen::VectorXd> w(machines[c].w.data(), r);
-    const Eigen::VectorXd alpha = *t * w;
+    const Eigen::Map<const Eigen::VectorXd> w(machines[c].w.data(), t.cols());
+    const Eigen::VectorXd alpha = t * w;
     model.coefficients.emplace_back(alpha.data(), alpha.data() + alpha.size());
     model.rho.push_back(-machines[c].w.back());
-    std::vector<double> f(features.size());
-    std::vector<char> positive(features.size());
-    for (std::size_t i = 0; i < features.size(); ++i) {
+    std::vector<double> f(n);
+    std::vector<char> positive(n);
+    for (std::size_t i = 0; i < n; ++i) {
       f[i] = held_out[i * k + c];
       positive[i] = labels[i] == static_cast<int>(c) ? 1 : 0;
     }
@@ -469,7 +467,51 @@ Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const i
     model.prob_a.push_back(s.a);
     model.prob_b.push_back(s.b);
   }
-  if (auto ok = ValidateSvmModel(model); !ok) return MakeError(ErrorCode::kInternal, "linear SVM: " + ok.error().message);
+  return model;
+}
+
+}  // namespace
+
+Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const int> labels, std::span<const int> groups,
+                                            const SvmTrainParams& params, const LinearSvmParams& linear) {
+  Result<LinearSetup> setup = PrepareLinear(features, labels, groups, params, linear);
+  if (!setup) return std::unexpected(setup.error());
+  const auto k = static_cast<std::size_t>(setup->num_classes);
+  const auto folds = static_cast<std::size_t>(setup->folds);
+  const std::size_t points = setup->layout.weight_grid.size() * params.gamma_factor_grid.size();
+  ProgressCounter fits(params.progress, "SVM search", "fits", points * params.c_grid.size() * folds + folds + 1);
+  TrainedSvm out;
+  out.report.folds = setup->folds;
+  out.report.fold_of_sample = setup->fold_of;
+  out.report.base_gammas = setup->base_gammas;
+  Result<Eigen::MatrixXd> t = SearchGrid(*setup, labels, groups, params, linear, fits, out.report);
+  if (!t) return std::unexpected(t.error());
+  const GridPointScore& chosen = out.report.grid[out.report.chosen];
+
+  // The chosen point on every sample: held-out decisions for the Platt fits, then the final machines.
+  const KernelSpec spec = SpecAt(setup->layout.spec.block_sizes, chosen.weights, setup->base_gammas, chosen.gamma_factor);
+  std::vector<std::size_t> all(features.size());
+  std::iota(all.begin(), all.end(), std::size_t{0});
+  const RowMatrixF phi = NystromFeatures(setup->distances, all, spec, *t, params.threads);
+  setup->distances.clear();
+  const std::vector<double> c_chosen{chosen.c};
+  std::vector<double> held_out(features.size() * k);
+  std::vector<Machine> machines;
+  ParallelFor(folds + 1, params.threads, "fits", {}, [&](std::size_t f) {
+    if (f == folds) {  // the final machines, on every sample
+      OneVsRestDecisions(phi, labels, all, {}, setup->num_classes, c_chosen, linear, params.seed + 7919, &machines);
+    } else {
+      const auto [train, test] = Split(all, setup->fold_of, static_cast<int>(f));
+      const auto d = OneVsRestDecisions(phi, labels, train, test, setup->num_classes, c_chosen, linear,
+                                        params.seed + 104729 + f);
+      for (std::size_t i = 0; i < test.size(); ++i) std::copy_n(&d[0][i * k], k, &held_out[test[i] * k]);
+    }
+    fits.Tick();
+  });
+  out.model = AssembleModel(*setup, labels, spec, *t, machines, held_out);
+  if (auto ok = ValidateSvmModel(out.model); !ok) {
+    return MakeError(ErrorCode::kInternal, "linear SVM: " + ok.error().message);
+  }
   return out;
 }
 

@@ -12,6 +12,7 @@
 
 #include "gsh/bundle.h"
 #include "gsh/dataset.h"
+#include "gsh/names.h"
 #include "gsh/training.h"
 #include "pipeline_flags.h"
 #include "progress_line.h"
@@ -45,14 +46,11 @@ int RunShard(const gsh::Dataset& dataset, const gsh::TrainOptions& options, cons
              const std::string& stage_name, gsh::ProgressLine& progress) {
   const gsh::Result<gsh::Shard> shard = gsh::ParseShard(shard_text);
   if (!shard) return Fail("--shard: " + shard.error().message);
-  gsh::ShardStage stage;
-  if (stage_name == "local-features") {
-    stage = gsh::ShardStage::kLocalFeatures;
-  } else if (stage_name == "descriptors") {
-    stage = gsh::ShardStage::kDescriptors;
-  } else {
-    return Fail("--shard-stage '" + stage_name + "': one of local-features, descriptors");
-  }
+  constexpr gsh::NameTable<gsh::ShardStage, 2> kStages{
+      {{gsh::ShardStage::kLocalFeatures, "local-features"}, {gsh::ShardStage::kDescriptors, "descriptors"}}};
+  const gsh::Result<gsh::ShardStage> parsed = gsh::ParseIn(kStages, stage_name, "--shard-stage");
+  if (!parsed) return Fail(parsed.error().message);
+  const gsh::ShardStage stage = *parsed;
   if (options.cache_dir.empty()) return Fail("--shard writes to the feature cache: give --cache DIR, not --no-cache");
   const auto start = std::chrono::steady_clock::now();
   gsh::CacheStats cache;
@@ -83,32 +81,34 @@ int RunShard(const gsh::Dataset& dataset, const gsh::TrainOptions& options, cons
   return code;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
-  gsh::SilenceLibsvmOutput();
-  CLI::App app{"Train a GSH model bundle from DIR (one sub-folder per class)."};
+// What the flags write into before they become TrainOptions.
+struct Args {
   std::string data_dir, out_path, descriptors = "gsh", views = "both";
-  gsh::TrainOptions options;
-  int types = options.codebook.num_types, bins = options.pipeline.gsh.num_bins;
-  app.add_option("--data", data_dir, "data directory, one folder per class")->required();
-  app.add_option("--out", out_path, "model bundle to write (.gshm); not with --shard");
-  app.add_option("--descriptor", descriptors, "gsh|bow|vfh|esf|gfpfh, or a comma list (combined kernel)")
+  int types = 0, bins = 0;
+  std::string cache_dir = DefaultCacheDir();
+  bool no_cache = false;
+  std::string shard_text, shard_stage = "descriptors";
+  gsh::PipelineFlags pipeline_flags;
+};
+
+void AddFlags(CLI::App& app, Args& a, gsh::TrainOptions& options) {
+  a.types = options.codebook.num_types;
+  a.bins = options.pipeline.gsh.num_bins;
+  app.add_option("--data", a.data_dir, "data directory, one folder per class")->required();
+  app.add_option("--out", a.out_path, "model bundle to write (.gshm); not with --shard");
+  app.add_option("--descriptor", a.descriptors, "gsh|bow|vfh|esf|gfpfh, or a comma list (combined kernel)")
       ->capture_default_str();
-  app.add_option("--types", types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
-  app.add_option("--bins", bins, "GSH distance bins B")->capture_default_str()->check(CLI::Range(1, 10000));
-  app.add_option("--views", views, "samples per mesh: complete|partial|both")->capture_default_str();
+  app.add_option("--types", a.types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
+  app.add_option("--bins", a.bins, "GSH distance bins B")->capture_default_str()->check(CLI::Range(1, 10000));
+  app.add_option("--views", a.views, "samples per mesh: complete|partial|both")->capture_default_str();
   app.add_option("--points", options.num_points,
                  "surface samples of a complete cloud (with the shared sampling: at least 8000, the views' sampling)")->capture_default_str();
   app.add_option("--seed", options.seed, "random seed")->capture_default_str();
   app.add_option("--threads", options.threads, "worker threads (0 = all cores)")->capture_default_str();
-  std::string cache_dir = DefaultCacheDir();
-  bool no_cache = false;
-  app.add_option("--cache", cache_dir, "per-sample feature cache directory (reruns read, not recompute)")
+  app.add_option("--cache", a.cache_dir, "per-sample feature cache directory (reruns read, not recompute)")
       ->envname("GSH_CACHE_DIR")
       ->capture_default_str();
-  app.add_flag("--no-cache", no_cache, "neither read nor write the cache");
+  app.add_flag("--no-cache", a.no_cache, "neither read nor write the cache");
   app.add_flag("--with-codebook", options.always_codebook,
                "train the surface-type codebook even if --descriptor does not need it (the server can then "
                "compute gsh/bow/gfpfh descriptors on request)");
@@ -116,60 +116,53 @@ int main(int argc, char** argv) {
                  "OOD score above which an answer is 'unknown' (the bundle's default; requests may override)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
-  std::string shard_text, shard_stage = "descriptors";
-  app.add_option("--shard", shard_text,
+  app.add_option("--shard", a.shard_text,
                  "i/n: compute the features of objects i, i+n, i+2n, ... into the cache and write no model "
                  "(n processes, then the same command without --shard fits from the cache)")
       ->envname("GSH_SHARD");
-  app.add_option("--shard-stage", shard_stage,
+  app.add_option("--shard-stage", a.shard_stage,
                  "with --shard: local-features (for the codebook) or descriptors (as far as possible; exit 3 "
                  "when other shards' local features are still missing)")
       ->capture_default_str();
-  gsh::PipelineFlags pipeline_flags;
   // A model is made for depth cameras: its training views noisy up to 2% of the object's extent
   // (README "Sensor noise": no loss on clean views, and robust at 1-2%). The protocols of
   // gsh-eval keep the paper's clean views unless asked.
-  pipeline_flags.view_noise = 0.02f;
-  gsh::AddPipelineFlags(app, pipeline_flags);
-  CLI11_PARSE(app, argc, argv);
-  if (shard_text.empty() == out_path.empty()) return Fail("give exactly one of --out and --shard");
+  a.pipeline_flags.view_noise = 0.02f;
+  gsh::AddPipelineFlags(app, a.pipeline_flags);
+}
+
+// The parsed flags into the options; the message of the first bad one otherwise.
+gsh::Status ResolveOptions(const Args& a, gsh::TrainOptions& options) {
+  if (a.shard_text.empty() == a.out_path.empty()) {
+    return gsh::MakeError(gsh::ErrorCode::kInvalidArgument, "give exactly one of --out and --shard");
+  }
   if (const char* epoch = std::getenv("SOURCE_DATE_EPOCH"); epoch != nullptr && *epoch != '\0') {
     char* end = nullptr;
     const long long seconds = std::strtoll(epoch, &end, 10);
-    if (*end != '\0' || seconds < 0) return Fail("SOURCE_DATE_EPOCH must be seconds since 1970");
+    if (*end != '\0' || seconds < 0) {
+      return gsh::MakeError(gsh::ErrorCode::kInvalidArgument, "SOURCE_DATE_EPOCH must be seconds since 1970");
+    }
     options.created_time = seconds;
   }
-  if (!no_cache) options.cache_dir = cache_dir;
-  if (auto ok = gsh::ApplyPipelineFlags(pipeline_flags, options); !ok) return Fail(ok.error().message);
-
-  auto kinds = gsh::ParseDescriptorList(descriptors);
-  if (!kinds) return Fail(kinds.error().message);
-  auto mode = gsh::ParseViewMode(views);
-  if (!mode) return Fail(mode.error().message);
+  if (!a.no_cache) options.cache_dir = a.cache_dir;
+  if (auto ok = gsh::ApplyPipelineFlags(a.pipeline_flags, options); !ok) return ok;
+  auto kinds = gsh::ParseDescriptorList(a.descriptors);
+  if (!kinds) return std::unexpected(kinds.error());
+  auto mode = gsh::ParseViewMode(a.views);
+  if (!mode) return std::unexpected(mode.error());
   options.descriptors = *kinds;
   options.views = *mode;
-  options.codebook.num_types = types;
-  options.pipeline.gsh.num_bins = bins;
-  options.command_line = CommandLine(argc, argv);
+  options.codebook.num_types = a.types;
+  options.pipeline.gsh.num_bins = a.bins;
+  return {};
+}
 
-  auto dataset = gsh::ScanDataset(data_dir);
-  if (!dataset) return Fail(dataset.error().message);
-  std::cerr << "gsh-train: " << dataset->classes.size() << " classes, " << dataset->train.size()
-            << " training objects" << (dataset->modelnet_layout ? " (train/ folders)" : "") << "\n";
-
-  const auto start = std::chrono::steady_clock::now();
-  gsh::ProgressLine progress;
-  gsh::CacheStats cache;
-  if (!shard_text.empty()) return RunShard(*dataset, options, shard_text, shard_stage, progress);
-  auto bundle = gsh::TrainModel(*dataset, options, std::ref(progress), &cache);
-  if (!bundle) return Fail(bundle.error().message);
-  if (auto written = gsh::WriteBundle(*bundle, out_path); !written) return Fail(written.error().message);
-
-  const gsh::TrainingSummary& s = bundle->summary;
+void PrintSummary(const gsh::ModelBundle& bundle, const gsh::TrainOptions& options, const gsh::CacheStats& cache,
+                  const std::string& out_path, double seconds) {
+  const gsh::TrainingSummary& s = bundle.summary;
   int samples = 0;
   for (const auto& [name, n] : s.samples_per_class) samples += n;
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("model      %s\n", bundle->model_id.c_str());
+  std::printf("model      %s\n", bundle.model_id.c_str());
   std::printf("samples    %d (skipped %s)\n", samples, s.notes.at("skipped_samples").c_str());
   for (const auto& [name, n] : s.samples_per_class) {
     std::printf("  %-20s %d objects, %d samples\n", name.c_str(), s.objects_per_class.at(name), n);
@@ -188,5 +181,34 @@ int main(int argc, char** argv) {
     std::printf("cache      %s: %zu hits, %zu misses\n", options.cache_dir.c_str(), cache.hits, cache.misses);
   }
   std::printf("wrote      %s (%.1f s)\n", out_path.c_str(), seconds);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
+  gsh::SilenceLibsvmOutput();
+  CLI::App app{"Train a GSH model bundle from DIR (one sub-folder per class)."};
+  gsh::TrainOptions options;
+  Args args;
+  AddFlags(app, args, options);
+  CLI11_PARSE(app, argc, argv);
+  if (auto ok = ResolveOptions(args, options); !ok) return Fail(ok.error().message);
+  options.command_line = CommandLine(argc, argv);
+
+  auto dataset = gsh::ScanDataset(args.data_dir);
+  if (!dataset) return Fail(dataset.error().message);
+  std::cerr << "gsh-train: " << dataset->classes.size() << " classes, " << dataset->train.size()
+            << " training objects" << (dataset->modelnet_layout ? " (train/ folders)" : "") << "\n";
+
+  const auto start = std::chrono::steady_clock::now();
+  gsh::ProgressLine progress;
+  gsh::CacheStats cache;
+  if (!args.shard_text.empty()) return RunShard(*dataset, options, args.shard_text, args.shard_stage, progress);
+  auto bundle = gsh::TrainModel(*dataset, options, std::ref(progress), &cache);
+  if (!bundle) return Fail(bundle.error().message);
+  if (auto written = gsh::WriteBundle(*bundle, args.out_path); !written) return Fail(written.error().message);
+  PrintSummary(*bundle, options, cache, args.out_path,
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   return 0;
 }

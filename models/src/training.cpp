@@ -624,6 +624,32 @@ Result<Shard> ParseShard(std::string_view text) {
   return Shard{*index, *count};
 }
 
+namespace {
+
+// A shard's local features (its own objects') into the cache, then, once every object's are
+// there, the codebook pooled from the cache (every shard trains the same one). nullopt when the
+// run stops before the codebook.
+Result<std::optional<Codebook>> ShardCodebook(const Dataset& resolved, const TrainOptions& options,
+                                              std::span<const std::size_t> own, ShardStage stop, int threads,
+                                              const ProgressFn& progress, const FeatureCache& cache,
+                                              ShardReport& report) {
+  const std::vector<DatasetItem>& items = resolved.train;
+  const CodebookPlan plan = PlanCodebook(items, options);
+  ParallelFor(own.size(), threads, "local features (shard)", progress,
+              [&](std::size_t w) { LocalFeatureRows(items[own[w]], own[w], plan, cache); });
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const std::vector<std::string> keys = LocalFeatureKeys(items[i], i, plan);
+    report.local_ready +=
+        std::all_of(keys.begin(), keys.end(), [&](const std::string& key) { return cache.Contains(key); }) ? 1 : 0;
+  }
+  if (stop == ShardStage::kLocalFeatures || report.local_ready < items.size()) return std::optional<Codebook>();
+  Result<Codebook> trained = TrainPooledCodebook(resolved, options, threads, {}, cache);
+  if (!trained) return std::unexpected(trained.error());
+  return std::optional<Codebook>(std::move(*trained));
+}
+
+}  // namespace
+
 Result<ShardReport> ExtractShard(const Dataset& dataset, const TrainOptions& options, Shard shard, ShardStage stop,
                                  const ProgressFn& progress, CacheStats* cache_stats) {
   if (Status s = ValidateOptions(dataset, options); !s) return std::unexpected(s.error());
@@ -657,18 +683,10 @@ Result<ShardReport> ExtractShard(const Dataset& dataset, const TrainOptions& opt
 
   std::optional<Codebook> codebook;
   if (report.needs_codebook) {
-    const CodebookPlan plan = PlanCodebook(items, options);
-    ParallelFor(own.size(), threads, "local features (shard)", progress,
-                [&](std::size_t w) { LocalFeatureRows(items[own[w]], own[w], plan, cache); });
-    for (std::size_t i = 0; i < items.size(); ++i) {
-      const std::vector<std::string> keys = LocalFeatureKeys(items[i], i, plan);
-      report.local_ready +=
-          std::all_of(keys.begin(), keys.end(), [&](const std::string& key) { return cache.Contains(key); }) ? 1 : 0;
-    }
-    if (stop == ShardStage::kLocalFeatures || report.local_ready < items.size()) return finish();
-    Result<Codebook> trained = TrainPooledCodebook(resolved, options, threads, {}, cache);
-    if (!trained) return std::unexpected(trained.error());
-    codebook = std::move(*trained);
+    Result<std::optional<Codebook>> made = ShardCodebook(resolved, options, own, stop, threads, progress, cache, report);
+    if (!made) return std::unexpected(made.error());
+    if (!*made) return finish();
+    codebook = std::move(**made);
   } else if (stop == ShardStage::kLocalFeatures) {
     return finish();
   }
@@ -691,6 +709,129 @@ Result<ShardReport> ExtractShard(const Dataset& dataset, const TrainOptions& opt
   report.reached = ShardStage::kDescriptors;
   return finish();
 }
+
+namespace {
+
+// The samples every object gave, in object order, with the summary's per-class counts; a failed
+// sample is counted, the first failure kept for the message.
+struct CollectedSamples {
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+  std::size_t skipped = 0;
+  std::string first_error;
+};
+
+CollectedSamples CollectSamples(const Dataset& dataset, const std::vector<DatasetItem>& items,
+                                std::vector<ObjectResult>& objects, TrainingSummary& summary) {
+  CollectedSamples out;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const std::string& name = dataset.classes[static_cast<std::size_t>(items[i].label)];
+    ++summary.objects_per_class[name];
+    summary.samples_per_class.try_emplace(name, 0);
+    for (std::optional<std::vector<float>>& f : objects[i].features) {
+      if (!f) {
+        ++out.skipped;
+        continue;
+      }
+      out.features.push_back(std::move(*f));
+      out.labels.push_back(items[i].label);
+      out.groups.push_back(items[i].group);
+      ++summary.samples_per_class[name];
+    }
+    if (out.first_error.empty()) out.first_error = objects[i].first_error;
+  }
+  return out;
+}
+
+// --select-weights-on-views: the training objects' views described, and the block weights that
+// models of the complete clouds score best on them.
+Result<std::vector<double>> WeightsOnViews(const std::vector<DatasetItem>& items, const CollectedSamples& samples,
+                                           const TrainOptions& options, const TrainOptions& view_options,
+                                           const Codebook* codebook, int threads, const ProgressFn& progress,
+                                           const FeatureCache& cache) {
+  std::vector<ObjectResult> view_objects(items.size());
+  ParallelFor(items.size(), threads, "views for the kernel weights", progress, [&](std::size_t i) {
+    if (models_detail::RendersViews(items[i], ViewMode::kPartial)) {
+      view_objects[i] = DescribeObject(items[i], i, view_options, codebook, cache);
+    }
+  });
+  std::vector<std::vector<float>> views;
+  std::vector<int> view_labels, view_groups;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    for (std::optional<std::vector<float>>& f : view_objects[i].features) {
+      if (!f) continue;
+      views.push_back(std::move(*f));
+      view_labels.push_back(items[i].label);
+      view_groups.push_back(items[i].group);
+    }
+  }
+  return models_detail::SelectWeightsOnViews(samples.features, samples.labels, samples.groups, views, view_labels,
+                                              view_groups, options, codebook, threads);
+}
+
+// The summary's notes on how the model was made.
+void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items, bool wants_views,
+              std::size_t complete_points, const CollectedSamples& samples, const GridPointScore& best,
+              ModelBundle& bundle) {
+  std::map<std::string, std::string>& notes = bundle.summary.notes;
+  notes["skipped_samples"] = std::to_string(samples.skipped);
+  const auto point_files = static_cast<std::size_t>(
+      std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
+  if (point_files > 0 && !wants_views) {
+    // No stage asked for views: every point file is one sample, whatever --point-files says.
+    notes["point_files"] = std::to_string(point_files) + ": used as they are (no views asked for)";
+  } else if (point_files > 0) {
+    notes["point_files"] = std::to_string(point_files) + " (--point-files " +
+                           std::string(PointFileModeName(options.point_files)) + "): " +
+                           std::to_string(complete_points) + " whole objects, views rendered; " +
+                           std::to_string(point_files - complete_points) + " used as they are";
+  }
+  std::string weights;
+  for (double w : best.weights) weights += (weights.empty() ? "" : ",") + std::to_string(w);
+  notes["kernel_weights"] = weights;
+  notes["svm"] = bundle.svm.decision == SvmDecision::kOneVsRest
+                     ? "linear: Nystrom on " + std::to_string(bundle.svm.support_vectors.size()) +
+                           " landmarks, one-vs-rest"
+                     : "exact: libsvm on the whole kernel matrix, one-vs-one, " +
+                           std::to_string(bundle.svm.support_vectors.size()) + " support vectors";
+  if (!samples.first_error.empty()) notes["first_skip_reason"] = samples.first_error;
+  notes["num_points"] = std::to_string(options.num_points);
+  notes["seed"] = std::to_string(options.seed);
+  if (!options.viewpoints.empty()) {
+    std::string list;
+    for (int v : options.viewpoints) list += (list.empty() ? "" : ",") + std::to_string(v);
+    notes["viewpoints"] = list;
+  }
+}
+
+// The bundle's identity and the summary's fields from the options and the chosen grid point.
+void DescribeBundle(const Dataset& dataset, const TrainOptions& options, const SvmTrainingReport& report,
+                    ModelBundle& bundle) {
+  const GridPointScore& best = report.grid[report.chosen];
+  double variance = 0.0;
+  for (double a : best.fold_accuracy) variance += (a - best.mean_accuracy) * (a - best.mean_accuracy);
+  if (!best.fold_accuracy.empty()) variance /= static_cast<double>(best.fold_accuracy.size());
+  bundle.model_id =
+      "gsh-" + DescriptorKindNames(options.descriptors, '+') + "-" + UtcTime(options.created_time, "%Y%m%dT%H%M%SZ");
+  bundle.descriptors = options.descriptors;
+  bundle.pipeline = options.pipeline;
+  bundle.classes = dataset.classes;
+  TrainingSummary& summary = bundle.summary;
+  summary.command_line = options.command_line;
+  summary.created_utc = UtcTime(options.created_time, "%Y-%m-%dT%H:%M:%SZ");
+  summary.data_dir = dataset.root.string();
+  summary.views = std::string(ViewModeName(options.views));
+  summary.cv_accuracy = best.mean_accuracy;
+  summary.cv_accuracy_std = std::sqrt(variance);
+  summary.cv_folds = report.folds;
+  summary.chosen_c = best.c;
+  summary.chosen_gamma_factor = best.gamma_factor;
+#ifdef GSH_VERSION
+  summary.gsh_version = GSH_VERSION;
+#endif
+}
+
+}  // namespace
 
 Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& options, const ProgressFn& progress,
                                CacheStats* cache_stats) {
@@ -717,108 +858,28 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   if (cache_stats != nullptr) *cache_stats = {cache.hits(), cache.misses()};
 
   ModelBundle bundle;
-  TrainingSummary& summary = bundle.summary;
-  std::vector<std::vector<float>> features;
-  std::vector<int> labels, groups;
-  std::size_t skipped = 0;
-  std::string first_error;
-  for (std::size_t i = 0; i < items.size(); ++i) {
-    const std::string& name = dataset.classes[static_cast<std::size_t>(items[i].label)];
-    ++summary.objects_per_class[name];
-    summary.samples_per_class.try_emplace(name, 0);
-    for (std::optional<std::vector<float>>& f : objects[i].features) {
-      if (!f) {
-        ++skipped;
-        continue;
-      }
-      features.push_back(std::move(*f));
-      labels.push_back(items[i].label);
-      groups.push_back(items[i].group);
-      ++summary.samples_per_class[name];
-    }
-    if (first_error.empty()) first_error = objects[i].first_error;
+  CollectedSamples samples = CollectSamples(dataset, items, objects, bundle.summary);
+  if (samples.features.empty()) {
+    return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + samples.first_error);
   }
-  if (features.empty()) return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + first_error);
-
   TrainOptions svm_options = options;
   if (const std::optional<TrainOptions> view_options = WeightViewOptions(options)) {
-    std::vector<ObjectResult> view_objects(items.size());
-    ParallelFor(items.size(), threads, "views for the kernel weights", progress, [&](std::size_t i) {
-      if (models_detail::RendersViews(items[i], ViewMode::kPartial)) view_objects[i] = DescribeObject(items[i], i, *view_options, codebook_ptr, cache);
-    });
-    std::vector<std::vector<float>> views;
-    std::vector<int> view_labels, view_groups;
-    for (std::size_t i = 0; i < items.size(); ++i) {
-      for (std::optional<std::vector<float>>& f : view_objects[i].features) {
-        if (!f) continue;
-        views.push_back(std::move(*f));
-        view_labels.push_back(items[i].label);
-        view_groups.push_back(items[i].group);
-      }
-    }
-    Result<std::vector<double>> weights = models_detail::SelectWeightsOnViews(
-        features, labels, groups, views, view_labels, view_groups, options, codebook_ptr, threads);
+    Result<std::vector<double>> weights =
+        WeightsOnViews(items, samples, options, *view_options, codebook_ptr, threads, progress, cache);
     if (!weights) return std::unexpected(weights.error());
     svm_options.svm.weight_grid = {*weights};
   }
-  Result<TrainedSvm> svm = TrainClassifier(features, labels, groups, svm_options, codebook_ptr, threads, progress);
+  Result<TrainedSvm> svm =
+      TrainClassifier(samples.features, samples.labels, samples.groups, svm_options, codebook_ptr, threads, progress);
   if (!svm) return std::unexpected(svm.error());
-  Result<OodCalibration> ood = models_detail::CalibrateOod(svm->model, features, groups, threads, progress);
+  Result<OodCalibration> ood = models_detail::CalibrateOod(svm->model, samples.features, samples.groups, threads, progress);
   if (!ood) return std::unexpected(ood.error());
   ood->threshold = options.unknown_threshold;
   bundle.ood = std::move(*ood);
-
-  const GridPointScore& best = svm->report.grid[svm->report.chosen];
-  double variance = 0.0;
-  for (double a : best.fold_accuracy) variance += (a - best.mean_accuracy) * (a - best.mean_accuracy);
-  if (!best.fold_accuracy.empty()) variance /= static_cast<double>(best.fold_accuracy.size());
-
-  bundle.model_id = "gsh-" + DescriptorKindNames(options.descriptors, '+') + "-" + UtcTime(options.created_time, "%Y%m%dT%H%M%SZ");
-  bundle.descriptors = options.descriptors;
-  bundle.pipeline = options.pipeline;
+  DescribeBundle(dataset, options, svm->report, bundle);
   bundle.codebook = std::move(codebook);
   bundle.svm = std::move(svm->model);
-  bundle.classes = dataset.classes;
-  summary.command_line = options.command_line;
-  summary.created_utc = UtcTime(options.created_time, "%Y-%m-%dT%H:%M:%SZ");
-  summary.data_dir = dataset.root.string();
-  summary.views = std::string(ViewModeName(options.views));
-  summary.cv_accuracy = best.mean_accuracy;
-  summary.cv_accuracy_std = std::sqrt(variance);
-  summary.cv_folds = svm->report.folds;
-  summary.chosen_c = best.c;
-  summary.chosen_gamma_factor = best.gamma_factor;
-#ifdef GSH_VERSION
-  summary.gsh_version = GSH_VERSION;
-#endif
-  summary.notes["skipped_samples"] = std::to_string(skipped);
-  const auto point_files = static_cast<std::size_t>(
-      std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
-  if (point_files > 0 && !wants_views) {
-    // No stage asked for views: every point file is one sample, whatever --point-files says.
-    summary.notes["point_files"] = std::to_string(point_files) + ": used as they are (no views asked for)";
-  } else if (point_files > 0) {
-    summary.notes["point_files"] = std::to_string(point_files) + " (--point-files " +
-                                   std::string(PointFileModeName(options.point_files)) + "): " +
-                                   std::to_string(complete_points) + " whole objects, views rendered; " +
-                                   std::to_string(point_files - complete_points) + " used as they are";
-  }
-  std::string weights;
-  for (double w : best.weights) weights += (weights.empty() ? "" : ",") + std::to_string(w);
-  summary.notes["kernel_weights"] = weights;
-  summary.notes["svm"] = bundle.svm.decision == SvmDecision::kOneVsRest
-                             ? "linear: Nystrom on " + std::to_string(bundle.svm.support_vectors.size()) +
-                                   " landmarks, one-vs-rest"
-                             : "exact: libsvm on the whole kernel matrix, one-vs-one, " +
-                                   std::to_string(bundle.svm.support_vectors.size()) + " support vectors";
-  if (!first_error.empty()) summary.notes["first_skip_reason"] = first_error;
-  summary.notes["num_points"] = std::to_string(options.num_points);
-  summary.notes["seed"] = std::to_string(options.seed);
-  if (!options.viewpoints.empty()) {
-    std::string list;
-    for (int v : options.viewpoints) list += (list.empty() ? "" : ",") + std::to_string(v);
-    summary.notes["viewpoints"] = list;
-  }
+  AddNotes(options, items, wants_views, complete_points, samples, svm->report.grid[svm->report.chosen], bundle);
   if (Status s = ValidateBundle(bundle); !s) return std::unexpected(s.error());
   return bundle;
 }

@@ -38,7 +38,8 @@ struct Flags {
   bool require_tls = false;
 };
 
-void AddFlags(CLI::App& app, Flags& f) {
+// The model, the address and the request limits.
+void AddServingFlags(CLI::App& app, Flags& f) {
   app.add_option("--model", f.model, "model bundle (.gshm) to serve")->envname("GSH_MODEL")->capture_default_str();
   app.add_option("--address", f.address, "host:port to listen on (port 0 picks one)")
       ->envname("GSH_ADDRESS")
@@ -60,6 +61,10 @@ void AddFlags(CLI::App& app, Flags& f) {
       ->envname("GSH_MAX_MESSAGE_BYTES")
       ->check(CLI::Range(std::size_t{1}, std::size_t{2147483647}))
       ->capture_default_str();
+}
+
+// Connections, memory and shutdown.
+void AddConnectionFlags(CLI::App& app, Flags& f) {
   app.add_option("--max-concurrent-streams", f.max_concurrent_streams,
                  "calls at once on one client connection (HTTP/2); more wait on the client's side")
       ->envname("GSH_MAX_CONCURRENT_STREAMS")
@@ -97,6 +102,10 @@ void AddFlags(CLI::App& app, Flags& f) {
       ->envname("GSH_LAME_DUCK_SECONDS")
       ->check(CLI::Range(0.0, 3600.0))
       ->capture_default_str();
+}
+
+// Metrics, logs and TLS.
+void AddObservabilityAndTlsFlags(CLI::App& app, Flags& f) {
   app.add_option("--metrics-address", f.metrics_address, "host:port of the Prometheus /metrics endpoint; 'off' or '' = none")
       ->envname("GSH_METRICS_ADDRESS")
       ->capture_default_str();
@@ -132,6 +141,45 @@ bool EmptyTlsVariable(const Flags& f, std::string& which) {
   return false;
 }
 
+gsh::server::ServerConfig ConfigFrom(const Flags& flags) {
+  gsh::server::ServerConfig config;
+  config.address = flags.address;
+  config.limits = flags.limits;
+  config.max_concurrent_streams = flags.max_concurrent_streams;
+  config.memory_quota_bytes = flags.memory_quota_mb << 20;
+  config.max_connection_age_seconds = flags.max_connection_age_seconds;
+  config.max_connection_age_grace_seconds = flags.max_connection_age_grace_seconds;
+  config.stream_idle_timeout_seconds = flags.stream_idle_timeout_seconds;
+  // "off" too, because an empty environment variable reads as unset.
+  config.metrics_address = flags.metrics_address == "off" ? "" : flags.metrics_address;
+  config.log_format = *gsh::server::ParseLogFormat(flags.log_format);  // checked by CLI11
+  config.log_level = *gsh::server::ParseLogLevel(flags.log_level);
+  config.tls_cert = flags.tls_cert;
+  config.tls_key = flags.tls_key;
+  config.tls_client_ca = flags.tls_client_ca;
+  config.require_tls = flags.require_tls;
+  return config;
+}
+
+// Waits for SIGTERM or SIGINT, then (after the lame-duck period, which a second signal ends)
+// shuts the server down with the drain.
+void StopOnSignal(const sigset_t& signals, gsh::server::Server& server, const Flags& flags) {
+  const auto drain = std::chrono::milliseconds(static_cast<long long>(flags.drain_seconds * 1000.0));
+  const auto lame_duck = std::chrono::milliseconds(static_cast<long long>(flags.lame_duck_seconds * 1000.0));
+  int signal = 0;
+  sigwait(&signals, &signal);
+  if (lame_duck.count() > 0) {
+    // Lame duck: health says NOT_SERVING, calls are still accepted and served, until the
+    // period ends or another signal comes.
+    server.MarkNotServing();
+    const auto secs = std::chrono::duration_cast<std::chrono::seconds>(lame_duck);
+    timespec wait{static_cast<time_t>(secs.count()), static_cast<long>((lame_duck - secs).count() * 1000000)};
+    while (sigtimedwait(&signals, nullptr, &wait) < 0 && errno == EINTR) {
+    }
+  }
+  server.Shutdown(drain);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -145,7 +193,9 @@ int main(int argc, char** argv) {
 
   CLI::App app{"gsh-server: 3D object classification with Global Structure Histograms over gRPC (gsh.v1.Classifier)"};
   Flags flags;
-  AddFlags(app, flags);
+  AddServingFlags(app, flags);
+  AddConnectionFlags(app, flags);
+  AddObservabilityAndTlsFlags(app, flags);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -168,46 +218,14 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  gsh::server::ServerConfig config;
-  config.address = flags.address;
-  config.limits = flags.limits;
-  config.max_concurrent_streams = flags.max_concurrent_streams;
-  config.memory_quota_bytes = flags.memory_quota_mb << 20;
-  config.max_connection_age_seconds = flags.max_connection_age_seconds;
-  config.max_connection_age_grace_seconds = flags.max_connection_age_grace_seconds;
-  config.stream_idle_timeout_seconds = flags.stream_idle_timeout_seconds;
-  // "off" too, because an empty environment variable reads as unset.
-  config.metrics_address = flags.metrics_address == "off" ? "" : flags.metrics_address;
-  config.log_format = *gsh::server::ParseLogFormat(flags.log_format);  // checked by CLI11
-  config.log_level = *gsh::server::ParseLogLevel(flags.log_level);
-  config.tls_cert = flags.tls_cert;
-  config.tls_key = flags.tls_key;
-  config.tls_client_ca = flags.tls_client_ca;
-  config.require_tls = flags.require_tls;
-
-  auto server = gsh::server::Server::Start(std::move(config),
+  auto server = gsh::server::Server::Start(ConfigFrom(flags),
                                            std::make_shared<const gsh::ModelBundle>(std::move(*bundle)));
   if (!server) {
     std::cerr << "gsh-server: " << server.error().message << "\n";
     return 2;
   }
 
-  const auto drain = std::chrono::milliseconds(static_cast<long long>(flags.drain_seconds * 1000.0));
-  const auto lame_duck = std::chrono::milliseconds(static_cast<long long>(flags.lame_duck_seconds * 1000.0));
-  std::thread stopper([&] {
-    int signal = 0;
-    sigwait(&signals, &signal);
-    if (lame_duck.count() > 0) {
-      // Lame duck: health says NOT_SERVING, calls are still accepted and served, until the
-      // period ends or another signal comes.
-      (*server)->MarkNotServing();
-      const auto secs = std::chrono::duration_cast<std::chrono::seconds>(lame_duck);
-      timespec wait{static_cast<time_t>(secs.count()), static_cast<long>((lame_duck - secs).count() * 1000000)};
-      while (sigtimedwait(&signals, nullptr, &wait) < 0 && errno == EINTR) {
-      }
-    }
-    (*server)->Shutdown(drain);
-  });
+  std::thread stopper([&] { StopOnSignal(signals, **server, flags); });
   (*server)->Wait();
   stopper.join();
   return 0;

@@ -111,6 +111,31 @@ int Milliseconds(double seconds) {
   return static_cast<int>(std::min(seconds * 1000.0, static_cast<double>(INT_MAX)));
 }
 
+// What Start refuses before anything is bound (the limits' workers and queue may be defaults).
+Status CheckConfig(const ServerConfig& config) {
+  if (config.limits.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
+  if (config.max_concurrent_streams < 1) {
+    return MakeError(ErrorCode::kInvalidArgument, "max_concurrent_streams must be at least 1");
+  }
+  const auto seconds_ok = [](double s) { return std::isfinite(s) && s >= 0.0 && s <= 86400.0 * 365; };
+  if (!seconds_ok(config.max_connection_age_seconds) || !seconds_ok(config.max_connection_age_grace_seconds)) {
+    return MakeError(ErrorCode::kInvalidArgument, "connection age and grace must be in [0, 1 year] seconds");
+  }
+  if (!seconds_ok(config.stream_idle_timeout_seconds)) {
+    return MakeError(ErrorCode::kInvalidArgument, "the stream idle timeout must be in [0, 1 year] seconds");
+  }
+  const std::size_t message = config.limits.max_message_bytes;
+  if (config.memory_quota_bytes != 0 && config.memory_quota_bytes < message) {
+    return MakeError(ErrorCode::kInvalidArgument, "the memory quota (" + std::to_string(config.memory_quota_bytes) +
+                                                      " bytes) must hold at least one largest message (" +
+                                                      std::to_string(message) + " bytes), or be 0");
+  }
+  if (message == 0 || message > static_cast<std::size_t>(INT_MAX)) {
+    return MakeError(ErrorCode::kInvalidArgument, "max message bytes must be 1.." + std::to_string(INT_MAX));
+  }
+  return {};
+}
+
 // civetweb does not resolve host names; "localhost" is the one a user is likely to write.
 std::string CivetwebAddress(std::string address) {
   if (address.starts_with("localhost:")) address.replace(0, 9, "127.0.0.1");
@@ -137,6 +162,54 @@ struct Server::Impl {
   Impl(ServerConfig c, std::shared_ptr<const ModelBundle> b)
       : config(std::move(c)), bundle(std::move(b)), log(config.log_format, config.log_level, config.log_sink) {}
 
+  // The /metrics endpoint, when configured.
+  Status StartMetrics() {
+    if (config.metrics_address.empty()) return {};
+    try {
+      exposer = std::make_unique<prometheus::Exposer>(CivetwebAddress(config.metrics_address));
+    } catch (const std::exception& e) {  // civetweb reports a failed bind by throwing
+      return MakeError(ErrorCode::kInvalidArgument, "cannot serve metrics on '" + config.metrics_address + "': " + e.what());
+    }
+    exposer->RegisterCollectable(metrics.registry());
+    const std::vector<int> ports = exposer->GetListeningPorts();
+    metrics_port = ports.empty() ? 0 : ports.front();
+    return {};
+  }
+
+  // The gRPC server with the service, health and reflection, bound and started.
+  Status StartGrpc(const std::shared_ptr<grpc::ServerCredentials>& credentials) {
+    // Both are process-wide switches read by the next ServerBuilder. The health service's protobuf
+    // descriptor (gsh_proto compiles grpc/health/v1/health.proto) is referenced here so that the
+    // linker keeps it and reflection can describe the service it lists.
+    (void)grpc::health::v1::HealthCheckRequest::descriptor();
+    grpc::EnableDefaultHealthCheckService(true);
+    grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+    grpc::ServerBuilder builder;
+    builder.AddListeningPort(config.address, credentials, &port);
+    // gRPC sets SO_REUSEPORT by default: a second server on the same port would then silently
+    // share its traffic instead of failing to start.
+    builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+    builder.SetMaxReceiveMessageSize(static_cast<int>(config.limits.max_message_bytes));
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, config.max_concurrent_streams);
+    if (config.memory_quota_bytes > 0) {
+      grpc::ResourceQuota quota("gsh-server");
+      quota.Resize(config.memory_quota_bytes);
+      builder.SetResourceQuota(quota);
+    }
+    if (config.max_connection_age_seconds > 0.0) {
+      builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, Milliseconds(config.max_connection_age_seconds));
+      builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS,
+                                 Milliseconds(config.max_connection_age_grace_seconds));
+    }
+    builder.RegisterService(service.get());
+    server = builder.BuildAndStart();
+    if (!server || port == 0) {
+      return MakeError(ErrorCode::kInvalidArgument, "cannot listen on '" + config.address +
+                                                        "' (address in use, or not a host:port this machine has)");
+    }
+    return {};
+  }
+
   void SetServing(bool serving) {
     grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
     if (health == nullptr) return;
@@ -153,25 +226,7 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
                                               TestHooks test_hooks) {
   if (!bundle) return MakeError(ErrorCode::kInvalidArgument, "no model bundle");
   if (Status s = ValidateBundle(*bundle); !s) return std::unexpected(s.error());
-  if (config.limits.max_points == 0) return MakeError(ErrorCode::kInvalidArgument, "max points must be at least 1");
-  if (config.max_concurrent_streams < 1) {
-    return MakeError(ErrorCode::kInvalidArgument, "max_concurrent_streams must be at least 1");
-  }
-  const auto seconds_ok = [](double s) { return std::isfinite(s) && s >= 0.0 && s <= 86400.0 * 365; };
-  if (!seconds_ok(config.max_connection_age_seconds) || !seconds_ok(config.max_connection_age_grace_seconds)) {
-    return MakeError(ErrorCode::kInvalidArgument, "connection age and grace must be in [0, 1 year] seconds");
-  }
-  if (!seconds_ok(config.stream_idle_timeout_seconds)) {
-    return MakeError(ErrorCode::kInvalidArgument, "the stream idle timeout must be in [0, 1 year] seconds");
-  }
-  if (config.memory_quota_bytes != 0 && config.memory_quota_bytes < config.limits.max_message_bytes) {
-    return MakeError(ErrorCode::kInvalidArgument, "the memory quota (" + std::to_string(config.memory_quota_bytes) +
-                                                      " bytes) must hold at least one largest message (" +
-                                                      std::to_string(config.limits.max_message_bytes) + " bytes), or be 0");
-  }
-  if (config.limits.max_message_bytes == 0 || config.limits.max_message_bytes > static_cast<std::size_t>(INT_MAX)) {
-    return MakeError(ErrorCode::kInvalidArgument, "max message bytes must be 1.." + std::to_string(INT_MAX));
-  }
+  if (Status s = CheckConfig(config); !s) return std::unexpected(s.error());
   Result<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeCredentials(config);
   if (!credentials) return std::unexpected(credentials.error());
 
@@ -189,46 +244,8 @@ Result<std::unique_ptr<Server>> Server::Start(ServerConfig config, std::shared_p
 
   // The metrics endpoint comes first: gRPC's default health service answers SERVING from the
   // moment the server starts, so everything else must already be up by then.
-  if (!c.metrics_address.empty()) {
-    try {
-      impl->exposer = std::make_unique<prometheus::Exposer>(CivetwebAddress(c.metrics_address));
-    } catch (const std::exception& e) {  // civetweb reports a failed bind by throwing
-      return MakeError(ErrorCode::kInvalidArgument,
-                       "cannot serve metrics on '" + c.metrics_address + "': " + e.what());
-    }
-    impl->exposer->RegisterCollectable(impl->metrics.registry());
-    const std::vector<int> ports = impl->exposer->GetListeningPorts();
-    impl->metrics_port = ports.empty() ? 0 : ports.front();
-  }
-
-  // Both are process-wide switches read by the next ServerBuilder. The health service's protobuf
-  // descriptor (gsh_proto compiles grpc/health/v1/health.proto) is referenced here so that the
-  // linker keeps it and reflection can describe the service it lists.
-  (void)grpc::health::v1::HealthCheckRequest::descriptor();
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
-  builder.AddListeningPort(c.address, *credentials, &impl->port);
-  // gRPC sets SO_REUSEPORT by default: a second server on the same port would then silently
-  // share its traffic instead of failing to start.
-  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  builder.SetMaxReceiveMessageSize(static_cast<int>(c.limits.max_message_bytes));
-  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, c.max_concurrent_streams);
-  if (c.memory_quota_bytes > 0) {
-    grpc::ResourceQuota quota("gsh-server");
-    quota.Resize(c.memory_quota_bytes);
-    builder.SetResourceQuota(quota);
-  }
-  if (c.max_connection_age_seconds > 0.0) {
-    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, Milliseconds(c.max_connection_age_seconds));
-    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, Milliseconds(c.max_connection_age_grace_seconds));
-  }
-  builder.RegisterService(impl->service.get());
-  impl->server = builder.BuildAndStart();
-  if (!impl->server || impl->port == 0) {
-    return MakeError(ErrorCode::kInvalidArgument, "cannot listen on '" + c.address +
-                                                      "' (address in use, or not a host:port this machine has)");
-  }
+  if (Status s = impl->StartMetrics(); !s) return std::unexpected(s.error());
+  if (Status s = impl->StartGrpc(*credentials); !s) return std::unexpected(s.error());
   impl->SetServing(true);
   impl->log.Info("started", {{"model_id", impl->bundle->model_id},
                              {"address", c.address},
