@@ -31,6 +31,6 @@ data:
   # with other flags computes samples the fit never reads). These make models/default.gshm.
   TRAIN_FLAGS: >-
     --data /work/data --cache /work/cache --descriptor gsh,esf --with-codebook
-    --types 7 --bins 10 --views both --points 2048 --seed 1
+    --types 7 --bins 10 --views both --points 2048 --svm linear --seed 1
   # Must equal completions and parallelism of both Indexed Jobs.
   SHARDS: "4"
