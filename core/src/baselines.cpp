@@ -52,12 +52,6 @@ Normalised NormaliseWith(const Cloud& cloud, const internal::ObjectGeometry& geo
   return out;
 }
 
-Result<Normalised> Normalise(const Cloud& cloud, bool need_normals, std::string_view stage) {
-  const auto geometry = internal::CheckObjectCloud(cloud, need_normals, stage, kMinRadiusToCoordinate);
-  if (!geometry) return std::unexpected(geometry.error());
-  return NormaliseWith(cloud, *geometry, need_normals);
-}
-
 Status CheckOutput(std::span<const float> histogram, std::string_view stage) {
   double sum = 0.0;
   for (float v : histogram) {
@@ -590,9 +584,15 @@ Result<std::vector<float>> ComputeGfpfh(const Cloud& cloud, std::span<const int>
                                         const GfpfhParams& params) {
   if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
   if (auto ok = CheckLabels(cloud.size(), labels, num_classes); !ok) return std::unexpected(ok.error());
-  auto frame = Normalise(cloud, /*need_normals=*/false, "GFPFH");
-  if (!frame) return std::unexpected(frame.error());
-  const auto labelled = ToLabelled(frame->cloud, labels);
+  const auto geometry = internal::CheckObjectCloud(cloud, false, "GFPFH", kMinRadiusToCoordinate);
+  if (!geometry) return std::unexpected(geometry.error());
+  return internal::GfpfhOf(cloud, *geometry, labels, num_classes, params);
+}
+
+Result<std::vector<float>> internal::GfpfhOf(const Cloud& cloud, const ObjectGeometry& geometry,
+                                             std::span<const int> labels, int num_classes, const GfpfhParams& params) {
+  const Normalised frame = NormaliseWith(cloud, geometry, false);
+  const auto labelled = ToLabelled(frame.cloud, labels);
   const auto octree = MakeOctree(labelled, params);
   LabelOctree::AlignedPointTVector occupied;
   octree->getOccupiedVoxelCenters(occupied);

@@ -43,6 +43,9 @@ Result<ConnectedSurface> SurfaceGraphOf(const Cloud& cloud, std::span<const std:
 // The baselines on a checked cloud whose centroid and radius are known (CheckObjectCloud).
 Result<std::vector<float>> VfhOf(const Cloud& with_normals, const ObjectGeometry& geometry, const VfhParams& params);
 Result<std::vector<float>> EsfOf(const Cloud& cloud, const ObjectGeometry& geometry, const EsfParams& params);
+// GFPFH of a checked cloud whose labels (one per point, in [0, num_classes)) come from the codebook.
+Result<std::vector<float>> GfpfhOf(const Cloud& cloud, const ObjectGeometry& geometry, std::span<const int> labels,
+                                   int num_classes, const GfpfhParams& params);
 
 
 }  // namespace gsh::internal

@@ -149,17 +149,11 @@ struct ObjectGeometry {
   double radius = 0.0;
 };
 
-// CheckObjectCloud's degeneracy checks alone, for a subset of a cloud that passed all of them
-// (a subset keeps finiteness and magnitude, not its geometry).
-inline Result<ObjectGeometry> CheckObjectGeometry(const Cloud& cloud, std::string_view stage,
-                                                  float min_radius_to_coordinate) {
-  if (cloud.size() < kMinStagePoints) {
-    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + std::to_string(cloud.size()) +
-                                                         " points, at least " + std::to_string(kMinStagePoints) +
-                                                         " needed");
-  }
+// The degeneracy checks of a cloud whose largest |coordinate| is known.
+inline Result<ObjectGeometry> GeometryWithMaxAbs(const Cloud& cloud, float max_abs, std::string_view stage,
+                                                 float min_radius_to_coordinate) {
   ObjectGeometry out;
-  for (const auto& p : cloud.points) out.max_abs = std::max(out.max_abs, p.cwiseAbs().maxCoeff());
+  out.max_abs = max_abs;
   for (const auto& p : cloud.points) out.centroid += p.cast<double>();
   out.centroid /= static_cast<double>(cloud.size());
   for (const auto& p : cloud.points) out.radius = std::max(out.radius, (p.cast<double>() - out.centroid).norm());
@@ -177,11 +171,26 @@ inline Result<ObjectGeometry> CheckObjectGeometry(const Cloud& cloud, std::strin
   return out;
 }
 
+// CheckObjectCloud's degeneracy checks alone, for a subset of a cloud that passed all of them
+// (a subset keeps finiteness and magnitude, not its geometry).
+inline Result<ObjectGeometry> CheckObjectGeometry(const Cloud& cloud, std::string_view stage,
+                                                  float min_radius_to_coordinate) {
+  if (cloud.size() < kMinStagePoints) {
+    return MakeError(ErrorCode::kFailedPrecondition, Prefix(stage) + std::to_string(cloud.size()) +
+                                                         " points, at least " + std::to_string(kMinStagePoints) +
+                                                         " needed");
+  }
+  float max_abs = 0.0f;
+  for (const auto& p : cloud.points) max_abs = std::max(max_abs, p.cwiseAbs().maxCoeff());
+  return GeometryWithMaxAbs(cloud, max_abs, stage, min_radius_to_coordinate);
+}
+
+// One pass for the magnitude (CheckCloud's), then the degeneracy checks.
 inline Result<ObjectGeometry> CheckObjectCloud(const Cloud& cloud, bool need_normals, std::string_view stage,
                                                float min_radius_to_coordinate) {
   const auto max_abs = CheckCloud(cloud, kMinStagePoints, need_normals, stage);
   if (!max_abs) return std::unexpected(max_abs.error());
-  return CheckObjectGeometry(cloud, stage, min_radius_to_coordinate);
+  return GeometryWithMaxAbs(cloud, *max_abs, stage, min_radius_to_coordinate);
 }
 
 // Whether the cloud has more than `count` distinct points, stopping at the (count + 1)-th: O(n x

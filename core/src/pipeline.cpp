@@ -193,8 +193,12 @@ Result<Descriptor> DescribeGfpfh(const PreparedCloud& prepared, const Codebook& 
                                  const PipelineParams& params, StageRunner& run) {
   auto types = AssignPointTypes(prepared, codebook, params, false, run);
   if (!types) return std::unexpected(types.error());
-  auto gfpfh = run.Run("gfpfh", [&] {
-    return ComputeGfpfh(prepared.cloud, types->labels, codebook.NumTypes(), params.gfpfh);
+  auto gfpfh = run.Run("gfpfh", [&]() -> Result<std::vector<float>> {
+    // PreparedCloud is public and keeps no geometry: the frame comes from its points, which the
+    // preparation checked (finiteness and magnitude are not checked again).
+    const auto geometry = internal::CheckObjectGeometry(prepared.cloud, "GFPFH", kMinRadiusToCoordinate);
+    if (!geometry) return std::unexpected(geometry.error());
+    return internal::GfpfhOf(prepared.cloud, *geometry, types->labels, codebook.NumTypes(), params.gfpfh);
   });
   if (!gfpfh) return std::unexpected(gfpfh.error());
   return WithLabels(Vector(DescriptorKind::kGfpfh, std::move(*gfpfh)), std::move(types->labels));
