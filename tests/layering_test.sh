@@ -15,7 +15,7 @@ train_bin=${4:-}
 failures=0
 
 models_headers='gsh/(bundle|classify|codebook_training|dataset|evaluation|feature_cache|linear_svm|svm_training|training)\.h'
-training_headers='gsh/(codebook_training|dataset|evaluation|feature_cache|linear_svm|svm_training|training)\.h|pipeline_flags\.h|training_internal\.h|svm_common\.h'
+training_public='gsh/(codebook_training|dataset|evaluation|feature_cache|linear_svm|svm_training|training)\.h'
 
 
 # forbid_code DIRS REGEX WHAT: no line of the sources in DIRS matches REGEX.
@@ -38,6 +38,13 @@ forbid() {
 }
 
 cd "$src" || exit 2
+# Every private header of models/src is the training library's (the runtime, bundle.cpp and
+# classify.cpp, includes none): the list is the directory, so a new one is covered too.
+private_headers=$(find models/src -maxdepth 1 -name '*.h' -printf '%f\n' | sed 's/\./\\./' | paste -sd'|' -)
+[ -n "$private_headers" ] || { echo "FAIL: no private headers found in models/src"; exit 1; }
+training_headers="$training_public|$private_headers"
+forbid "models/src/bundle.cpp models/src/classify.cpp" "$training_headers" \
+  "the runtime library (bundle.cpp, classify.cpp) includes nothing of the training library"
 forbid "core" "$models_headers|gsh/v1/|gsh/server/|gsh/client/|gsh/rpc\.h|grpc|spdlog" \
   "core includes nothing of models, proto, server, client, gRPC or logging"
 forbid "core/src core/include" "gsh/io\.h|fstream|filesystem" "the pipeline (core/src, core/include) reads no files"

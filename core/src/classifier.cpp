@@ -17,8 +17,6 @@ using Features = std::span<const std::vector<float>>;
 
 std::string Str(std::size_t v) { return std::to_string(v); }
 
-bool IsFinitePositive(double v) { return std::isfinite(v) && v > 0.0; }
-
 // ---- Input checks -------------------------------------------------------------------------------
 
 Status CheckHistogram(std::span<const float> x, const std::string& what) {
@@ -130,7 +128,7 @@ Result<KernelSpec> ResolveKernelLayout(const KernelSpec& layout, std::size_t dim
                                                         Str(spec.gammas.size()) + " gammas");
     }
     for (double g : spec.gammas) {
-      if (!IsFinitePositive(g)) {
+      if (!(std::isfinite(g) && g > 0.0)) {
         return MakeError(ErrorCode::kInvalidArgument, "kernel gammas must be finite and > 0");
       }
     }

@@ -30,10 +30,6 @@ DistanceSums SumsOf(const float* a, const float* b, std::size_t n) {
   return s;
 }
 
-std::size_t Cols(const DescriptorMatrix& m) { return static_cast<std::size_t>(m.cols()); }
-
-std::span<const float> RowOf(const DescriptorMatrix& m, Index r) { return {m.data() + r * m.cols(), Cols(m)}; }
-
 }  // namespace
 
 DistanceSums SumPartialHistogram(std::span<const float> a, std::span<const float> b) {
@@ -46,7 +42,7 @@ DistanceSums SumPartialHistogram(std::span<const float> a, std::span<const float
 
 CentreSearch::CentreSearch(const Codebook& codebook)
     : k_(static_cast<std::size_t>(codebook.centres.rows())),
-      d_(Cols(codebook.centres)),
+      d_(static_cast<std::size_t>(codebook.centres.cols())),
       blocks_((k_ + kBlock - 1) / kBlock),
       offset_(codebook.offset),
       value_(blocks_ * d_ * kBlock, 0.0f),
@@ -150,7 +146,7 @@ Result<std::vector<int>> AssignTypes(const Codebook& codebook,
   const CentreSearch search(codebook);
   std::vector<int> labels(static_cast<std::size_t>(descriptors.rows()));
   for (Index p = 0; p < descriptors.rows(); ++p) {
-    labels[static_cast<std::size_t>(p)] = search.Nearest(RowOf(descriptors, p)).type;
+    labels[static_cast<std::size_t>(p)] = search.Nearest(RowSpan(descriptors, p)).type;
   }
   return labels;
 }
@@ -207,7 +203,7 @@ Result<TypeWeights> AssignSoftTypes(const Codebook& codebook, const DescriptorMa
   std::vector<int> order(distance.size());
   std::array<double, kMaxSoftNeighbours> w{};
   for (std::size_t p = 0; p < n; ++p) {
-    packed.Distances(RowOf(descriptors, static_cast<Index>(p)), distance);
+    packed.Distances(RowSpan(descriptors, static_cast<Index>(p)), distance);
     std::iota(order.begin(), order.end(), 0);
     // Nearest first, ties to the lower label, so that the first type is AssignTypes' label.
     std::partial_sort(order.begin(), order.begin() + k, order.end(), [&](int a, int b) {

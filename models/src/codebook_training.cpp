@@ -21,10 +21,6 @@ using models_detail::ParallelFor;
 using models_detail::UniformDouble;
 using models_detail::UniformIndex;
 
-std::size_t Cols(const DescriptorMatrix& m) { return static_cast<std::size_t>(m.cols()); }
-
-std::span<const float> RowOf(const DescriptorMatrix& m, Index r) { return {m.data() + r * m.cols(), Cols(m)}; }
-
 // ---- Validation ---------------------------------------------------------------------------------
 
 Status CheckParams(const CodebookParams& p) {
@@ -72,7 +68,7 @@ void AssignAll(const DescriptorMatrix& x, const DescriptorMatrix& centres, float
   ParallelFor(tasks, threads, "codebook", {}, [&](std::size_t t) {
     const Index end = std::min(n, static_cast<Index>(t + 1) * kRowsPerTask);
     for (Index p = static_cast<Index>(t) * kRowsPerTask; p < end; ++p) {
-      const NearestCentre nearest = search.Nearest(RowOf(x, p));
+      const NearestCentre nearest = search.Nearest(RowSpan(x, p));
       const auto i = static_cast<std::size_t>(p);
       a.labels[i] = nearest.type;
       a.distance[i] = nearest.distance;
@@ -126,7 +122,7 @@ Result<DescriptorMatrix> SeedPlusPlus(const DescriptorMatrix& x, Index k, float 
     seeds.row(j) = x.row(static_cast<Index>(pick));
     for (std::size_t p = 0; p < n; ++p) {
       const double d =
-          PartialHistogramDistanceOf(SumPartialHistogram(RowOf(x, static_cast<Index>(p)), RowOf(seeds, j)), offset);
+          PartialHistogramDistanceOf(SumPartialHistogram(RowSpan(x, static_cast<Index>(p)), RowSpan(seeds, j)), offset);
       weight[p] = std::min(weight[p], d * d);
     }
   }
@@ -155,7 +151,7 @@ Result<int> ReseedEmpty(const DescriptorMatrix& x, DescriptorMatrix& centres, As
     centres.row(j) = x.row(row);
     a.labels[far] = static_cast<int>(j);
     a.distance[far] = 0.0f;
-    a.abs_max[far] = SumPartialHistogram(RowOf(x, row), RowOf(x, row)).abs_max;
+    a.abs_max[far] = SumPartialHistogram(RowSpan(x, row), RowSpan(x, row)).abs_max;
     ++reseeded;
   }
   return reseeded;
@@ -173,9 +169,9 @@ struct SortedColumns {
 SortedColumns SortColumns(const DescriptorMatrix& x) {
   SortedColumns s;
   s.rows = static_cast<std::size_t>(x.rows());
-  s.row.resize(s.rows * Cols(x));
-  s.value.resize(s.rows * Cols(x));
-  s.has_negative.resize(Cols(x));
+  s.row.resize(s.rows * static_cast<std::size_t>(x.cols()));
+  s.value.resize(s.rows * static_cast<std::size_t>(x.cols()));
+  s.has_negative.resize(static_cast<std::size_t>(x.cols()));
   std::vector<std::pair<float, std::uint32_t>> column(s.rows);
   for (Index i = 0; i < x.cols(); ++i) {
     for (std::size_t p = 0; p < s.rows; ++p) {
@@ -274,7 +270,7 @@ bool AcceptIfCheaper(const DescriptorMatrix& x, const DescriptorMatrix& candidat
   for (std::size_t p = 0; p < n; ++p) {
     const auto j = static_cast<std::size_t>(a.labels[p]);
     if (!active[j]) continue;
-    sums[p] = SumPartialHistogram(RowOf(x, static_cast<Index>(p)), RowOf(candidates, a.labels[p]));
+    sums[p] = SumPartialHistogram(RowSpan(x, static_cast<Index>(p)), RowSpan(candidates, a.labels[p]));
     current[j] += a.distance[p];
     proposed[j] += PartialHistogramDistanceOf(sums[p], offset);
   }

@@ -21,6 +21,7 @@ namespace {
 
 using Features = std::span<const std::vector<float>>;
 using RowMatrixF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using models_detail::IsFinitePositive;
 using models_detail::ParallelFor;
 using models_detail::ProgressCounter;
 
@@ -31,7 +32,7 @@ std::unexpected<Error> Invalid(const std::string& why) { return MakeError(ErrorC
 Status CheckParams(const SvmTrainParams& params, const LinearSvmParams& linear) {
   if (auto ok = models_detail::CheckParams(params); !ok) return ok;
   if (linear.landmarks < 1) return Invalid("the linear SVM needs at least one landmark");
-  if (!(std::isfinite(linear.tolerance) && linear.tolerance > 0.0)) return Invalid("linear SVM tolerance must be > 0");
+  if (!IsFinitePositive(linear.tolerance)) return Invalid("linear SVM tolerance must be > 0");
   if (linear.max_epochs < 1) return Invalid("linear SVM max_epochs must be >= 1");
   return {};
 }

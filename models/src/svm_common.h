@@ -2,6 +2,7 @@
 // Private to gsh_training: the checks and grids that the exact SVM trainer (svm_training.cpp)
 // and the linear-memory one (linear_svm.cpp) share, so that both read SvmTrainParams alike.
 
+#include <cmath>
 #include <cstddef>
 #include <span>
 #include <vector>
@@ -11,6 +12,8 @@
 #include "gsh/svm_training.h"
 
 namespace gsh::models_detail {
+
+inline bool IsFinitePositive(double v) { return std::isfinite(v) && v > 0.0; }
 
 // Non-empty C and gamma-factor grids of finite values > 0, folds >= 2, libsvm's tolerance and
 // cache finite and > 0, threads >= 1.

@@ -25,15 +25,13 @@ namespace {
 using Features = std::span<const std::vector<float>>;
 using models_detail::CheckLabels;
 using models_detail::CheckParams;
+using models_detail::IsFinitePositive;
 using models_detail::ParallelFor;
 using models_detail::ProgressCounter;
 using models_detail::Shuffle;
 using models_detail::UsableFolds;
 using models_detail::WeightVectors;
 
-std::string Str(std::size_t v) { return std::to_string(v); }
-
-bool IsFinitePositive(double v) { return std::isfinite(v) && v > 0.0; }
 
 // ---- Parallel tasks -----------------------------------------------------------------------------
 
@@ -84,7 +82,7 @@ Result<std::vector<double>> MeanDistanceGammas(const std::vector<std::vector<dou
     const double mean = sum / (static_cast<double>(n) * static_cast<double>(n - 1) / 2.0);
     if (!(mean > 0.0)) {
       return MakeError(ErrorCode::kFailedPrecondition,
-                       "kernel block " + Str(b) + " is the same in every sample");
+                       "kernel block " + std::to_string(b) + " is the same in every sample");
     }
     gammas.push_back(1.0 / mean);
   }
@@ -436,9 +434,9 @@ Status CheckParams(const SvmTrainParams& params) {
 // Labels 0..K-1, all present, K >= 2; returns K.
 Result<int> CheckLabels(std::span<const int> labels, std::size_t n, std::size_t groups) {
   if (labels.size() != n || groups != n) {
-    return MakeError(ErrorCode::kInvalidArgument, Str(n) + " feature vectors but " +
-                                                      Str(labels.size()) + " labels and " +
-                                                      Str(groups) + " group ids");
+    return MakeError(ErrorCode::kInvalidArgument, std::to_string(n) + " feature vectors but " +
+                                                      std::to_string(labels.size()) + " labels and " +
+                                                      std::to_string(groups) + " group ids");
   }
   // INT_MAX guards libsvm's int sample indices.
   if (n > static_cast<std::size_t>(std::numeric_limits<int>::max() / 2)) {
@@ -453,7 +451,7 @@ Result<int> CheckLabels(std::span<const int> labels, std::size_t n, std::size_t 
   for (std::size_t k = 0; k < count.size(); ++k) {
     if (count[k] == 0) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       "class " + Str(k) + " has no samples; labels must be 0..K-1, all present");
+                       "class " + std::to_string(k) + " has no samples; labels must be 0..K-1, all present");
     }
   }
   if (count.size() < 2) {
@@ -472,7 +470,7 @@ Result<int> UsableFolds(std::span<const int> labels, std::span<const int> groups
     const int have = static_cast<int>(groups_of[k].size());
     if (have < 2) {
       return MakeError(ErrorCode::kFailedPrecondition,
-                       "class " + Str(k) + " has one object instance (group) only; grouped "
+                       "class " + std::to_string(k) + " has one object instance (group) only; grouped "
                        "cross-validation needs at least two per class");
     }
     folds = std::min(folds, have);
@@ -546,8 +544,8 @@ Result<TrainingSetup> PrepareTraining(Features features, std::span<const int> la
   if (auto ok = CheckParams(params); !ok) return std::unexpected(ok.error());
   if (auto ok = ValidateFeatures(features); !ok) return std::unexpected(ok.error());
   if (features.size() > params.max_samples) {
-    return MakeError(ErrorCode::kResourceExhausted, Str(features.size()) + " samples, more than "
-                                                        "max_samples = " + Str(params.max_samples));
+    return MakeError(ErrorCode::kResourceExhausted, std::to_string(features.size()) + " samples, more than "
+                                                        "max_samples = " + std::to_string(params.max_samples));
   }
   auto num_classes = CheckLabels(labels, features.size(), groups.size());
   if (!num_classes) return std::unexpected(num_classes.error());
@@ -578,8 +576,8 @@ Result<std::vector<std::vector<double>>> WeightVectors(const KernelSpec& base, c
   std::vector<std::vector<double>> out;
   for (std::vector<double> w : params.weight_grid) {
     if (w.size() != base.weights.size()) {
-      return MakeError(ErrorCode::kInvalidArgument, "weight_grid entry has " + Str(w.size()) + " weights for " +
-                                                        Str(base.weights.size()) + " kernel blocks (one weight per block)");
+      return MakeError(ErrorCode::kInvalidArgument, "weight_grid entry has " + std::to_string(w.size()) + " weights for " +
+                                                        std::to_string(base.weights.size()) + " kernel blocks (one weight per block)");
     }
     double sum = 0.0;
     for (double v : w) {
@@ -676,8 +674,8 @@ Result<std::vector<int>> AssignGroupedFolds(std::span<const int> labels, std::sp
   for (auto& [label, members] : table->of_class) {
     if (members.size() < k) {
       return MakeError(ErrorCode::kFailedPrecondition,
-                       "class " + std::to_string(label) + " has " + Str(members.size()) +
-                           " groups, fewer than " + Str(k) + " folds");
+                       "class " + std::to_string(label) + " has " + std::to_string(members.size()) +
+                           " groups, fewer than " + std::to_string(k) + " folds");
     }
     Shuffle(members, rng);
     DealGroups(members, table->size, fold_size, fold_of_group);

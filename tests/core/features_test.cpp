@@ -235,7 +235,7 @@ TEST(EstimateLocalScale, TheModeChoosesSpacingOrExtentOverDivisions) {
   EXPECT_EQ(EstimateLocalScale(cloud, spacing).value(), EstimatePointSpacing(cloud).value());
   const SpacingParams extent{.scale = LocalScale::kObjectExtent, .extent_divisions = 20.0f};
   EXPECT_FLOAT_EQ(EstimateLocalScale(cloud, extent).value(), EstimateObjectExtent(cloud).value() / 20.0f);
-  ExpectError(EstimateLocalScale(Cloud{{Eigen::Vector3f(1, 2, 3), Eigen::Vector3f(1, 2, 3)}}, extent),
+  ExpectError(EstimateLocalScale(Cloud{.points = {Eigen::Vector3f(1, 2, 3), Eigen::Vector3f(1, 2, 3)}, .normals = {}}, extent),
               ErrorCode::kFailedPrecondition);
   ExpectError(EstimateLocalScale(Cloud{}, extent), ErrorCode::kInvalidArgument);
   ExpectError(EstimateLocalScale(cloud, SpacingParams{.extent_divisions = 1.0f}), ErrorCode::kInvalidArgument);

@@ -4,8 +4,16 @@
 
 #include <Eigen/Core>
 
+#include <cstddef>
+#include <span>
+
 namespace gsh {
 
 using DescriptorMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Row r of m as a contiguous span (row-major: no copy).
+inline std::span<const float> RowSpan(const DescriptorMatrix& m, Eigen::Index r) {
+  return {m.data() + r * m.cols(), static_cast<std::size_t>(m.cols())};
+}
 
 }  // namespace gsh

@@ -53,7 +53,7 @@ struct CodebookParams {
   int threads = 1;         // threads for the assignment step; 1 = none started
   // Called after each Lloyd iteration ("codebook", iterations of max_iterations; done jumps to
   // the total when it converges). Empty = not called.
-  StageProgressFn progress;
+  StageProgressFn progress = {};
 };
 
 struct CodebookTrainingReport {
