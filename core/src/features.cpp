@@ -190,7 +190,16 @@ Neighbourhoods RadiusNeighbourhoods(const internal::PclTree& tree, std::size_t n
   out.offsets.push_back(0);
   pcl::Indices indices;
   std::vector<float> sqr_distances;
+  // Growing the rows by doubling copies them about twice and faults in fresh pages at every
+  // step (a fifth of FPFH's time at 10,000 points); after the first points the total is
+  // extrapolated once, with a margin, so that it is usually allocated only once.
+  const std::size_t probe = std::min<std::size_t>(n, 256);
   for (std::size_t i = 0; i < n; ++i) {
+    if (i == probe && probe < n) {
+      const std::size_t expected = out.indices.size() / probe * n + out.indices.size() % probe * n / probe;
+      out.indices.reserve(expected + expected / 4);
+      out.sqr_distances.reserve(expected + expected / 4);
+    }
     tree.radiusSearch(static_cast<int>(i), radius, indices, sqr_distances);
     out.indices.insert(out.indices.end(), indices.begin(), indices.end());
     out.sqr_distances.insert(out.sqr_distances.end(), sqr_distances.begin(), sqr_distances.end());
