@@ -9,11 +9,14 @@
 
 #include <CLI/CLI.hpp>
 
+#include "gsh/codebook_training.h"
 #include "gsh/training.h"
 
 namespace gsh {
 
 struct PipelineFlags {
+  int types = CodebookParams{}.num_types;  // n_C, CodebookParams::num_types
+  int bins = GshParams{}.num_bins;         // B, GshParams::num_bins
   std::string scale = "extent";      // spacing | extent (LocalScale)
   float extent_divisions = SpacingParams{}.extent_divisions;
   float fpfh_radius = FpfhParams{}.radius_factor;  // FpfhParams::radius_factor, in scales
@@ -32,6 +35,8 @@ struct PipelineFlags {
 };
 
 inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
+  app.add_option("--types", flags.types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
+  app.add_option("--bins", flags.bins, "GSH distance bins B")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--scale", flags.scale,
                  "scale of the local radii: extent (the object's extent / --extent-divisions, cloud thinned to it) "
                  "or spacing (the point spacing, models before issue 13)")
@@ -121,6 +126,8 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   if (!svm_path) return MakeError(ErrorCode::kInvalidArgument, "--svm: " + svm_path.error().message);
   options.svm_path = *svm_path;
   options.linear.landmarks = flags.landmarks;
+  options.codebook.num_types = flags.types;
+  p.gsh.num_bins = flags.bins;
   p.spacing.extent_divisions = flags.extent_divisions;
   p.fpfh.radius_factor = flags.fpfh_radius;
   p.gsh.range_extents = flags.range_extents;

@@ -84,7 +84,6 @@ int RunShard(const gsh::Dataset& dataset, const gsh::TrainOptions& options, cons
 // What the flags write into before they become TrainOptions.
 struct Args {
   std::string data_dir, out_path, descriptors = "gsh", views = "both";
-  int types = 0, bins = 0;
   std::string cache_dir = DefaultCacheDir();
   bool no_cache = false;
   std::string shard_text, shard_stage = "descriptors";
@@ -92,14 +91,10 @@ struct Args {
 };
 
 void AddFlags(CLI::App& app, Args& a, gsh::TrainOptions& options) {
-  a.types = options.codebook.num_types;
-  a.bins = options.pipeline.gsh.num_bins;
   app.add_option("--data", a.data_dir, "data directory, one folder per class")->required();
   app.add_option("--out", a.out_path, "model bundle to write (.gshm); not with --shard");
   app.add_option("--descriptor", a.descriptors, "gsh|bow|vfh|esf|gfpfh, or a comma list (combined kernel)")
       ->capture_default_str();
-  app.add_option("--types", a.types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
-  app.add_option("--bins", a.bins, "GSH distance bins B")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--views", a.views, "samples per mesh: complete|partial|both")->capture_default_str();
   app.add_option("--points", options.num_points,
                  "surface samples of a complete cloud (with the shared sampling: at least 8000, the views' sampling)")->capture_default_str();
@@ -152,8 +147,6 @@ gsh::Status ResolveOptions(const Args& a, gsh::TrainOptions& options) {
   if (!mode) return std::unexpected(mode.error());
   options.descriptors = *kinds;
   options.views = *mode;
-  options.codebook.num_types = a.types;
-  options.pipeline.gsh.num_bins = a.bins;
   return {};
 }
 

@@ -1,5 +1,6 @@
 #include "gsh/training.h"
 #include "gsh/classify.h"
+#include "pipeline_flags.h"
 #include "training_internal.h"
 
 #include <chrono>
@@ -617,6 +618,34 @@ TEST(TrainModelTest, RejectsASingleClass) {
   Result<ModelBundle> bundle = TrainModel(*dataset, SmallOptions());
   ASSERT_FALSE(bundle);
   EXPECT_EQ(bundle.error().code, ErrorCode::kInvalidArgument);
+}
+
+// gsh-train and gsh-eval share these flags: n_C and B among them, so a protocol run can ablate
+// what a model is made with.
+TEST(PipelineFlags, TypesAndBinsReachTheOptions) {
+  const auto parse = [](std::vector<std::string> args, TrainOptions& options) -> Status {
+    CLI::App app;
+    PipelineFlags flags;
+    AddPipelineFlags(app, flags);
+    std::reverse(args.begin(), args.end());  // CLI11 takes them last first
+    try {
+      app.parse(args);
+    } catch (const CLI::ParseError& e) {
+      return MakeError(ErrorCode::kInvalidArgument, e.what());
+    }
+    return ApplyPipelineFlags(flags, options);
+  };
+  TrainOptions defaults;
+  ASSERT_TRUE(parse({}, defaults));
+  EXPECT_EQ(defaults.codebook.num_types, CodebookParams{}.num_types);
+  EXPECT_EQ(defaults.pipeline.gsh.num_bins, GshParams{}.num_bins);
+  TrainOptions set;
+  ASSERT_TRUE(parse({"--types", "10", "--bins", "20"}, set));
+  EXPECT_EQ(set.codebook.num_types, 10);
+  EXPECT_EQ(set.pipeline.gsh.num_bins, 20);
+  TrainOptions bad;
+  EXPECT_FALSE(parse({"--types", "0"}, bad));
+  EXPECT_FALSE(parse({"--bins", "x"}, bad));
 }
 
 }  // namespace
