@@ -30,6 +30,7 @@ using models_detail::ParallelFor;
 using models_detail::ResolveThreads;
 using models_detail::Slot;
 using models_detail::SlotsPerObject;
+using models_detail::CodebookCacheKey;
 using models_detail::MakeSamples;
 using models_detail::CodebookRowsPerSample;
 using models_detail::StrideRows;
@@ -164,9 +165,44 @@ std::vector<DescriptorMatrix> LocalFeatureRows(const DatasetItem& item, std::siz
   return rows;
 }
 
+}  // namespace
+
+std::string models_detail::CodebookCacheKey(const std::vector<DatasetItem>& items, const TrainOptions& train_options) {
+  const CodebookPlan plan = PlanCodebook(items, train_options);
+  CacheKey key;
+  key.Add("gsh-codebook/1");
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    for (const std::string& rows : LocalFeatureKeys(items[i], i, plan)) key.Add(rows);
+  }
+  const CodebookParams& c = plan.options.codebook;
+  key.Add(static_cast<std::uint64_t>(c.num_types)).Add(static_cast<double>(c.offset));
+  key.Add(static_cast<std::uint64_t>(c.update)).Add(static_cast<std::uint64_t>(c.median_iterations));
+  key.Add(static_cast<std::uint64_t>(c.max_iterations)).Add(c.tolerance);
+  key.Add(static_cast<std::uint64_t>(c.max_samples)).Add(plan.options.seed);
+  return key.Hex();
+}
+
+namespace {
+
+// A codebook the cache holds under key, when it is a valid one.
+std::optional<Codebook> CachedCodebook(const FeatureCache& cache, const std::string& key, float offset) {
+  if (!cache.enabled()) return std::nullopt;
+  std::optional<DescriptorMatrix> centres = cache.Get(key);
+  if (!centres) return std::nullopt;
+  Codebook codebook{std::move(*centres), offset};
+  if (!ValidateCodebook(codebook)) return std::nullopt;
+  return codebook;
+}
+
+// The codebook of every object's pooled local-feature rows. k-means is deterministic for given
+// rows, parameters and seed, whatever the thread count, so the result is cached too: a retrained
+// model, every shard after the first and the fit after the shards read it instead of training
+// it again.
 Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& train_options, int threads,
                                      const ProgressFn& progress, const FeatureCache& cache) {
   const std::vector<DatasetItem>& items = dataset.train;
+  const std::string key = CodebookCacheKey(items, train_options);
+  if (std::optional<Codebook> cached = CachedCodebook(cache, key, train_options.codebook.offset)) return *cached;
   const CodebookPlan plan = PlanCodebook(items, train_options);
   std::vector<std::vector<DescriptorMatrix>> per_object(items.size());
   ParallelFor(items.size(), threads, "local features", progress,
@@ -177,7 +213,9 @@ Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions&
       if (m.rows() > 0) pooled.push_back(std::move(m));
     }
   }
-  return TrainCodebookOnRows(pooled, plan.options, threads, progress);
+  Result<Codebook> codebook = TrainCodebookOnRows(pooled, plan.options, threads, progress);
+  if (codebook) cache.Put(key, codebook->centres);
+  return codebook;
 }
 
 ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,

@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "gsh/bundle.h"
@@ -45,6 +46,11 @@ ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t
 // Rows per sample to keep for the codebook: twice the even share of codebook.max_samples, so that
 // TrainCodebook's own draw still has a choice (0 = all).
 std::size_t CodebookRowsPerSample(std::size_t total_samples, const TrainOptions& options);
+
+// The feature cache's key of the codebook TrainModel and the shards train on items: every
+// sample's local-feature rows key, in order, the k-means parameters and the seed.
+std::string CodebookCacheKey(const std::vector<DatasetItem>& items, const TrainOptions& options);
+
 // Evenly strided rows, at most cap (0 = all).
 DescriptorMatrix StrideRows(const DescriptorMatrix& m, std::size_t cap);
 // Stacks the pooled rows and trains the codebook with the options' parameters and seed.

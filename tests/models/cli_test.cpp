@@ -92,12 +92,12 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   for (const auto& e : fs::directory_iterator(report / "gsh")) gsh_images += e.path().extension() == ".svg";
   EXPECT_EQ(gsh_images, 3u) << "one GSH matrix image per class";
 
-  // The same command again reads every sample from the cache.
+  // The same command again reads the codebook and every sample's descriptor from the cache.
   const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
                             Path("again.gshm").string() + " --descriptor gsh,esf --views complete --points 600" +
                             " --types 4 --bins 6 --threads 2 --cache " + Path("cache").string());
   ASSERT_EQ(again.exit_code, 0) << again.output;
-  EXPECT_NE(again.output.find("24 hits, 0 misses"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("13 hits, 0 misses"), std::string::npos) << again.output;
 }
 
 // Sharded training as the Kubernetes Jobs run it (docker/k8s/training): two shard processes at

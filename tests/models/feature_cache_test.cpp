@@ -184,10 +184,10 @@ TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {
   Result<ModelBundle> cold = TrainModel(*dataset, options, {}, &first);
   ASSERT_TRUE(cold) << cold.error().message;
   EXPECT_EQ(first.hits, 0u);
-  EXPECT_EQ(first.misses, 2u * 9u);  // 9 objects: codebook rows, then descriptors
+  EXPECT_EQ(first.misses, 2u * 9u + 1u);  // 9 objects: codebook rows, then descriptors; the codebook
   Result<ModelBundle> warm = TrainModel(*dataset, options, {}, &second);
   ASSERT_TRUE(warm) << warm.error().message;
-  EXPECT_EQ(second.hits, 2u * 9u);
+  EXPECT_EQ(second.hits, 1u + 9u);  // the codebook (its rows not read again), then descriptors
   EXPECT_EQ(second.misses, 0u);
   EXPECT_EQ(warm->codebook->centres, cold->codebook->centres);
   EXPECT_EQ(warm->svm.support_vectors, cold->svm.support_vectors);
@@ -205,7 +205,7 @@ TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {
   CacheStats fourth;
   options.pipeline.gsh.num_bins = 5;
   ASSERT_TRUE(TrainModel(*dataset, options, {}, &fourth));
-  EXPECT_EQ(fourth.misses, 2u);  // its codebook rows and its descriptors
+  EXPECT_EQ(fourth.misses, 3u);  // its codebook rows, so the codebook, and its descriptors
 }
 
 }  // namespace

@@ -583,6 +583,47 @@ TEST(ShardTest, ShardsThenTheFitGiveTheOneProcessModel) {
   EXPECT_EQ(EncodeBundle(*fit), EncodeBundle(*single));
 }
 
+// k-means runs once per data set and parameters: the codebook goes into the feature cache under
+// a key of every sample's rows, the k-means parameters and the seed, and a training that finds
+// it there uses it as it is (here a doctored one, to tell reading from retraining).
+TEST(ShardTest, TheCodebookIsTrainedOnceThenReadFromTheCache) {
+  SilenceLibsvmOutput();
+  TempDir dir, cache_dir;
+  WritePointDataset(dir.path(), 3, 14, /*views=*/false);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kGsh};
+  options.cache_dir = cache_dir.path();
+  Result<ModelBundle> cold = TrainModel(*dataset, options);
+  ASSERT_TRUE(cold && cold->codebook) << (cold ? "no codebook" : cold.error().message);
+
+  const FeatureCache cache(cache_dir.path());
+  const std::string key = models_detail::CodebookCacheKey(dataset->train, options);
+  std::optional<DescriptorMatrix> stored = cache.Get(key);
+  ASSERT_TRUE(stored) << "the trained codebook was not cached";
+  EXPECT_EQ(*stored, cold->codebook->centres);
+
+  DescriptorMatrix doctored = cold->codebook->centres;
+  doctored.row(0).swap(doctored.row(1));
+  cache.Put(key, doctored);
+  Result<ModelBundle> warm = TrainModel(*dataset, options);
+  ASSERT_TRUE(warm && warm->codebook) << (warm ? "no codebook" : warm.error().message);
+  EXPECT_EQ(warm->codebook->centres, doctored);
+
+  // Another seed or another n_C is another key; a corrupt entry is trained again.
+  TrainOptions other = options;
+  other.seed = options.seed + 1;
+  EXPECT_NE(models_detail::CodebookCacheKey(dataset->train, other), key);
+  other = options;
+  other.codebook.num_types = options.codebook.num_types + 1;
+  EXPECT_NE(models_detail::CodebookCacheKey(dataset->train, other), key);
+  cache.Put(key, DescriptorMatrix::Constant(2, 2, std::numeric_limits<float>::quiet_NaN()));
+  Result<ModelBundle> again = TrainModel(*dataset, options);
+  ASSERT_TRUE(again && again->codebook) << (again ? "no codebook" : again.error().message);
+  EXPECT_EQ(again->codebook->centres, cold->codebook->centres);
+}
+
 TEST(ShardTest, StopsWhereAskedAndNeedsACache) {
   TempDir dir, cache;
   WriteDataset(dir.path(), 2, 15);
