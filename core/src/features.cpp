@@ -191,7 +191,7 @@ Neighbourhoods RadiusNeighbourhoods(const internal::PclTree& tree, std::size_t n
   pcl::Indices indices;
   std::vector<float> sqr_distances;
   // Growing the rows by doubling copies them about twice and faults in fresh pages at every
-  // step (a fifth of FPFH's time at 10,000 points); after the first points the total is
+  // step (a sixth of FPFH's time at 2,000 points); after the first points the total is
   // extrapolated once, with a margin, so that it is usually allocated only once.
   const std::size_t probe = std::min<std::size_t>(n, 256);
   for (std::size_t i = 0; i < n; ++i) {
