@@ -218,6 +218,39 @@ Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions&
   return codebook;
 }
 
+// A sample whose pipeline failed is cached too, as its error message: one row whose first value
+// is NaN (a descriptor is finite), then the message's bytes, so that a rerun neither computes it
+// again nor loses why it was skipped (the bundle's first_skip_reason).
+DescriptorMatrix FailureEntry(const std::string& message) {
+  DescriptorMatrix m(1, static_cast<Eigen::Index>(message.size() + 1));
+  m(0, 0) = std::numeric_limits<float>::quiet_NaN();
+  for (std::size_t i = 0; i < message.size(); ++i)
+    m(0, static_cast<Eigen::Index>(i + 1)) = static_cast<float>(static_cast<unsigned char>(message[i]));
+  return m;
+}
+
+std::optional<std::string> FailureOf(const DescriptorMatrix& m) {
+  if (m.size() == 0 || !std::isnan(m.data()[0])) return std::nullopt;
+  std::string message;
+  for (Eigen::Index i = 1; i < m.size(); ++i) message.push_back(static_cast<char>(static_cast<int>(m.data()[i])));
+  return message;
+}
+
+// One slot's outcome into result: its features, or a skip with its reason.
+void AddSlot(ObjectResult& result, const DatasetItem& item, Result<std::vector<float>> features) {
+  if (!features) {
+    if (result.first_error.empty()) result.first_error = item.path.string() + ": " + features.error().message;
+    result.features.emplace_back();
+    return;
+  }
+  result.features.emplace_back(std::move(*features));
+}
+
+Result<std::vector<float>> FromEntry(const DescriptorMatrix& m) {
+  if (std::optional<std::string> failure = FailureOf(m)) return MakeError(ErrorCode::kFailedPrecondition, *failure);
+  return std::vector<float>(m.data(), m.data() + m.size());
+}
+
 ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const TrainOptions& options,
                             const Codebook* codebook, const FeatureCache& cache) {
   ObjectResult result;
@@ -228,15 +261,14 @@ ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const Tr
   for (DescriptorKind kind : options.descriptors) base.Add(DescriptorKindName(kind));
   for (std::size_t j = 0; j < slots; ++j) keys.push_back(CacheKey(base).Add(j).Hex());
   std::vector<std::optional<DescriptorMatrix>> found = Lookup(cache, keys);
-  const auto values = [](const DescriptorMatrix& m) { return std::vector<float>(m.data(), m.data() + m.size()); };
   if (cache.enabled() && AllFound(found)) {
-    for (const auto& m : found) result.features.emplace_back(values(*m));
+    for (const auto& m : found) AddSlot(result, item, FromEntry(*m));
     return result;
   }
   std::vector<Slot> samples = MakeSamples(item, index, options);
   for (std::size_t j = 0; j < samples.size(); ++j) {
     if (found[j]) {
-      result.features.emplace_back(values(*found[j]));
+      AddSlot(result, item, FromEntry(*found[j]));
       continue;
     }
     const Slot& slot = samples[j];
@@ -245,13 +277,10 @@ ObjectResult DescribeObject(const DatasetItem& item, std::size_t index, const Tr
     Result<std::vector<float>> features =
         prepared ? FeatureVector(*prepared, options.descriptors, codebook, options.pipeline)
                  : Result<std::vector<float>>(std::unexpected(prepared.error()));
-    if (!features) {
-      if (result.first_error.empty()) result.first_error = item.path.string() + ": " + features.error().message;
-      result.features.emplace_back();
-      continue;
-    }
-    cache.Put(keys[j], Eigen::Map<const DescriptorMatrix>(features->data(), 1, static_cast<Eigen::Index>(features->size())));
-    result.features.emplace_back(std::move(*features));
+    cache.Put(keys[j], features ? DescriptorMatrix(Eigen::Map<const DescriptorMatrix>(
+                                      features->data(), 1, static_cast<Eigen::Index>(features->size())))
+                                : FailureEntry(features.error().message));
+    AddSlot(result, item, std::move(features));
   }
   return result;
 }

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "gsh/bundle.h"
 #include "gsh/dataset.h"
 #include "gsh/training.h"
 #include "models/synthetic_dataset.h"
@@ -206,6 +207,46 @@ TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {
   options.pipeline.gsh.num_bins = 5;
   ASSERT_TRUE(TrainModel(*dataset, options, {}, &fourth));
   EXPECT_EQ(fourth.misses, 3u);  // its codebook rows, so the codebook, and its descriptors
+}
+
+// A sample the pipeline rejects is cached as its reason: the rerun computes nothing and skips it
+// for the same reason, so the bundle is the same byte for byte.
+TEST(FeatureCacheTest, RejectedSamplesAreCachedWithTheirReason) {
+  SilenceLibsvmOutput();
+  TempDir data, cache_dir;
+  WriteDataset(data.path(), 3, 41);
+  {
+    std::ofstream flat(data.path() / "box" / "flat.xyz");  // one point five times: no surface
+    for (int i = 0; i < 5; ++i) flat << "1 2 3\n";
+  }
+  Result<Dataset> dataset = ScanDataset(data.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options;
+  options.descriptors = {DescriptorKind::kEsf};
+  options.views = ViewMode::kComplete;
+  options.num_points = 600;
+  options.svm.c_grid = {1.0, 10.0};
+  options.svm.gamma_factor_grid = {1.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  options.created_time = 1700000000;
+  options.cache_dir = cache_dir.path();
+
+  CacheStats first, second;
+  Result<ModelBundle> cold = TrainModel(*dataset, options, {}, &first);
+  ASSERT_TRUE(cold) << cold.error().message;
+  EXPECT_EQ(first.misses, 10u);
+  EXPECT_EQ(cold->summary.notes.at("skipped_samples"), "1");
+  const auto reason = cold->summary.notes.find("first_skip_reason");
+  ASSERT_NE(reason, cold->summary.notes.end());
+  EXPECT_NE(reason->second.find("flat.xyz: "), std::string::npos) << reason->second;
+
+  Result<ModelBundle> warm = TrainModel(*dataset, options, {}, &second);
+  ASSERT_TRUE(warm) << warm.error().message;
+  EXPECT_EQ(second.hits, 10u);
+  EXPECT_EQ(second.misses, 0u) << "the rejected sample was computed again";
+  EXPECT_EQ(warm->summary.notes.at("first_skip_reason"), reason->second);
+  EXPECT_EQ(EncodeBundle(*warm), EncodeBundle(*cold));
 }
 
 }  // namespace
