@@ -163,23 +163,29 @@ TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
   EXPECT_EQ(again->svm.support_vectors, noisy->svm.support_vectors);
 }
 
+// Complete clouds of 600 points and a small SVM grid, with the cache in dir.
+TrainOptions QuickCachedOptions(const fs::path& dir) {
+  TrainOptions options;
+  options.views = ViewMode::kComplete;
+  options.num_points = 600;
+  options.svm.c_grid = {1.0, 10.0};
+  options.svm.gamma_factor_grid = {1.0};
+  options.svm.folds = 2;
+  options.threads = 2;
+  options.cache_dir = dir;
+  return options;
+}
+
 TEST(FeatureCacheTest, RetrainingReadsEverySampleAndGivesTheSameModel) {
   SilenceLibsvmOutput();
   TempDir data, cache_dir;
   WriteDataset(data.path(), 3, 41);
   Result<Dataset> dataset = ScanDataset(data.path());
   ASSERT_TRUE(dataset) << dataset.error().message;
-  TrainOptions options;
+  TrainOptions options = QuickCachedOptions(cache_dir.path());
   options.descriptors = {DescriptorKind::kGsh, DescriptorKind::kEsf};
-  options.views = ViewMode::kComplete;
-  options.num_points = 600;
   options.codebook.num_types = 4;
   options.pipeline.gsh.num_bins = 5;
-  options.svm.c_grid = {1.0, 10.0};
-  options.svm.gamma_factor_grid = {1.0};
-  options.svm.folds = 2;
-  options.threads = 2;
-  options.cache_dir = cache_dir.path();
 
   CacheStats first, second;
   Result<ModelBundle> cold = TrainModel(*dataset, options, {}, &first);
@@ -221,16 +227,9 @@ TEST(FeatureCacheTest, RejectedSamplesAreCachedWithTheirReason) {
   }
   Result<Dataset> dataset = ScanDataset(data.path());
   ASSERT_TRUE(dataset) << dataset.error().message;
-  TrainOptions options;
+  TrainOptions options = QuickCachedOptions(cache_dir.path());
   options.descriptors = {DescriptorKind::kEsf};
-  options.views = ViewMode::kComplete;
-  options.num_points = 600;
-  options.svm.c_grid = {1.0, 10.0};
-  options.svm.gamma_factor_grid = {1.0};
-  options.svm.folds = 2;
-  options.threads = 2;
   options.created_time = 1700000000;
-  options.cache_dir = cache_dir.path();
 
   CacheStats first, second;
   Result<ModelBundle> cold = TrainModel(*dataset, options, {}, &first);
