@@ -30,7 +30,6 @@ using models_detail::ParallelFor;
 using models_detail::ResolveThreads;
 using models_detail::Slot;
 using models_detail::SlotsPerObject;
-using models_detail::CodebookCacheKey;
 using models_detail::MakeSamples;
 using models_detail::CodebookRowsPerSample;
 using models_detail::StrideRows;
@@ -165,10 +164,7 @@ std::vector<DescriptorMatrix> LocalFeatureRows(const DatasetItem& item, std::siz
   return rows;
 }
 
-}  // namespace
-
-std::string models_detail::CodebookCacheKey(const std::vector<DatasetItem>& items, const TrainOptions& train_options) {
-  const CodebookPlan plan = PlanCodebook(items, train_options);
+std::string CodebookKeyOf(const std::vector<DatasetItem>& items, const CodebookPlan& plan) {
   CacheKey key;
   key.Add("gsh-codebook/1");
   for (std::size_t i = 0; i < items.size(); ++i) {
@@ -180,6 +176,12 @@ std::string models_detail::CodebookCacheKey(const std::vector<DatasetItem>& item
   key.Add(static_cast<std::uint64_t>(c.max_iterations)).Add(c.tolerance);
   key.Add(static_cast<std::uint64_t>(c.max_samples)).Add(plan.options.seed);
   return key.Hex();
+}
+
+}  // namespace
+
+std::string models_detail::CodebookCacheKey(const std::vector<DatasetItem>& items, const TrainOptions& train_options) {
+  return CodebookKeyOf(items, PlanCodebook(items, train_options));
 }
 
 namespace {
@@ -201,9 +203,9 @@ std::optional<Codebook> CachedCodebook(const FeatureCache& cache, const std::str
 Result<Codebook> TrainPooledCodebook(const Dataset& dataset, const TrainOptions& train_options, int threads,
                                      const ProgressFn& progress, const FeatureCache& cache) {
   const std::vector<DatasetItem>& items = dataset.train;
-  const std::string key = CodebookCacheKey(items, train_options);
-  if (std::optional<Codebook> cached = CachedCodebook(cache, key, train_options.codebook.offset)) return *cached;
   const CodebookPlan plan = PlanCodebook(items, train_options);
+  const std::string key = CodebookKeyOf(items, plan);
+  if (std::optional<Codebook> cached = CachedCodebook(cache, key, train_options.codebook.offset)) return *cached;
   std::vector<std::vector<DescriptorMatrix>> per_object(items.size());
   ParallelFor(items.size(), threads, "local features", progress,
               [&](std::size_t i) { per_object[i] = LocalFeatureRows(items[i], i, plan, cache); });
