@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
 # The held-out-class measurement of the OOD score (issue 13). The 12 psb-dev classes are taken in
-# 4 groups of 3 (alphabetical order). For each group: train on the even-numbered objects of the
-# other 9 classes (complete cloud + 8 views each, as gsh-train does by default), then classify,
-# as partial views, the odd-numbered objects of those 9 classes (known: how many are wrongly
-# flagged unknown) and every object of the 3 held-out classes (unknown: how many are flagged).
+# 4 groups of 3 (alphabetical order). For each group and each half: train on the even-numbered
+# (half "even") or odd-numbered ("odd") objects of the other 9 classes (complete cloud + 8 views
+# each, as gsh-train does by default), then classify, as partial views, the other half of those
+# 9 classes (known: how many are wrongly flagged unknown) and every object of the 3 held-out
+# classes (unknown: how many are flagged). The last row totals every run: one half alone says
+# as much about which objects fell on which side as about the calibration.
 #
 #   bash scripts/ood_experiment.sh [DATA] [DESCRIPTOR]   # defaults ../shared/data/psb-dev, gsh,esf (as the default model)
 #
 # Environment: BIN (build/release/models), OUT (a temporary directory), THRESHOLD (the bundle's
-# --unknown-threshold, 0.95), TRAIN_FLAGS (more gsh-train flags, e.g. "--svm exact").
+# --unknown-threshold, 0.95), TRAIN_FLAGS (more gsh-train flags, e.g. "--svm exact"), HALVES
+# ("even odd"; "even" alone is the measurement of before).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=$(realpath "${1:-../shared/data/psb-dev}")
@@ -16,38 +19,49 @@ DESCRIPTOR=${2:-gsh,esf}
 BIN=${BIN:-build/release/models}
 THRESHOLD=${THRESHOLD:-0.95}
 OUT=${OUT:-$(mktemp -d)}
+HALVES=${HALVES:-even odd}
 mapfile -t CLASSES < <(find "$DATA" -mindepth 1 -maxdepth 1 -type d -printf '%f\n' | sort)
 if (( ${#CLASSES[@]} < 6 )); then
   echo "ood_experiment: $DATA has ${#CLASSES[@]} class folders; at least 6 are needed" >&2
   exit 2
 fi
-printf '| held-out classes | known views flagged | unknown views flagged | known accuracy |\n|---|---|---|---|\n'
-for ((g = 0; g + 2 < ${#CLASSES[@]}; g += 3)); do
-  held=("${CLASSES[@]:g:3}")
-  dir="$OUT/group$g"
-  rm -rf "$dir"
-  mkdir -p "$dir/train" "$dir/test"
-  for c in "${CLASSES[@]}"; do
-    mkdir -p "$dir/test/$c"
-    is_held=0
-    for h in "${held[@]}"; do [[ $h == "$c" ]] && is_held=1; done
-    [[ $is_held == 0 ]] && mkdir -p "$dir/train/$c"
-    i=0
-    while IFS= read -r f; do
-      if [[ $is_held == 0 && $((i % 2)) == 0 ]]; then
-        ln -s "$f" "$dir/train/$c/"
-      else
-        ln -s "$f" "$dir/test/$c/"
-      fi
-      i=$((i + 1))
-    done < <(find "$DATA/$c" -maxdepth 1 -type f \( -name '*.obj' -o -name '*.off' -o -name '*.ply' -o -name '*.stl' \) | sort)
+printf '| trained on | held-out classes | known views flagged | unknown views flagged | known accuracy |\n|---|---|---|---|---|\n'
+totals=(0 0 0 0)
+for half in $HALVES; do
+  case $half in even) parity=0 ;; odd) parity=1 ;; *) echo "ood_experiment: HALVES: even or odd, not $half" >&2; exit 2 ;; esac
+  for ((g = 0; g + 2 < ${#CLASSES[@]}; g += 3)); do
+    held=("${CLASSES[@]:g:3}")
+    dir="$OUT/$half-group$g"
+    rm -rf "$dir"
+    mkdir -p "$dir/train" "$dir/test"
+    for c in "${CLASSES[@]}"; do
+      mkdir -p "$dir/test/$c"
+      is_held=0
+      for h in "${held[@]}"; do [[ $h == "$c" ]] && is_held=1; done
+      [[ $is_held == 0 ]] && mkdir -p "$dir/train/$c"
+      i=0
+      while IFS= read -r f; do
+        if [[ $is_held == 0 && $((i % 2)) == "$parity" ]]; then
+          ln -s "$f" "$dir/train/$c/"
+        else
+          ln -s "$f" "$dir/test/$c/"
+        fi
+        i=$((i + 1))
+      done < <(find "$DATA/$c" -maxdepth 1 -type f \( -name '*.obj' -o -name '*.off' -o -name '*.ply' -o -name '*.stl' \) | sort)
+    done
+    "$BIN/gsh-train" --data "$dir/train" --out "$dir/model.gshm" --descriptor "$DESCRIPTOR" --no-cache \
+        --unknown-threshold "$THRESHOLD" ${TRAIN_FLAGS:-} > "$dir/train.log" 2>&1
+    "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial > "$dir/eval.log" 2>&1
+    known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
+    unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')
+    accuracy=$(awk '/^accuracy/ {print $2}' "$dir/eval.log")
+    printf '| %s | %s | %s | %s | %s |\n' "$half" "$(IFS=,; echo "${held[*]}")" "$known" "$unknown" "$accuracy"
+    # "72/696 (0.103)": flagged and total
+    read -r kf kt < <(sed 's|^\([0-9]*\)/\([0-9]*\).*|\1 \2|' <<< "$known")
+    read -r uf ut < <(sed 's|^\([0-9]*\)/\([0-9]*\).*|\1 \2|' <<< "$unknown")
+    totals=($((totals[0] + kf)) $((totals[1] + kt)) $((totals[2] + uf)) $((totals[3] + ut)))
   done
-  "$BIN/gsh-train" --data "$dir/train" --out "$dir/model.gshm" --descriptor "$DESCRIPTOR" --no-cache \
-      --unknown-threshold "$THRESHOLD" ${TRAIN_FLAGS:-} > "$dir/train.log" 2>&1
-  "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial > "$dir/eval.log" 2>&1
-  known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
-  unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')
-  accuracy=$(awk '/^accuracy/ {print $2}' "$dir/eval.log")
-  printf '| %s | %s | %s | %s |\n' "$(IFS=,; echo "${held[*]}")" "$known" "$unknown" "$accuracy"
 done
+fraction() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%d/%d (%.3f)", a, b, b > 0 ? a / b : 0 }'; }
+printf '| all | | %s | %s | |\n' "$(fraction "${totals[0]}" "${totals[1]}")" "$(fraction "${totals[2]}" "${totals[3]}")"
 echo "logs and models: $OUT" >&2

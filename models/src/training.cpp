@@ -336,6 +336,11 @@ DenseObject DenseObjectCloud(const DatasetItem& item, std::uint64_t seed, std::s
   return out;
 }
 
+bool SlotIsView(const DatasetItem& item, const TrainOptions& options, std::size_t slot) {
+  if (!RendersViews(item, options.views)) return !item.is_mesh && !item.complete_points;
+  return options.views == ViewMode::kPartial || (options.views == ViewMode::kBoth && slot > 0);
+}
+
 std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options) {
   if (!RendersViews(item, options.views)) return 1;
   const std::size_t views = options.viewpoints.empty() ? PaperViewpoints().size() : options.viewpoints.size();
@@ -526,7 +531,11 @@ Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<flo
 }
 
 Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
-                                    std::span<const int> groups, int threads, const ProgressFn& progress) {
+                                    std::span<const int> groups, std::span<const std::uint8_t> scored, int threads,
+                                    const ProgressFn& progress) {
+  if (!scored.empty() && scored.size() != features.size()) {
+    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: one scored flag per sample expected");
+  }
   const auto bytes = [](const std::vector<float>& v) {
     return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
   };
@@ -542,6 +551,7 @@ Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::ve
     if (progress) progress({p.step, p.done, p.total, "samples"});
   };
   ParallelFor(features.size(), threads, "calibration", samples, [&](std::size_t i) {
+    if (!scored.empty() && scored[i] == 0) return;
     std::vector<std::uint8_t> excluded(sv_group.size());
     for (std::size_t j = 0; j < sv_group.size(); ++j) excluded[j] = sv_group[j] == groups[i] ? 1 : 0;
     Result<double> s = SupportSimilarity(svm, features[i], calibration.k, excluded);
@@ -786,18 +796,21 @@ namespace {
 struct CollectedSamples {
   std::vector<std::vector<float>> features;
   std::vector<int> labels, groups;
+  std::vector<std::uint8_t> is_view;  // SlotIsView of each sample
   std::size_t skipped = 0;
   std::string first_error;
 };
 
 CollectedSamples CollectSamples(const Dataset& dataset, const std::vector<DatasetItem>& items,
-                                std::vector<ObjectResult>& objects, TrainingSummary& summary) {
+                                const TrainOptions& options, std::vector<ObjectResult>& objects,
+                                TrainingSummary& summary) {
   CollectedSamples out;
   for (std::size_t i = 0; i < items.size(); ++i) {
     const std::string& name = dataset.classes[static_cast<std::size_t>(items[i].label)];
     ++summary.objects_per_class[name];
     summary.samples_per_class.try_emplace(name, 0);
-    for (std::optional<std::vector<float>>& f : objects[i].features) {
+    for (std::size_t slot = 0; slot < objects[i].features.size(); ++slot) {
+      std::optional<std::vector<float>>& f = objects[i].features[slot];
       if (!f) {
         ++out.skipped;
         continue;
@@ -805,11 +818,18 @@ CollectedSamples CollectSamples(const Dataset& dataset, const std::vector<Datase
       out.features.push_back(std::move(*f));
       out.labels.push_back(items[i].label);
       out.groups.push_back(items[i].group);
+      out.is_view.push_back(models_detail::SlotIsView(items[i], options, slot) ? 1 : 0);
       ++summary.samples_per_class[name];
     }
     if (out.first_error.empty()) out.first_error = objects[i].first_error;
   }
   return out;
+}
+
+// The samples the OOD calibration scores: the views when there are any, else all (empty span).
+std::span<const std::uint8_t> CalibrationSamples(const CollectedSamples& samples) {
+  const bool any_view = std::find(samples.is_view.begin(), samples.is_view.end(), 1) != samples.is_view.end();
+  return any_view ? std::span<const std::uint8_t>(samples.is_view) : std::span<const std::uint8_t>();
 }
 
 // --select-weights-on-views: the training objects' views described, and the block weights that
@@ -844,6 +864,10 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
               ModelBundle& bundle) {
   std::map<std::string, std::string>& notes = bundle.summary.notes;
   notes["skipped_samples"] = std::to_string(samples.skipped);
+  notes["ood_calibration"] =
+      CalibrationSamples(samples).empty()
+          ? "every sample (no views among them)"
+          : std::to_string(std::count(samples.is_view.begin(), samples.is_view.end(), 1)) + " views";
   const auto point_files = static_cast<std::size_t>(
       std::count_if(items.begin(), items.end(), [](const DatasetItem& item) { return !item.is_mesh; }));
   if (point_files > 0 && !wants_views) {
@@ -927,7 +951,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   if (cache_stats != nullptr) *cache_stats = {cache.hits(), cache.misses()};
 
   ModelBundle bundle;
-  CollectedSamples samples = CollectSamples(dataset, items, objects, bundle.summary);
+  CollectedSamples samples = CollectSamples(dataset, items, options, objects, bundle.summary);
   if (samples.features.empty()) {
     return MakeError(ErrorCode::kFailedPrecondition, "every sample failed; first: " + samples.first_error);
   }
@@ -941,7 +965,11 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   Result<TrainedSvm> svm =
       TrainClassifier(samples.features, samples.labels, samples.groups, svm_options, codebook_ptr, threads, progress);
   if (!svm) return std::unexpected(svm.error());
-  Result<OodCalibration> ood = models_detail::CalibrateOod(svm->model, samples.features, samples.groups, threads, progress);
+  // Queries are views: with views among the samples, the calibration scores those alone (a
+  // complete cloud resembles the training set more than a view of the same object does).
+  const std::span<const std::uint8_t> scored = CalibrationSamples(samples);
+  Result<OodCalibration> ood =
+      models_detail::CalibrateOod(svm->model, samples.features, samples.groups, scored, threads, progress);
   if (!ood) return std::unexpected(ood.error());
   ood->threshold = options.unknown_threshold;
   bundle.ood = std::move(*ood);

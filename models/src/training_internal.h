@@ -3,6 +3,7 @@
 // so both make samples, codebooks and SVMs the same way.
 
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
@@ -78,10 +79,16 @@ Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<flo
                                                  std::span<const int> view_labels, std::span<const int> view_groups,
                                                  const TrainOptions& options, const Codebook* codebook, int threads);
 
-// The OOD calibration of a trained SVM: every training sample's SupportSimilarity against the
-// support vectors of other objects (a support vector is matched to its sample by value), so the
-// scores are those of objects the model has not seen, as a query's will be.
+// The OOD calibration of a trained SVM: the SupportSimilarity of the training samples flagged in
+// `scored` (empty: all of them) against the support vectors of other objects (a support vector
+// is matched to its sample by value, among all `features`), so the scores are those of objects
+// the model has not seen, as a query's will be.
 Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
-                                    std::span<const int> groups, int threads, const ProgressFn& progress = {});
+                                    std::span<const int> groups, std::span<const std::uint8_t> scored, int threads,
+                                    const ProgressFn& progress = {});
+
+// Whether an object's sample `slot` is a partial view (rendered, or a point file used as it is
+// that was not taken for a whole object): what a depth camera sends the server.
+bool SlotIsView(const DatasetItem& item, const TrainOptions& options, std::size_t slot);
 
 }  // namespace gsh::models_detail

@@ -3,10 +3,12 @@
 #include "pipeline_flags.h"
 #include "training_internal.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <limits>
 #include <map>
@@ -161,8 +163,14 @@ TEST(MakeSamplesTest, ACompletePointFileGivesTheSamplesOfAMesh) {
   options.views = ViewMode::kBoth;
   options.view_params.sensor_frame = false;
   EXPECT_EQ(models_detail::SlotsPerObject(item, options), 1u);  // not resolved: as it is
+  EXPECT_TRUE(models_detail::SlotIsView(item, options, 0));       // a point file as it is: a view
   item.complete_points = true;
   ASSERT_EQ(models_detail::SlotsPerObject(item, options), 9u);
+  EXPECT_FALSE(models_detail::SlotIsView(item, options, 0));  // the complete cloud, then its views
+  for (std::size_t v = 1; v < 9; ++v) EXPECT_TRUE(models_detail::SlotIsView(item, options, v)) << v;
+  options.views = ViewMode::kPartial;
+  EXPECT_TRUE(models_detail::SlotIsView(item, options, 0));
+  options.views = ViewMode::kBoth;
   const std::vector<models_detail::Slot> slots = models_detail::MakeSamples(item, 0, options);
   ASSERT_EQ(slots.size(), 9u);
   ASSERT_TRUE(slots[0].cloud) << slots[0].cloud.error().message;
@@ -178,6 +186,7 @@ TEST(MakeSamplesTest, ACompletePointFileGivesTheSamplesOfAMesh) {
   }
   options.views = ViewMode::kComplete;  // no views asked for: the file as it is
   EXPECT_EQ(models_detail::SlotsPerObject(item, options), 1u);
+  EXPECT_FALSE(models_detail::SlotIsView(item, options, 0));  // taken for a whole object
   EXPECT_EQ(models_detail::MakeSamples(item, 0, options).front().cloud->size(), 9000u);
 }
 
@@ -283,6 +292,53 @@ TEST(OodTest, ScoresAreRanksAmongHeldOutSamples) {
   EXPECT_EQ(OodScore(calibration, 0.25), 0.5);  // two of four are more typical
   EXPECT_EQ(OodScore(calibration, 0.3), 0.25);  // ties count as typical as this one
   EXPECT_EQ(OodScore(calibration, 0.0), 1.0);   // less typical than all
+}
+
+TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
+  // 18 objects of 3 classes, each a clean sample and three noisier ones (as complete clouds and
+  // their views): flagged, the noisy ones alone are scored, each the value it gets among all.
+  SilenceLibsvmOutput();
+  std::mt19937 rng(11);
+  std::vector<std::vector<float>> features;
+  std::vector<int> labels, groups;
+  std::vector<std::uint8_t> noisy;
+  for (int object = 0; object < 18; ++object) {
+    for (int sample = 0; sample < 4; ++sample) {
+      std::uniform_real_distribution<float> noise(0.0f, sample == 0 ? 0.1f : 0.6f);
+      std::vector<float> f(4);
+      for (float& x : f) x = noise(rng);
+      f[static_cast<std::size_t>(object % 3)] += 1.0f;
+      features.push_back(f);
+      labels.push_back(object % 3);
+      groups.push_back(object);
+      noisy.push_back(sample == 0 ? 0 : 1);
+    }
+  }
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kBow};
+  options.svm.kernel.block_sizes = {4};
+  Result<TrainedSvm> svm = models_detail::TrainClassifier(features, labels, groups, options, nullptr, 1);
+  ASSERT_TRUE(svm) << svm.error().message;
+  Result<OodCalibration> all = models_detail::CalibrateOod(svm->model, features, groups, {}, 1);
+  Result<OodCalibration> views = models_detail::CalibrateOod(svm->model, features, groups, noisy, 1);
+  ASSERT_TRUE(all) << all.error().message;
+  ASSERT_TRUE(views) << views.error().message;
+  EXPECT_EQ(all->held_out.size(), features.size());
+  ASSERT_EQ(views->held_out.size(), 18u * 3u);
+  std::vector<float> rest;  // what all has beyond views: the clean samples' values
+  std::set_difference(all->held_out.begin(), all->held_out.end(), views->held_out.begin(), views->held_out.end(),
+                      std::back_inserter(rest));
+  // Every scored value is one of the full calibration's, and what is left is the clean samples'.
+  std::vector<std::uint8_t> clean(noisy.size());
+  for (std::size_t i = 0; i < noisy.size(); ++i) clean[i] = noisy[i] == 0 ? 1 : 0;
+  Result<OodCalibration> complete = models_detail::CalibrateOod(svm->model, features, groups, clean, 1);
+  ASSERT_TRUE(complete) << complete.error().message;
+  EXPECT_EQ(rest, complete->held_out);
+  EXPECT_NE(views->held_out, std::vector<float>(all->held_out.begin(), all->held_out.begin() + 54));
+  const std::vector<std::uint8_t> short_mask(features.size() - 1, 1);
+  Result<OodCalibration> bad = models_detail::CalibrateOod(svm->model, features, groups, short_mask, 1);
+  ASSERT_FALSE(bad);
+  EXPECT_EQ(bad.error().code, ErrorCode::kInvalidArgument);
 }
 
 TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
@@ -429,6 +485,11 @@ TEST(TrainModelTest, PartialViewsWithoutCodebookAreDeterministicAcrossThreads) {
   int samples = std::stoi(two->summary.notes.at("skipped_samples"));
   for (const auto& [name, n] : two->summary.samples_per_class) samples += n;
   EXPECT_EQ(samples, 9 * 9);  // 9 objects x (complete + 8 views), used or skipped
+  // The OOD calibration scores the views alone: queries are views.
+  ASSERT_TRUE(two->ood);
+  const std::size_t views = 9 * 8 - static_cast<std::size_t>(std::stoi(two->summary.notes.at("skipped_samples")));
+  EXPECT_EQ(two->ood->held_out.size(), views);
+  EXPECT_EQ(two->summary.notes.at("ood_calibration"), std::to_string(views) + " views");
   options.threads = 1;
   Result<ModelBundle> one = TrainModel(*dataset, options);
   ASSERT_TRUE(one) << one.error().message;
