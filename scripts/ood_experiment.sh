@@ -62,6 +62,6 @@ for half in $HALVES; do
     totals=($((totals[0] + kf)) $((totals[1] + kt)) $((totals[2] + uf)) $((totals[3] + ut)))
   done
 done
-fraction() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%d/%d (%.3f)", a, b, b > 0 ? a / b : 0 }'; }
+fraction() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%d/%d (%.3f)", a, b, (b > 0 ? a / b : 0) }'; }
 printf '| all | | %s | %s | |\n' "$(fraction "${totals[0]}" "${totals[1]}")" "$(fraction "${totals[2]}" "${totals[3]}")"
 echo "logs and models: $OUT" >&2

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -50,9 +51,10 @@ int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::Datase
                    const gsh::EvalOptions& options, const fs::path& dir);
 
 // How often the `unknown` flag is raised on the classes the model knows (false alarms) and,
-// when the data has classes it does not know, on those (detections).
+// when the data has classes it does not know (`others`, their predictions), on those
+// (detections), with the score's ROC area between the two.
 void PrintOodReport(const gsh::ModelBundle& bundle, const std::vector<gsh::Prediction>& known,
-                    const gsh::ClassMapping& mapping, const gsh::EvalOptions& options) {
+                    const std::vector<gsh::Prediction>& others) {
   if (!bundle.ood) {
     std::printf("ood        the model has no OOD calibration\n");
     return;
@@ -71,18 +73,33 @@ void PrintOodReport(const gsh::ModelBundle& bundle, const std::vector<gsh::Predi
   const std::size_t known_flagged = flagged(known, total);
   std::printf("ood        threshold %.3f: known classes flagged unknown %zu/%zu (%.3f)\n", bundle.ood->threshold,
               known_flagged, total, total ? static_cast<double>(known_flagged) / static_cast<double>(total) : 0.0);
-  if (mapping.unknown.empty()) return;
-  auto others = gsh::EvaluateBundle(bundle, mapping.unknown, options);
-  if (!others) return;
-  const std::size_t unknown_flagged = flagged(*others, total);
+  if (others.empty()) return;
+  const std::size_t unknown_flagged = flagged(others, total);
   std::printf("ood        unknown classes flagged unknown %zu/%zu (%.3f)\n", unknown_flagged, total,
               total ? static_cast<double>(unknown_flagged) / static_cast<double>(total) : 0.0);
+  std::printf("ood        ROC area, unknown against known classes %.3f\n", gsh::UnknownDetectionAuc(known, others));
+}
+
+// The data class of each prediction of a file the model does not know (a file gives one
+// prediction per sample, its path followed by the sample's "#view<v>").
+std::vector<std::string> UnknownTrueNames(const std::vector<gsh::Prediction>& others, const gsh::ClassMapping& mapping) {
+  std::map<std::string, std::string> name_of;
+  for (std::size_t i = 0; i < mapping.unknown.size() && i < mapping.unknown_names.size(); ++i) {
+    name_of[mapping.unknown[i].path.string()] = mapping.unknown_names[i];
+  }
+  std::vector<std::string> names;
+  for (const gsh::Prediction& p : others) {
+    const std::size_t view = p.path.rfind("#view");
+    const auto it = name_of.find(view == std::string::npos ? p.path : p.path.substr(0, view));
+    names.push_back(it == name_of.end() ? std::string() : it->second);
+  }
+  return names;
 }
 
 // --out of a bundle's evaluation: predictions.csv, summary.json, confusion_matrix.svg, gsh/.
 int WriteEvaluation(const Args& args, const gsh::ModelBundle& bundle, const gsh::ClassMapping& mapping,
-                    const std::vector<gsh::Prediction>& predictions, const gsh::ConfusionMatrix& matrix,
-                    const gsh::EvalOptions& options) {
+                    const std::vector<gsh::Prediction>& predictions, const std::vector<gsh::Prediction>& others,
+                    const gsh::ConfusionMatrix& matrix, const gsh::EvalOptions& options) {
   std::error_code ec;
   fs::create_directories(args.out, ec);
   if (ec) return Fail("cannot create " + args.out + ": " + ec.message());
@@ -99,9 +116,12 @@ int WriteEvaluation(const Args& args, const gsh::ModelBundle& bundle, const gsh:
                                                      {"unknown_classes", unknown}});
   const bool ok = WriteText(out / "predictions.csv", gsh::PredictionsCsv(predictions, bundle.classes)) &&
                   WriteText(out / "summary.json", json) &&
-                  WriteText(out / "confusion_matrix.svg", gsh::ConfusionMatrixSvg(matrix, bundle.model_id));
+                  WriteText(out / "confusion_matrix.svg", gsh::ConfusionMatrixSvg(matrix, bundle.model_id)) &&
+                  (others.empty() || WriteText(out / "unknown_predictions.csv",
+                                               gsh::PredictionsCsv(others, bundle.classes, UnknownTrueNames(others, mapping))));
   if (!ok) return 1;
-  std::printf("\nwrote      %s/{predictions.csv,summary.json,confusion_matrix.svg}\n", args.out.c_str());
+  std::printf("\nwrote      %s/{predictions.csv,summary.json,confusion_matrix.svg%s}\n", args.out.c_str(),
+              others.empty() ? "" : ",unknown_predictions.csv");
   return WriteGshImages(bundle, mapping.items, options, out / "gsh");
 }
 
@@ -143,7 +163,13 @@ int EvaluateModel(const Args& args) {
   std::printf("accuracy   %.4f (%d/%d samples, %zu failed, %.1f s)\n", matrix->Accuracy(), matrix->Correct(),
               matrix->Total(), matrix->failed, seconds);
   if (mapping.unknown_items > 0) std::printf("unknown    %zu files of unknown classes\n", mapping.unknown_items);
-  PrintOodReport(*bundle, *predictions, mapping, options);
+  std::vector<gsh::Prediction> others;  // the files of classes the model does not know
+  if (!mapping.unknown.empty()) {
+    auto unknown = gsh::EvaluateBundle(*bundle, mapping.unknown, options);
+    if (!unknown) return Fail(unknown.error().message);
+    others = std::move(*unknown);
+  }
+  PrintOodReport(*bundle, *predictions, others);
   std::printf("\n%s", gsh::ConfusionMatrixTable(*matrix).c_str());
   for (const gsh::Prediction& p : *predictions) {
     if (p.predicted_label < 0) {
@@ -152,7 +178,7 @@ int EvaluateModel(const Args& args) {
     }
   }
   if (args.out.empty()) return 0;
-  return WriteEvaluation(args, *bundle, mapping, *predictions, *matrix, options);
+  return WriteEvaluation(args, *bundle, mapping, *predictions, others, *matrix, options);
 }
 
 // One GSH matrix picture (paper Fig. 3) per class: its first file's, when the model has a codebook.

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -190,6 +191,7 @@ ClassMapping MapToModelClasses(const std::vector<DatasetItem>& items, const std:
     DatasetItem unknown = item;
     unknown.label = 0;
     mapping.unknown.push_back(std::move(unknown));
+    mapping.unknown_names.push_back(c < data_classes.size() ? data_classes[c] : std::string());
     if (c < reported.size() && !reported[c]) {
       reported[c] = true;
       mapping.unknown_classes.push_back(data_classes[c]);
@@ -268,20 +270,43 @@ std::string ConfusionMatrixTable(const ConfusionMatrix& matrix) {
   return out;
 }
 
-std::string PredictionsCsv(const std::vector<Prediction>& predictions, const std::vector<std::string>& classes) {
+std::string PredictionsCsv(const std::vector<Prediction>& predictions, const std::vector<std::string>& classes,
+                           std::span<const std::string> true_names) {
   auto name = [&](int label) {
     return label >= 0 && static_cast<std::size_t>(label) < classes.size() ? classes[static_cast<std::size_t>(label)]
                                                                            : std::string();
   };
   std::string out = "path,true_label,predicted_label,score,ood_score,unknown\n";
-  for (const Prediction& p : predictions) {
+  for (std::size_t i = 0; i < predictions.size(); ++i) {
+    const Prediction& p = predictions[i];
     const bool ok = p.predicted_label >= 0;
-    out += CsvField(p.path) + "," + CsvField(name(p.true_label)) + "," + CsvField(name(p.predicted_label)) + "," +
+    const std::string truth = i < true_names.size() ? true_names[i] : name(p.true_label);
+    out += CsvField(p.path) + "," + CsvField(truth) + "," + CsvField(name(p.predicted_label)) + "," +
            (ok ? FormatNumber("%.6f", p.score) : std::string()) + "," +
            (ok && p.ood_score >= 0.0 ? FormatNumber("%.6f", p.ood_score) : std::string()) + "," +
            (ok ? (p.unknown ? "1" : "0") : "") + "\n";
   }
   return out;
+}
+
+double UnknownDetectionAuc(const std::vector<Prediction>& known, const std::vector<Prediction>& unknown) {
+  const auto scores = [](const std::vector<Prediction>& predictions) {
+    std::vector<double> out;
+    for (const Prediction& p : predictions) {
+      if (p.predicted_label >= 0 && p.ood_score >= 0.0) out.push_back(p.ood_score);
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  const std::vector<double> k = scores(known), u = scores(unknown);
+  if (k.empty() || u.empty()) return std::numeric_limits<double>::quiet_NaN();
+  double wins = 0.0;  // over the unknown samples: known ones below, plus half the ties
+  for (double x : u) {
+    const auto below = std::lower_bound(k.begin(), k.end(), x) - k.begin();
+    const auto ties = std::upper_bound(k.begin(), k.end(), x) - k.begin() - below;
+    wins += static_cast<double>(below) + 0.5 * static_cast<double>(ties);
+  }
+  return wins / (static_cast<double>(k.size()) * static_cast<double>(u.size()));
 }
 
 std::string SummaryJson(const ConfusionMatrix& matrix, const std::vector<std::pair<std::string, std::string>>& extra) {

@@ -92,6 +92,25 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   for (const auto& e : fs::directory_iterator(report / "gsh")) gsh_images += e.path().extension() == ".svg";
   EXPECT_EQ(gsh_images, 3u) << "one GSH matrix image per class";
 
+  // Files of a class the model does not know (here spheres under another name) are scored apart,
+  // each of their views named by its own class.
+  fs::create_directories(Path("mixed"));
+  fs::create_directory_symlink(Path("test") / "box", Path("mixed") / "box");
+  fs::create_directory_symlink(Path("test") / "sphere", Path("mixed") / "torus");
+  const CommandRun mixed = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                            Path("mixed").string() + " --views partial --out " + Path("mixed-report").string());
+  ASSERT_EQ(mixed.exit_code, 0) << mixed.output;
+  EXPECT_NE(mixed.output.find("ood        ROC area, unknown against known classes "), std::string::npos)
+      << mixed.output;
+  const std::string known = Read(Path("mixed-report") / "predictions.csv");
+  EXPECT_EQ(std::count(known.begin(), known.end(), '\n'), 1 + 3 * 8) << known;
+  const std::string others = Read(Path("mixed-report") / "unknown_predictions.csv");
+  EXPECT_EQ(others.rfind("path,true_label,predicted_label,score,ood_score,unknown\n", 0), 0u) << others;
+  EXPECT_EQ(std::count(others.begin(), others.end(), '\n'), 1 + 3 * 8) << others;
+  std::size_t torus_rows = 0;
+  for (std::size_t at = others.find(",torus,"); at != std::string::npos; at = others.find(",torus,", at + 1)) ++torus_rows;
+  EXPECT_EQ(torus_rows, 3u * 8u) << others;
+
   // The same command again reads the codebook and every sample's descriptor from the cache.
   const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
                             Path("again.gshm").string() + " --descriptor gsh,esf --views complete --points 600" +

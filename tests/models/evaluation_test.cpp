@@ -126,6 +126,33 @@ TEST(ConfusionMatrixTest, RejectsLabelsOutsideTheClasses) {
   EXPECT_EQ(m.error().code, ErrorCode::kInvalidArgument);
 }
 
+TEST(ReportsTest, UnknownDetectionAucIsTheChanceAnUnknownSampleScoresAboveAKnownOne) {
+  const auto with_scores = [](std::vector<double> scores) {
+    std::vector<Prediction> out;
+    for (double s : scores) out.push_back({.path = "x", .predicted_label = 0, .ood_score = s});
+    return out;
+  };
+  EXPECT_DOUBLE_EQ(UnknownDetectionAuc(with_scores({0.1, 0.2}), with_scores({0.8, 0.9})), 1.0);
+  EXPECT_DOUBLE_EQ(UnknownDetectionAuc(with_scores({0.8, 0.9}), with_scores({0.1, 0.2})), 0.0);
+  // 0.5 beats 0.1 and 0.3, ties 0.5, loses to 0.9: (2 + 0.5) / 4; 0.95 beats all four.
+  EXPECT_DOUBLE_EQ(UnknownDetectionAuc(with_scores({0.9, 0.1, 0.5, 0.3}), with_scores({0.5, 0.95})), (2.5 + 4.0) / 8.0);
+  // Failed samples and samples without a score are left out; nothing left: NaN.
+  std::vector<Prediction> unknown = with_scores({0.7});
+  unknown.push_back({.path = "failed", .predicted_label = -1, .ood_score = 0.0});
+  unknown.push_back({.path = "no calibration", .predicted_label = 1, .ood_score = -1.0});
+  EXPECT_DOUBLE_EQ(UnknownDetectionAuc(with_scores({0.6, 0.8}), unknown), 0.5);
+  EXPECT_TRUE(std::isnan(UnknownDetectionAuc(with_scores({0.6}), {})));
+  EXPECT_TRUE(std::isnan(UnknownDetectionAuc({}, with_scores({0.6}))));
+}
+
+TEST(ReportsTest, PredictionsOfUnknownClassesNameTheirOwnClass) {
+  std::vector<Prediction> p = {{.path = "torus/a.obj", .true_label = 0, .predicted_label = 1, .score = 0.5,
+                                .ood_score = 0.99, .unknown = true}};
+  EXPECT_EQ(PredictionsCsv(p, {"box", "sphere"}, std::vector<std::string>{"torus"}),
+            "path,true_label,predicted_label,score,ood_score,unknown\ntorus/a.obj,torus,sphere,0.500000,0.990000,1\n");
+  EXPECT_NE(PredictionsCsv(p, {"box", "sphere"}).find(",box,sphere,"), std::string::npos);
+}
+
 TEST(ReportsTest, SummaryJsonCsvAndSvg) {
   const ConfusionMatrix m = BuildConfusionMatrix({"alpha", "beta<&>", "gamma"}, HandPredictions()).value();
   const std::string json = SummaryJson(m, {{"model", JsonString("m\"1")}});
@@ -232,6 +259,7 @@ TEST(EvaluateBundleTest, EndToEndOnSyntheticShapesBeatsChance) {
   EXPECT_EQ(mapping.items.size(), 12u);
   EXPECT_EQ(mapping.unknown_items, 1u);
   EXPECT_EQ(mapping.unknown_classes, std::vector<std::string>{"torus"});
+  EXPECT_EQ(mapping.unknown_names, std::vector<std::string>{"torus"});
 
   std::size_t calls = 0;
   EvalOptions eval;

@@ -52,7 +52,7 @@ struct Prediction {
   double score = 0.0;           // probability of predicted_label
   double ood_score = -1.0;      // -1: the bundle has no OOD calibration
   bool unknown = false;         // flagged as of no class the model knows
-  std::string error;            // why it failed
+  std::string error = {};       // why it failed
 };
 
 // Classifies every item (labels index the bundle's classes): a point file as it is, a mesh (or a
@@ -73,6 +73,7 @@ struct ClassMapping {
   std::vector<std::string> unknown_classes;          // data folders the model does not know
   std::size_t unknown_items = 0;                     // their files, left out of `items`...
   std::vector<DatasetItem> unknown;                  // ...and here, label 0, for the OOD report
+  std::vector<std::string> unknown_names;            // each of those files' data class
 };
 
 // Maps items labelled by data_classes onto model_classes by name.
@@ -98,9 +99,16 @@ Result<ConfusionMatrix> BuildConfusionMatrix(const std::vector<std::string>& cla
 
 // A fixed-width text table: rows true classes, columns predicted, with recall per row.
 std::string ConfusionMatrixTable(const ConfusionMatrix& matrix);
-// "path,true_label,predicted_label,score" then one row per prediction (names, CSV-quoted when
-// needed; a failed sample has an empty predicted_label).
-std::string PredictionsCsv(const std::vector<Prediction>& predictions, const std::vector<std::string>& classes);
+// "path,true_label,predicted_label,score,ood_score,unknown" then one row per prediction (names,
+// CSV-quoted when needed; a failed sample has an empty predicted_label). `true_names`, when given
+// (one per prediction), names the true classes instead: those of files the model does not know.
+std::string PredictionsCsv(const std::vector<Prediction>& predictions, const std::vector<std::string>& classes,
+                           std::span<const std::string> true_names = {});
+// How well the OOD score tells files of classes the model does not know from those of classes it
+// knows: the area under the ROC curve, i.e. the probability that an unknown-class sample scores
+// above a known-class one (ties count half). 0.5 is chance, 1 perfect. Failed samples and samples
+// without a score are left out; NaN when either side has none.
+double UnknownDetectionAuc(const std::vector<Prediction>& known, const std::vector<Prediction>& unknown);
 // {"accuracy", "correct", "samples", "failed", "per_class_recall", "confusion_matrix":
 // {"classes", "counts"}}, plus `extra` fields given as already-encoded JSON values.
 std::string SummaryJson(const ConfusionMatrix& matrix,
