@@ -4,8 +4,9 @@
 # (half "even") or odd-numbered ("odd") objects of the other 9 classes (complete cloud + 8 views
 # each, as gsh-train does by default), then classify, as partial views, the other half of those
 # 9 classes (known: how many are wrongly flagged unknown) and every object of the 3 held-out
-# classes (unknown: how many are flagged). The last row totals every run: one half alone says
-# as much about which objects fell on which side as about the calibration.
+# classes (unknown: how many are flagged), and the OOD score's ROC area between the two. The last
+# row totals every run: one half alone says as much about which objects fell on which side as
+# about the calibration.
 #
 #   bash scripts/ood_experiment.sh [DATA] [DESCRIPTOR]   # defaults ../shared/data/psb-dev, gsh,esf (as the default model)
 #
@@ -25,7 +26,7 @@ if (( ${#CLASSES[@]} < 6 )); then
   echo "ood_experiment: $DATA has ${#CLASSES[@]} class folders; at least 6 are needed" >&2
   exit 2
 fi
-printf '| trained on | held-out classes | known views flagged | unknown views flagged | known accuracy |\n|---|---|---|---|---|\n'
+printf '| trained on | held-out classes | known views flagged | unknown views flagged | ROC area | known accuracy |\n|---|---|---|---|---|---|\n'
 totals=(0 0 0 0)
 for half in $HALVES; do
   case $half in even) parity=0 ;; odd) parity=1 ;; *) echo "ood_experiment: HALVES: even or odd, not $half" >&2; exit 2 ;; esac
@@ -54,8 +55,9 @@ for half in $HALVES; do
     "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial > "$dir/eval.log" 2>&1
     known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
     unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')
+    auc=$(grep '^ood .*ROC area' "$dir/eval.log" | awk '{print $NF}')
     accuracy=$(awk '/^accuracy/ {print $2}' "$dir/eval.log")
-    printf '| %s | %s | %s | %s | %s |\n' "$half" "$(IFS=,; echo "${held[*]}")" "$known" "$unknown" "$accuracy"
+    printf '| %s | %s | %s | %s | %s | %s |\n' "$half" "$(IFS=,; echo "${held[*]}")" "$known" "$unknown" "$auc" "$accuracy"
     # "72/696 (0.103)": flagged and total
     read -r kf kt < <(sed 's|^\([0-9]*\)/\([0-9]*\).*|\1 \2|' <<< "$known")
     read -r uf ut < <(sed 's|^\([0-9]*\)/\([0-9]*\).*|\1 \2|' <<< "$unknown")
@@ -63,5 +65,5 @@ for half in $HALVES; do
   done
 done
 fraction() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%d/%d (%.3f)", a, b, (b > 0 ? a / b : 0) }'; }
-printf '| all | | %s | %s | |\n' "$(fraction "${totals[0]}" "${totals[1]}")" "$(fraction "${totals[2]}" "${totals[3]}")"
+printf '| all | | %s | %s | | |\n' "$(fraction "${totals[0]}" "${totals[1]}")" "$(fraction "${totals[2]}" "${totals[3]}")"
 echo "logs and models: $OUT" >&2
