@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <map>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -80,19 +79,10 @@ void PrintOodReport(const gsh::ModelBundle& bundle, const std::vector<gsh::Predi
   std::printf("ood        ROC area, unknown against known classes %.3f\n", gsh::UnknownDetectionAuc(known, others));
 }
 
-// The data class of each prediction of a file the model does not know (a file gives one
-// prediction per sample, its path followed by the sample's "#view<v>").
+// The data class of each prediction of a file the model does not know (one per sample).
 std::vector<std::string> UnknownTrueNames(const std::vector<gsh::Prediction>& others, const gsh::ClassMapping& mapping) {
-  std::map<std::string, std::string> name_of;
-  for (std::size_t i = 0; i < mapping.unknown.size() && i < mapping.unknown_names.size(); ++i) {
-    name_of[mapping.unknown[i].path.string()] = mapping.unknown_names[i];
-  }
   std::vector<std::string> names;
-  for (const gsh::Prediction& p : others) {
-    const std::size_t view = p.path.rfind("#view");
-    const auto it = name_of.find(view == std::string::npos ? p.path : p.path.substr(0, view));
-    names.push_back(it == name_of.end() ? std::string() : it->second);
-  }
+  for (const gsh::Prediction& p : others) names.push_back(mapping.unknown_names.at(p.item));
   return names;
 }
 

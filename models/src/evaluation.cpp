@@ -140,6 +140,7 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
     for (Sample& sample : MakeEvalSamples(resolved[i], i, options)) {
       Prediction p;
       p.path = items[i].path.string() + sample.suffix;
+      p.item = i;
       p.true_label = items[i].label;
       if (!sample.cloud) {
         p.error = sample.cloud.error().message;

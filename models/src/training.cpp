@@ -965,8 +965,8 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   Result<TrainedSvm> svm =
       TrainClassifier(samples.features, samples.labels, samples.groups, svm_options, codebook_ptr, threads, progress);
   if (!svm) return std::unexpected(svm.error());
-  // Queries are views: with views among the samples, the calibration scores those alone (a
-  // complete cloud resembles the training set more than a view of the same object does).
+  // Queries are views: with views among the samples, the calibration scores those alone, so that
+  // a query is ranked among samples like it.
   const std::span<const std::uint8_t> scored = CalibrationSamples(samples);
   Result<OodCalibration> ood =
       models_detail::CalibrateOod(svm->model, samples.features, samples.groups, scored, threads, progress);

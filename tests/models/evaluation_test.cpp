@@ -270,6 +270,7 @@ TEST(EvaluateBundleTest, EndToEndOnSyntheticShapesBeatsChance) {
   ASSERT_TRUE(predictions) << predictions.error().message;
   EXPECT_EQ(calls, 12u);
   ASSERT_EQ(predictions->size(), 12u);
+  for (std::size_t i = 0; i < predictions->size(); ++i) EXPECT_EQ((*predictions)[i].item, i);  // one sample a file
   Result<ConfusionMatrix> matrix = BuildConfusionMatrix(bundle->classes, *predictions);
   ASSERT_TRUE(matrix);
   std::cout << "train + evaluate took "

@@ -47,6 +47,7 @@ struct EvalOptions {
 
 struct Prediction {
   std::string path;             // the file, with "#view<v>" for partial view v
+  std::size_t item = 0;         // index of the file among the items evaluated
   int true_label = 0;           // index into the bundle's classes
   int predicted_label = -1;     // -1: the sample failed (see error)
   double score = 0.0;           // probability of predicted_label
