@@ -438,25 +438,80 @@ int LabelOf(const SvmModel& model, const std::vector<double>& row) {
   return static_cast<int>(svm_predict(query.Model(), query.Query()));
 }
 
-// The class probabilities of a query's kernel row, indexed by class label. One-vs-rest: each
-// class's Platt probability 1 / (1 + exp(z_c)), z_c = A_c f_c + B_c, normalised to sum 1 (in
-// logarithms, so that no class underflows to 0 / 0).
-std::vector<double> ProbabilitiesOf(const SvmModel& model, const std::vector<double>& row) {
-  std::vector<double> by_class(static_cast<std::size_t>(model.num_classes));
-  if (model.decision == SvmDecision::kOneVsRest) {
-    const std::vector<double> f = OneVsRestDecisions(model, row);
-    for (std::size_t c = 0; c < f.size(); ++c) {
-      const double z = model.prob_a[c] * f[c] + model.prob_b[c];
-      by_class[c] = -(z > 0 ? z + std::log1p(std::exp(-z)) : std::log1p(std::exp(z)));  // log p_c
-    }
-    const double top = *std::max_element(by_class.begin(), by_class.end());
-    double sum = 0.0;
-    for (double& v : by_class) sum += (v = std::exp(v - top));
-    for (double& v : by_class) v /= sum;
-  } else {
-    const LibsvmQuery query(model, row);
-    svm_predict_probability(query.Model(), query.Query(), by_class.data());
+// One-vs-rest class probabilities, in `labels` order: each class's Platt probability
+// 1 / (1 + exp(z_c)), z_c = A_c f_c + B_c, normalised to sum 1 (in logarithms, so that no class
+// underflows to 0 / 0).
+std::vector<double> OneVsRestProbabilities(const SvmModel& model, std::span<const double> f) {
+  std::vector<double> p(f.size());
+  for (std::size_t c = 0; c < f.size(); ++c) {
+    const double z = model.prob_a[c] * f[c] + model.prob_b[c];
+    p[c] = -(z > 0 ? z + std::log1p(std::exp(-z)) : std::log1p(std::exp(z)));  // log p_c
   }
+  const double top = *std::max_element(p.begin(), p.end());
+  double sum = 0.0;
+  for (double& v : p) sum += (v = std::exp(v - top));
+  for (double& v : p) v /= sum;
+  return p;
+}
+
+// One-vs-one class probabilities, in `labels` order, as libsvm 3.24's svm_predict_probability
+// forms them from the pairwise decision values: each pair's Platt probability r_ij, clamped to
+// [1e-7, 1 - 1e-7], then (for more than two classes) coupled by Wu, Lin & Weng (2004)'s second method, the fixed-point
+// iteration on min_p p^T Q p (Q_tt = sum_{j != t} r_jt^2, Q_tj = -r_jt r_tj) subject to
+// sum p = 1, stopped when every (Qp)_t is within 0.005 / K of p^T Q p, at most max(100, K) sweeps.
+// libsvm keeps both steps private, and a trainer needs them for held-out decision values.
+std::vector<double> OneVsOneProbabilities(const SvmModel& model, std::span<const double> f) {
+  constexpr double kMinProbability = 1e-7;
+  const auto k = static_cast<std::size_t>(model.num_classes);
+  std::vector<double> r(k * k, 0.0);  // r[i * k + j] = P(i | i or j)
+  for (std::size_t i = 0, pair = 0; i < k; ++i) {
+    for (std::size_t j = i + 1; j < k; ++j, ++pair) {
+      const double z = f[pair] * model.prob_a[pair] + model.prob_b[pair];
+      const double sigmoid = z >= 0 ? std::exp(-z) / (1.0 + std::exp(-z)) : 1.0 / (1 + std::exp(z));
+      r[i * k + j] = std::min(std::max(sigmoid, kMinProbability), 1 - kMinProbability);
+      r[j * k + i] = 1 - r[i * k + j];
+    }
+  }
+  if (k == 2) return {r[1], r[2]};  // the pair's own probabilities, as libsvm answers two classes
+  std::vector<double> q(k * k, 0.0);
+  for (std::size_t t = 0; t < k; ++t) {
+    for (std::size_t j = 0; j < t; ++j) {
+      q[t * k + t] += r[j * k + t] * r[j * k + t];
+      q[t * k + j] = q[j * k + t];
+    }
+    for (std::size_t j = t + 1; j < k; ++j) {
+      q[t * k + t] += r[j * k + t] * r[j * k + t];
+      q[t * k + j] = -r[j * k + t] * r[t * k + j];
+    }
+  }
+  std::vector<double> p(k, 1.0 / static_cast<double>(k));
+  std::vector<double> qp(k);
+  const double eps = 0.005 / static_cast<double>(k);
+  const std::size_t sweeps = std::max<std::size_t>(100, k);
+  for (std::size_t iter = 0; iter < sweeps; ++iter) {
+    double pqp = 0.0;  // recomputed each sweep for accuracy, as libsvm does
+    for (std::size_t t = 0; t < k; ++t) {
+      qp[t] = 0.0;
+      for (std::size_t j = 0; j < k; ++j) qp[t] += q[t * k + j] * p[j];
+      pqp += p[t] * qp[t];
+    }
+    double max_error = 0.0;
+    for (std::size_t t = 0; t < k; ++t) max_error = std::max(max_error, std::abs(qp[t] - pqp));
+    if (max_error < eps) break;
+    for (std::size_t t = 0; t < k; ++t) {
+      const double diff = (-qp[t] + pqp) / q[t * k + t];
+      p[t] += diff;
+      pqp = (pqp + diff * (diff * q[t * k + t] + 2 * qp[t])) / (1 + diff) / (1 + diff);
+      for (std::size_t j = 0; j < k; ++j) {
+        qp[j] = (qp[j] + diff * q[t * k + j]) / (1 + diff);
+        p[j] /= (1 + diff);
+      }
+    }
+  }
+  return p;
+}
+
+std::vector<double> ByLabel(const SvmModel& model, const std::vector<double>& by_class) {
   std::vector<double> by_label(by_class.size());
   for (std::size_t c = 0; c < by_class.size(); ++c) {
     by_label[static_cast<std::size_t>(model.labels[c])] = by_class[c];
@@ -464,11 +519,38 @@ std::vector<double> ProbabilitiesOf(const SvmModel& model, const std::vector<dou
   return by_label;
 }
 
+// The class probabilities of a query's kernel row, indexed by class label; one-vs-one through
+// libsvm's own predictor.
+std::vector<double> ProbabilitiesOf(const SvmModel& model, const std::vector<double>& row) {
+  if (model.decision == SvmDecision::kOneVsRest) {
+    return ByLabel(model, OneVsRestProbabilities(model, OneVsRestDecisions(model, row)));
+  }
+  std::vector<double> by_class(static_cast<std::size_t>(model.num_classes));
+  const LibsvmQuery query(model, row);
+  svm_predict_probability(query.Model(), query.Query(), by_class.data());
+  return ByLabel(model, by_class);
+}
+
 }  // namespace
 
 Result<std::vector<double>> PredictProbabilities(const SvmModel& model, std::span<const float> features) {
   if (auto ok = CheckQuery(model, features); !ok) return std::unexpected(ok.error());
   return ProbabilitiesOf(model, KernelRowOf(model, features));
+}
+
+Result<std::vector<double>> ProbabilitiesFromDecisions(const SvmModel& model, std::span<const double> decisions) {
+  if (auto ok = CheckModelShape(model); !ok) return std::unexpected(ok.error());
+  const std::size_t expected = model.decision == SvmDecision::kOneVsRest ? static_cast<std::size_t>(model.num_classes)
+                                                                         : NumPairs(model.num_classes);
+  if (decisions.size() != expected) {
+    return MakeError(ErrorCode::kInvalidArgument, Str(decisions.size()) + " decision values, the model gives " +
+                                                      Str(expected));
+  }
+  if (!std::all_of(decisions.begin(), decisions.end(), [](double v) { return std::isfinite(v); })) {
+    return MakeError(ErrorCode::kInvalidArgument, "decision values must be finite");
+  }
+  return ByLabel(model, model.decision == SvmDecision::kOneVsRest ? OneVsRestProbabilities(model, decisions)
+                                                                  : OneVsOneProbabilities(model, decisions));
 }
 
 Result<int> PredictLabel(const SvmModel& model, std::span<const float> features) {

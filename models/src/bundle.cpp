@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <system_error>
 
 #include <google/protobuf/io/coded_stream.h>
@@ -314,10 +315,21 @@ Status ValidateBundle(const ModelBundle& bundle) {
   }
   if (bundle.ood) {
     const OodCalibration& o = *bundle.ood;
-    if (o.k < 1 || o.k > 100 || o.held_out.empty() || !std::is_sorted(o.held_out.begin(), o.held_out.end()) ||
-        !std::all_of(o.held_out.begin(), o.held_out.end(), [](float v) { return std::isfinite(v); }) ||
+    const auto ascending_in = [](const std::vector<float>& v, float low, float high) {
+      return std::is_sorted(v.begin(), v.end()) &&
+             std::all_of(v.begin(), v.end(), [&](float x) { return std::isfinite(x) && x >= low && x <= high; });
+    };
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    if (o.k < 1 || o.k > 100 || o.held_out.empty() || !ascending_in(o.held_out, -kInf, kInf) ||
         !(o.threshold > 0.0 && o.threshold <= 1.0)) {
       return invalid("the out-of-distribution calibration is malformed (k, ascending finite scores, threshold in (0, 1])");
+    }
+    const bool combined = !o.held_out_confidence.empty() || !o.held_out_atypicality.empty();
+    if (combined && (o.held_out_confidence.size() != o.held_out.size() ||
+                     o.held_out_atypicality.size() != o.held_out.size() ||
+                     !ascending_in(o.held_out_confidence, 0.0f, 1.0f) || !ascending_in(o.held_out_atypicality, 0.0f, 2.0f))) {
+      return invalid("the out-of-distribution calibration's confidences and atypicalities are malformed (one per "
+                     "held-out sample, ascending, in [0, 1] and [0, 2])");
     }
   }
   if (static_cast<int>(bundle.classes.size()) != bundle.svm.num_classes) {
@@ -353,6 +365,9 @@ std::string EncodeBundle(const ModelBundle& bundle) {
     o->set_k(bundle.ood->k);
     o->mutable_held_out()->Add(bundle.ood->held_out.begin(), bundle.ood->held_out.end());
     o->set_threshold(bundle.ood->threshold);
+    o->mutable_held_out_confidence()->Add(bundle.ood->held_out_confidence.begin(), bundle.ood->held_out_confidence.end());
+    o->mutable_held_out_atypicality()->Add(bundle.ood->held_out_atypicality.begin(),
+                                          bundle.ood->held_out_atypicality.end());
   }
 
   // Deterministic: map fields in key order, so the same bundle always gives the same bytes.
@@ -440,7 +455,11 @@ Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source
   bundle.summary = FromProto(message.summary());
   if (message.has_ood()) {
     const auto& o = message.ood();
-    bundle.ood = OodCalibration{o.k(), {o.held_out().begin(), o.held_out().end()}, o.threshold()};
+    bundle.ood = OodCalibration{o.k(),
+                                {o.held_out().begin(), o.held_out().end()},
+                                o.threshold(),
+                                {o.held_out_confidence().begin(), o.held_out_confidence().end()},
+                                {o.held_out_atypicality().begin(), o.held_out_atypicality().end()}};
   }
   if (auto ok = ValidateBundle(bundle); !ok) {
     return MakeError(ErrorCode::kInvalidArgument, where + ": inconsistent: " + ok.error().message);

@@ -26,11 +26,34 @@ Result<std::vector<float>> FeatureVector(const PreparedCloud& prepared, std::spa
   return features;
 }
 
-double OodScore(const OodCalibration& calibration, double similarity) {
-  const auto& h = calibration.held_out;
-  if (h.empty()) return 0.0;
-  const auto above = h.end() - std::upper_bound(h.begin(), h.end(), static_cast<float>(similarity));
-  return static_cast<double>(above) / static_cast<double>(h.size());
+namespace {
+
+// The fraction of an ascending list strictly above v (0 for an empty one).
+double FractionAbove(const std::vector<float>& ascending, float v) {
+  if (ascending.empty()) return 0.0;
+  const auto above = ascending.end() - std::upper_bound(ascending.begin(), ascending.end(), v);
+  return static_cast<double>(above) / static_cast<double>(ascending.size());
+}
+
+// The fraction strictly below v.
+double FractionBelow(const std::vector<float>& ascending, float v) {
+  if (ascending.empty()) return 0.0;
+  const auto below = std::lower_bound(ascending.begin(), ascending.end(), v) - ascending.begin();
+  return static_cast<double>(below) / static_cast<double>(ascending.size());
+}
+
+}  // namespace
+
+double OodAtypicality(const OodCalibration& calibration, double similarity, double confidence) {
+  if (calibration.held_out_confidence.empty()) return 0.0;
+  return FractionAbove(calibration.held_out, static_cast<float>(similarity)) +
+         FractionAbove(calibration.held_out_confidence, static_cast<float>(confidence));
+}
+
+double OodScore(const OodCalibration& calibration, double similarity, double confidence) {
+  if (calibration.held_out_atypicality.empty()) return FractionAbove(calibration.held_out, static_cast<float>(similarity));
+  const double atypicality = OodAtypicality(calibration, similarity, confidence);
+  return FractionBelow(calibration.held_out_atypicality, static_cast<float>(atypicality));
 }
 
 Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop,
@@ -56,7 +79,8 @@ Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& clo
       PredictProbabilitiesAndSimilarity(bundle.svm, *features, bundle.ood ? bundle.ood->k : 1);
   if (!predicted) return MakeError(predicted.error().code, "svm: " + predicted.error().message);
   if (bundle.ood) {
-    out.ood_score = OodScore(*bundle.ood, predicted->similarity);
+    const auto& p = predicted->probabilities;
+    out.ood_score = OodScore(*bundle.ood, predicted->similarity, *std::max_element(p.begin(), p.end()));
     const double threshold = options.unknown_threshold > 0.0 ? options.unknown_threshold : bundle.ood->threshold;
     out.unknown = *out.ood_score > threshold;
   }

@@ -510,6 +510,7 @@ Result<TrainedSvm> TrainLinearSvmWithReport(Features features, std::span<const i
     fits.Tick();
   });
   out.model = AssembleModel(*setup, labels, spec, *t, machines, held_out);
+  out.held_out_decisions = std::move(held_out);
   if (auto ok = ValidateSvmModel(out.model); !ok) {
     return MakeError(ErrorCode::kInternal, "linear SVM: " + ok.error().message);
   }

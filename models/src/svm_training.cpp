@@ -623,9 +623,11 @@ Result<std::vector<GridPointScore>> SearchGrid(PrecomputedKernel& kernel, const 
   return grid;
 }
 
-// The final model on all samples at the chosen point, with Platt sigmoids from its held-out folds.
+// The final model on all samples at the chosen point, with Platt sigmoids from its held-out folds,
+// whose decision values (in input order) go to `held_out`.
 Result<SvmModel> FitChosen(PrecomputedKernel& kernel, const TrainingSetup& setup, Features features,
-                           const GridPointScore& chosen, const SvmTrainParams& params, ProgressCounter& fits) {
+                           const GridPointScore& chosen, const SvmTrainParams& params, ProgressCounter& fits,
+                           std::vector<double>& held_out) {
   const KernelSpec spec = Weighted(setup.base, chosen.weights, chosen.gamma_factor);
   kernel.Fill(spec, setup.distances, params.threads);
   auto decisions = HeldOutDecisions(kernel, setup.problem, chosen.c, params, fits);
@@ -639,6 +641,12 @@ Result<SvmModel> FitChosen(PrecomputedKernel& kernel, const TrainingSetup& setup
   auto model = ExtractModel(**trained, setup.problem, features, spec);
   if (!model) return std::unexpected(model.error());
   FitPairSigmoids(setup.problem, *decisions, *model);
+  const std::size_t pairs = NumPairs(setup.problem.num_classes);
+  held_out.assign(decisions->size(), 0.0);
+  for (std::size_t r = 0; r < setup.problem.order.size(); ++r) {
+    std::copy_n(decisions->begin() + static_cast<std::ptrdiff_t>(r * pairs), pairs,
+                held_out.begin() + static_cast<std::ptrdiff_t>(setup.problem.order[r] * pairs));
+  }
   return model;
 }
 
@@ -722,7 +730,8 @@ Result<TrainedSvm> TrainSvmWithReport(Features features, std::span<const int> la
   if (!grid) return std::unexpected(grid.error());
   out.report.grid = std::move(*grid);
   out.report.chosen = ChooseGridPoint(out.report.grid);
-  auto model = FitChosen(kernel, *setup, features, out.report.grid[out.report.chosen], params, fits);
+  auto model =
+      FitChosen(kernel, *setup, features, out.report.grid[out.report.chosen], params, fits, out.held_out_decisions);
   if (!model) return std::unexpected(model.error());
   out.model = std::move(*model);
   return out;

@@ -412,6 +412,84 @@ TEST_F(Classifier, TwoClassProbabilityIsThePlattSigmoid) {
   }
 }
 
+// A trainer's held-out decision values become probabilities by the same arithmetic as a query's:
+// libsvm's coupling, which it keeps private, reproduced outside it.
+TEST_F(Classifier, ProbabilitiesFromDecisionValuesAreLibsvmsOwn) {
+  for (int classes : {2, 3, 5}) {
+    DataShape shape;
+    shape.classes = classes;
+    shape.concentration = 3;  // overlapping classes, so that the coupling has work to do
+    const Dataset train = MakeData(shape, 51, 52);
+    auto model = TrainSvm(train.features, train.labels, train.groups);
+    ASSERT_TRUE(model) << model.error().message;
+    const Dataset test = MakeData(shape, 51, 53);
+    double spread = 0.0;  // how far from uniform the probabilities are, so the check means something
+    for (std::size_t s = 0; s < test.features.size(); ++s) {
+      const auto f = PredictDecisionValues(*model, test.features[s]);
+      const auto want = PredictProbabilities(*model, test.features[s]);
+      ASSERT_TRUE(f && want);
+      const auto got = ProbabilitiesFromDecisions(*model, *f);
+      ASSERT_TRUE(got) << got.error().message;
+      ASSERT_EQ(got->size(), want->size());
+      for (std::size_t c = 0; c < want->size(); ++c) {
+        EXPECT_NEAR((*got)[c], (*want)[c], 1e-12) << classes << " classes, sample " << s << ", class " << c;
+        spread = std::max(spread, std::abs((*want)[c] - 1.0 / classes));
+      }
+    }
+    EXPECT_GT(spread, 0.2) << classes << " classes";
+  }
+}
+
+// The report's held-out decision values are the ones the sigmoids were fitted on, in the
+// samples' input order (training sorts them by label), each from a model that did not see it.
+TEST_F(Classifier, HeldOutDecisionValuesAreWhatThePlattSigmoidsWereFittedOn) {
+  DataShape shape;
+  shape.classes = 3;
+  shape.concentration = 3;
+  Dataset train = MakeData(shape, 71, 72);
+  std::reverse(train.features.begin(), train.features.end());  // labels descending: sorting reorders
+  std::reverse(train.labels.begin(), train.labels.end());
+  std::reverse(train.groups.begin(), train.groups.end());
+  auto trained = TrainSvmWithReport(train.features, train.labels, train.groups);
+  ASSERT_TRUE(trained) << trained.error().message;
+  const SvmModel& model = trained->model;
+  const std::size_t n = train.features.size();
+  ASSERT_EQ(trained->held_out_decisions.size(), n * 3);
+  std::size_t pair = 0, differ = 0;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = i + 1; j < 3; ++j, ++pair) {
+      std::vector<double> f;
+      std::vector<char> positive;
+      for (std::size_t s = 0; s < n; ++s) {
+        if (train.labels[s] != i && train.labels[s] != j) continue;
+        f.push_back(trained->held_out_decisions[s * 3 + pair]);
+        positive.push_back(train.labels[s] == i ? 1 : 0);
+      }
+      const PlattSigmoid sigmoid = FitPlattSigmoid(f, positive);  // summed in another order: to rounding
+      EXPECT_NEAR(sigmoid.a, model.prob_a[pair], 1e-9);
+      EXPECT_NEAR(sigmoid.b, model.prob_b[pair], 1e-9);
+    }
+  }
+  for (std::size_t s = 0; s < n; ++s) {
+    const auto full = *PredictDecisionValues(model, train.features[s]);
+    differ += std::abs(full[0] - trained->held_out_decisions[s * 3]) > 1e-6 ? 1 : 0;
+  }
+  EXPECT_GT(differ, n / 2);  // held out, not the final model's values on its own training samples
+}
+
+TEST_F(Classifier, ProbabilitiesFromDecisionValuesCheckTheirInput) {
+  DataShape shape;
+  shape.classes = 3;
+  const Dataset train = MakeData(shape, 61, 62);
+  auto model = TrainSvm(train.features, train.labels, train.groups);
+  ASSERT_TRUE(model) << model.error().message;
+  EXPECT_EQ(ProbabilitiesFromDecisions(*model, std::vector<double>{0.5, 0.1}).error().code,
+            ErrorCode::kInvalidArgument);  // 3 pairs
+  EXPECT_EQ(ProbabilitiesFromDecisions(*model, std::vector<double>{0.5, std::nan(""), 0.1}).error().code,
+            ErrorCode::kInvalidArgument);
+  EXPECT_TRUE(ProbabilitiesFromDecisions(*model, std::vector<double>{0.5, -0.2, 0.1}));
+}
+
 bool SameModel(const SvmModel& a, const SvmModel& b) {
   return a.num_classes == b.num_classes && a.labels == b.labels &&
          a.kernel.block_sizes == b.kernel.block_sizes && a.kernel.weights == b.kernel.weights &&

@@ -225,17 +225,30 @@ TEST(Bundle, SvmCoefficientCountsAreCheckedWithoutIntOverflow) {
 
 TEST(Bundle, TheOodCalibrationRoundTripsAndAMalformedOneIsRefused) {
   ModelBundle original = SmallBundle();
-  original.ood = OodCalibration{3, {0.1f, 0.5f, 0.9f}, 0.9};
+  original.ood = OodCalibration{3, {0.1f, 0.5f, 0.9f}, 0.9, {}, {}};
   auto decoded = DecodeBundle(EncodeBundle(original));
   ASSERT_TRUE(decoded) << decoded.error().message;
   ASSERT_TRUE(decoded->ood);
   EXPECT_EQ(decoded->ood->k, 3);
   EXPECT_EQ(decoded->ood->held_out, original.ood->held_out);
   EXPECT_EQ(decoded->ood->threshold, 0.9);
+  EXPECT_TRUE(decoded->ood->held_out_confidence.empty());  // a similarity-only calibration stays one
+  EXPECT_TRUE(decoded->ood->held_out_atypicality.empty());
   EXPECT_FALSE(DecodeBundle(EncodeBundle(SmallBundle()))->ood);  // absent stays absent
-  for (const OodCalibration& bad : {OodCalibration{0, {0.1f}, 0.9}, OodCalibration{3, {}, 0.9},
-                                    OodCalibration{3, {0.5f, 0.1f}, 0.9}, OodCalibration{3, {0.1f}, 0.0},
-                                    OodCalibration{3, {0.1f}, 1.5}}) {
+  original.ood->held_out_confidence = {0.3f, 0.6f, 0.99f};
+  original.ood->held_out_atypicality = {0.0f, 0.5f, 1.5f};
+  decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->ood->held_out_confidence, original.ood->held_out_confidence);
+  EXPECT_EQ(decoded->ood->held_out_atypicality, original.ood->held_out_atypicality);
+  for (const OodCalibration& bad :
+       {OodCalibration{0, {0.1f}, 0.9, {}, {}}, OodCalibration{3, {}, 0.9, {}, {}}, OodCalibration{3, {0.5f, 0.1f}, 0.9, {}, {}},
+        OodCalibration{3, {0.1f}, 0.0, {}, {}}, OodCalibration{3, {0.1f}, 1.5, {}, {}},
+        OodCalibration{3, {0.1f, 0.2f}, 0.9, {0.5f}, {0.1f, 0.2f}},         // one confidence for two samples
+        OodCalibration{3, {0.1f, 0.2f}, 0.9, {0.5f, 0.6f}, {}},             // confidences without atypicality
+        OodCalibration{3, {0.1f, 0.2f}, 0.9, {0.6f, 0.5f}, {0.1f, 0.2f}},   // not ascending
+        OodCalibration{3, {0.1f, 0.2f}, 0.9, {0.5f, 1.5f}, {0.1f, 0.2f}},   // a probability above 1
+        OodCalibration{3, {0.1f, 0.2f}, 0.9, {0.5f, 0.6f}, {0.1f, 2.5f}}}) {  // an atypicality above 2
     ModelBundle b = SmallBundle();
     b.ood = bad;
     EXPECT_FALSE(ValidateBundle(b));

@@ -162,6 +162,42 @@ TEST(LinearSvm, TheWeightGridDiscountsANoiseBlock) {
               "one weight per block");
 }
 
+TEST(LinearSvm, ProbabilitiesFromDecisionValuesAreThePredictedOnes) {
+  DataShape shape;
+  shape.concentration = 3;
+  const HistogramSet train = MakeData(shape, 3, 4);
+  SvmTrainParams params;
+  params.c_grid = {1.0};
+  params.gamma_factor_grid = {1.0};
+  auto trained = TrainLinearSvmWithReport(train.features, train.labels, train.groups, params);
+  ASSERT_TRUE(trained) << trained.error().message;
+  const HistogramSet test = TestSet();
+  for (std::size_t s = 0; s < test.features.size(); ++s) {
+    const auto f = PredictDecisionValues(trained->model, test.features[s]);
+    const auto want = PredictProbabilities(trained->model, test.features[s]);
+    ASSERT_TRUE(f && want);
+    ASSERT_EQ(f->size(), static_cast<std::size_t>(trained->model.num_classes));
+    const auto got = ProbabilitiesFromDecisions(trained->model, *f);
+    ASSERT_TRUE(got) << got.error().message;
+    for (std::size_t c = 0; c < want->size(); ++c) EXPECT_DOUBLE_EQ((*got)[c], (*want)[c]);
+  }
+  // The held-out decision values, K per sample in input order, are what each class's sigmoid was
+  // fitted on.
+  const auto k = static_cast<std::size_t>(trained->model.num_classes);
+  ASSERT_EQ(trained->held_out_decisions.size(), train.features.size() * k);
+  for (std::size_t c = 0; c < k; ++c) {
+    std::vector<double> f;
+    std::vector<char> positive;
+    for (std::size_t s = 0; s < train.features.size(); ++s) {
+      f.push_back(trained->held_out_decisions[s * k + c]);
+      positive.push_back(train.labels[s] == static_cast<int>(c) ? 1 : 0);
+    }
+    const PlattSigmoid sigmoid = FitPlattSigmoid(f, positive);
+    EXPECT_EQ(sigmoid.a, trained->model.prob_a[c]);
+    EXPECT_EQ(sigmoid.b, trained->model.prob_b[c]);
+  }
+}
+
 TEST(LinearSvm, ModelValidationKnowsTheOneVsRestLayout) {
   const HistogramSet train = MakeData({}, 3, 4);
   auto trained = TrainLinearSvmWithReport(train.features, train.labels, train.groups);

@@ -287,11 +287,31 @@ TEST(SelectWeightsOnViewsTest, TheTrainerChoosesOneWeightVectorFromTheViews) {
 }
 
 TEST(OodTest, ScoresAreRanksAmongHeldOutSamples) {
-  const OodCalibration calibration{3, {0.1f, 0.2f, 0.3f, 0.4f}, 0.95};
-  EXPECT_EQ(OodScore(calibration, 0.5), 0.0);   // more typical than every held-out sample
-  EXPECT_EQ(OodScore(calibration, 0.25), 0.5);  // two of four are more typical
-  EXPECT_EQ(OodScore(calibration, 0.3), 0.25);  // ties count as typical as this one
-  EXPECT_EQ(OodScore(calibration, 0.0), 1.0);   // less typical than all
+  // A bundle made before the combined score: the similarity's rank, the confidence unused.
+  const OodCalibration calibration{3, {0.1f, 0.2f, 0.3f, 0.4f}, 0.95, {}, {}};
+  EXPECT_EQ(OodScore(calibration, 0.5, 0.1), 0.0);   // more typical than every held-out sample
+  EXPECT_EQ(OodScore(calibration, 0.25, 0.9), 0.5);  // two of four are more typical
+  EXPECT_EQ(OodScore(calibration, 0.3, 0.5), 0.25);  // ties count as typical as this one
+  EXPECT_EQ(OodScore(calibration, 0.0, 1.0), 1.0);   // less typical than all
+  EXPECT_EQ(OodAtypicality(calibration, 0.25, 0.5), 0.0);
+}
+
+TEST(OodTest, TheCombinedScoreRanksTheSumOfBothRanks) {
+  // Four held-out samples (similarity, confidence): (0.1, 0.9), (0.2, 0.6), (0.3, 0.7), (0.4, 0.8).
+  OodCalibration c{3, {0.1f, 0.2f, 0.3f, 0.4f}, 0.95, {0.6f, 0.7f, 0.8f, 0.9f}, {}};
+  // Their atypicalities: 3/4 + 0, 2/4 + 3/4, 1/4 + 2/4, 0 + 1/4.
+  EXPECT_DOUBLE_EQ(OodAtypicality(c, 0.1, 0.9), 0.75);
+  EXPECT_DOUBLE_EQ(OodAtypicality(c, 0.2, 0.6), 1.25);
+  EXPECT_DOUBLE_EQ(OodAtypicality(c, 0.3, 0.7), 0.75);
+  EXPECT_DOUBLE_EQ(OodAtypicality(c, 0.4, 0.8), 0.25);
+  c.held_out_atypicality = {0.25f, 0.75f, 0.75f, 1.25f};
+  EXPECT_EQ(OodScore(c, 0.5, 0.95), 0.0);  // more similar and more confident than all
+  EXPECT_EQ(OodScore(c, 0.0, 0.5), 1.0);   // less of both than all: 2 > 1.25
+  // As similar as the most similar sample but unsure (every sample more confident): 0 + 1 = 1,
+  // above three of the four. The similarity alone would have called it typical (score 0).
+  EXPECT_EQ(OodScore(c, 0.4, 0.5), 0.75);
+  EXPECT_EQ(OodScore(OodCalibration{3, c.held_out, 0.95, {}, {}}, 0.4, 0.5), 0.0);
+  EXPECT_EQ(OodScore(c, 0.3, 0.7), 0.25);  // a held-out sample's own values: ties count as typical
 }
 
 TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
@@ -319,8 +339,8 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
   options.svm.kernel.block_sizes = {4};
   Result<TrainedSvm> svm = models_detail::TrainClassifier(features, labels, groups, options, nullptr, 1);
   ASSERT_TRUE(svm) << svm.error().message;
-  Result<OodCalibration> all = models_detail::CalibrateOod(svm->model, features, groups, {}, 1);
-  Result<OodCalibration> views = models_detail::CalibrateOod(svm->model, features, groups, noisy, 1);
+  Result<OodCalibration> all = models_detail::CalibrateOod(svm->model, features, groups, {}, {}, 1);
+  Result<OodCalibration> views = models_detail::CalibrateOod(svm->model, features, groups, noisy, {}, 1);
   ASSERT_TRUE(all) << all.error().message;
   ASSERT_TRUE(views) << views.error().message;
   EXPECT_EQ(all->held_out.size(), features.size());
@@ -331,14 +351,60 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
   // Every scored value is one of the full calibration's, and what is left is the clean samples'.
   std::vector<std::uint8_t> clean(noisy.size());
   for (std::size_t i = 0; i < noisy.size(); ++i) clean[i] = noisy[i] == 0 ? 1 : 0;
-  Result<OodCalibration> complete = models_detail::CalibrateOod(svm->model, features, groups, clean, 1);
+  Result<OodCalibration> complete = models_detail::CalibrateOod(svm->model, features, groups, clean, {}, 1);
   ASSERT_TRUE(complete) << complete.error().message;
   EXPECT_EQ(rest, complete->held_out);
   EXPECT_NE(views->held_out, std::vector<float>(all->held_out.begin(), all->held_out.begin() + 54));
   const std::vector<std::uint8_t> short_mask(features.size() - 1, 1);
-  Result<OodCalibration> bad = models_detail::CalibrateOod(svm->model, features, groups, short_mask, 1);
+  Result<OodCalibration> bad = models_detail::CalibrateOod(svm->model, features, groups, short_mask, {}, 1);
   ASSERT_FALSE(bad);
   EXPECT_EQ(bad.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_TRUE(all->held_out_confidence.empty() && all->held_out_atypicality.empty());
+
+  // With the held-out decision values, every scored sample also has its held-out confidence (the
+  // top probability of its fold's model) and its atypicality among all of them.
+  ASSERT_EQ(svm->held_out_decisions.size(), features.size() * 3);  // 3 pairs, or 3 one-vs-rest machines
+  Result<OodCalibration> combined =
+      models_detail::CalibrateOod(svm->model, features, groups, noisy, svm->held_out_decisions, 1);
+  ASSERT_TRUE(combined) << combined.error().message;
+  EXPECT_EQ(combined->held_out, views->held_out);
+  std::vector<float> confidence;
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    if (noisy[i] == 0) continue;
+    const auto p = ProbabilitiesFromDecisions(
+        svm->model, std::span<const double>(svm->held_out_decisions).subspan(i * 3, 3));
+    ASSERT_TRUE(p);
+    confidence.push_back(static_cast<float>(*std::max_element(p->begin(), p->end())));
+  }
+  std::sort(confidence.begin(), confidence.end());
+  EXPECT_EQ(combined->held_out_confidence, confidence);
+  EXPECT_GT(confidence.back(), confidence.front());
+  ASSERT_EQ(combined->held_out_atypicality.size(), combined->held_out.size());
+  EXPECT_TRUE(std::is_sorted(combined->held_out_atypicality.begin(), combined->held_out_atypicality.end()));
+  // The scored samples' own scores are about uniform: the median near 0.5.
+  std::vector<double> scores;
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    if (noisy[i] == 0) continue;
+    std::vector<std::uint8_t> excluded(svm->model.support_vectors.size(), 0);
+    for (std::size_t j = 0; j < excluded.size(); ++j) {
+      for (std::size_t o = 0; o < features.size(); ++o) {
+        if (groups[o] == groups[i] && features[o] == svm->model.support_vectors[j]) excluded[j] = 1;
+      }
+    }
+    const Result<double> similarity = SupportSimilarity(svm->model, features[i], 3, excluded);
+    ASSERT_TRUE(similarity);
+    const auto p = ProbabilitiesFromDecisions(
+        svm->model, std::span<const double>(svm->held_out_decisions).subspan(i * 3, 3));
+    scores.push_back(OodScore(*combined, *similarity, *std::max_element(p->begin(), p->end())));
+  }
+  std::sort(scores.begin(), scores.end());
+  EXPECT_NEAR(scores[scores.size() / 2], 0.5, 0.1);
+  EXPECT_LT(scores.front(), 0.1);
+  EXPECT_GT(scores.back(), 0.9);
+  Result<OodCalibration> ragged = models_detail::CalibrateOod(
+      svm->model, features, groups, noisy, std::span<const double>(svm->held_out_decisions).first(10), 1);
+  ASSERT_FALSE(ragged);
+  EXPECT_EQ(ragged.error().code, ErrorCode::kInvalidArgument);
 }
 
 TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
@@ -383,6 +449,25 @@ TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
     ASSERT_FALSE(refused);
     EXPECT_EQ(refused.error().code, ErrorCode::kInvalidArgument);
   }
+  // The calibration ranks by similarity and confidence together; one made before ranked by
+  // similarity alone, and still does.
+  EXPECT_EQ(bundle->ood->held_out_confidence.size(), bundle->ood->held_out.size());
+  EXPECT_EQ(bundle->ood->held_out_atypicality.size(), bundle->ood->held_out.size());
+  ModelBundle similarity_only = *bundle;
+  similarity_only.ood->held_out_confidence.clear();
+  similarity_only.ood->held_out_atypicality.clear();
+  Result<Classification> ranked = ClassifyCloud(similarity_only, *cloud);
+  ASSERT_TRUE(ranked);
+  const std::vector<float>& h = bundle->ood->held_out;
+  Result<double> similarity = SupportSimilarity(bundle->svm, *FeatureVector(*PrepareCloud(*cloud, bundle->descriptors,
+                                                                                          bundle->pipeline),
+                                                                             bundle->descriptors, nullptr,
+                                                                             bundle->pipeline),
+                                                bundle->ood->k);
+  ASSERT_TRUE(similarity);
+  EXPECT_DOUBLE_EQ(*ranked->ood_score,
+                   static_cast<double>(h.end() - std::upper_bound(h.begin(), h.end(), static_cast<float>(*similarity))) /
+                       static_cast<double>(h.size()));
   // A bundle without calibration (made before) gives no score and never `unknown`.
   ModelBundle old = *bundle;
   old.ood.reset();

@@ -145,6 +145,14 @@ Result<int> PredictLabel(const SvmModel& model, std::span<const float> features)
 Result<std::vector<double>> PredictDecisionValues(const SvmModel& model,
                                                   std::span<const float> features);
 
+// The K class probabilities (indexed by class label) that the model's Platt sigmoids give for
+// decision values laid out as PredictDecisionValues returns them: for a one-vs-one model libsvm
+// 3.24's pairwise coupling, for a one-vs-rest one the normalised per-class sigmoids, so that
+// PredictProbabilities(x) equals this of PredictDecisionValues(x) to rounding. For trainers, which
+// hold decision values of samples held out of a cross-validation fold. kInvalidArgument on a
+// wrong count or a value that is not finite.
+Result<std::vector<double>> ProbabilitiesFromDecisions(const SvmModel& model, std::span<const double> decisions);
+
 // How much a query resembles what the model was trained on: the mean of its k largest kernel
 // values K(x, sv) over the support vectors (the training samples the model keeps). K(x, x) = 1,
 // so it is 1 for a query equal to k of them and falls towards 0 far from all of them; the

@@ -42,11 +42,17 @@ struct TrainingSummary {
 
 // What "typical" means for the model (issue 13): SupportSimilarity of held-out training samples
 // (each against the support vectors of other objects), so that a query's similarity can be
-// ranked against theirs (OodScore, gsh/classify.h).
+// ranked against theirs (OodScore, gsh/classify.h). Bundles made since the combined score also
+// hold the same samples' confidence (the top class probability of the cross-validation fold model
+// that held the sample's object out) and their atypicality (OodAtypicality: the fraction of
+// samples more similar plus the fraction more confident), so that a query is ranked by both;
+// older bundles have neither and rank by similarity alone.
 struct OodCalibration {
   int k = 3;                             // SupportSimilarity's k
   std::vector<float> held_out;           // the samples' similarities, ascending
   double threshold = 0.95;               // OOD score above which an answer is `unknown`
+  std::vector<float> held_out_confidence;   // ascending, as many as held_out; or empty
+  std::vector<float> held_out_atypicality;  // ascending, as many as held_out; or empty
 };
 
 struct ModelBundle {

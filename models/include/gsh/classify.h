@@ -27,10 +27,18 @@ struct ClassifyOptions {
   double unknown_threshold = 0.0;
 };
 
-// The fraction of the calibration's held-out training samples that resemble the training set
-// more than a query of this similarity does: about uniform in [0, 1] for objects like the
-// training ones (so a threshold t flags about 1 - t of them), near 1 for objects unlike all.
-double OodScore(const OodCalibration& calibration, double similarity);
+// How atypical a query of this similarity (SupportSimilarity) and confidence (top class
+// probability) is among the calibration's held-out training samples: the fraction of them more
+// similar to the training set plus the fraction more confident, in [0, 2]. Needs a calibration
+// with confidences (0 without).
+double OodAtypicality(const OodCalibration& calibration, double similarity, double confidence);
+
+// The fraction of the calibration's held-out training samples more typical than the query: about
+// uniform in [0, 1] for objects like the training ones (so a threshold t flags about 1 - t of
+// them), near 1 for objects unlike all. With confidences in the calibration, "more typical" is a
+// lower OodAtypicality, so that an object far from the training set or between its classes
+// scores high; without (bundles made before), a higher similarity, and the confidence is unused.
+double OodScore(const OodCalibration& calibration, double similarity, double confidence);
 
 // The feature vector a bundle's SVM takes: each kind's DescribePrepared values, concatenated in
 // order. Errors are prefixed with the kind's name. When `diagnostics` is given, each kind's stages

@@ -109,6 +109,11 @@ std::size_t ChooseGridPoint(std::span<const GridPointScore> grid);
 struct TrainedSvm {
   SvmModel model;
   SvmTrainingReport report;
+  // Every training sample's decision values at the chosen grid point from the model of the
+  // cross-validation fold that held its object out (laid out as PredictDecisionValues returns
+  // them: K(K-1)/2 or K per sample, samples in input order): what the Platt sigmoids are fitted on,
+  // and, through ProbabilitiesFromDecisions, each sample's held-out class probabilities.
+  std::vector<double> held_out_decisions;
 };
 
 // Grid search by grouped cross-validation, then Platt fits on the chosen point's held-out
