@@ -28,6 +28,7 @@ if (( ${#CLASSES[@]} < 6 )); then
 fi
 printf '| trained on | held-out classes | known views flagged | unknown views flagged | ROC area | known accuracy |\n|---|---|---|---|---|---|\n'
 totals=(0 0 0 0)
+aucs=()
 for half in $HALVES; do
   case $half in even) parity=0 ;; odd) parity=1 ;; *) echo "ood_experiment: HALVES: even or odd, not $half" >&2; exit 2 ;; esac
   for ((g = 0; g + 2 < ${#CLASSES[@]}; g += 3)); do
@@ -56,6 +57,7 @@ for half in $HALVES; do
     known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
     unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')
     auc=$(grep '^ood .*ROC area' "$dir/eval.log" | awk '{print $NF}')
+    aucs+=("$auc")
     accuracy=$(awk '/^accuracy/ {print $2}' "$dir/eval.log")
     printf '| %s | %s | %s | %s | %s | %s |\n' "$half" "$(IFS=,; echo "${held[*]}")" "$known" "$unknown" "$auc" "$accuracy"
     # "72/696 (0.103)": flagged and total
@@ -65,5 +67,6 @@ for half in $HALVES; do
   done
 done
 fraction() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%d/%d (%.3f)", a, b, (b > 0 ? a / b : 0) }'; }
-printf '| all | | %s | %s | | |\n' "$(fraction "${totals[0]}" "${totals[1]}")" "$(fraction "${totals[2]}" "${totals[3]}")"
+mean_auc=$(printf '%s\n' "${aucs[@]}" | awk '{ s += $1; n++ } END { if (n > 0) printf "mean %.3f", s / n }')
+printf '| all | | %s | %s | %s | |\n' "$(fraction "${totals[0]}" "${totals[1]}")" "$(fraction "${totals[2]}" "${totals[3]}")" "$mean_auc"
 echo "logs and models: $OUT" >&2
