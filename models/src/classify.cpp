@@ -80,7 +80,12 @@ Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& clo
   if (!predicted) return MakeError(predicted.error().code, "svm: " + predicted.error().message);
   if (bundle.ood) {
     const auto& p = predicted->probabilities;
-    out.ood_score = OodScore(*bundle.ood, predicted->similarity, *std::max_element(p.begin(), p.end()));
+    const double confidence = *std::max_element(p.begin(), p.end());
+    out.ood_score = OodScore(*bundle.ood, predicted->similarity, confidence);
+    out.ood_similarity_rank = FractionAbove(bundle.ood->held_out, static_cast<float>(predicted->similarity));
+    if (!bundle.ood->held_out_confidence.empty()) {
+      out.ood_confidence_rank = FractionAbove(bundle.ood->held_out_confidence, static_cast<float>(confidence));
+    }
     const double threshold = options.unknown_threshold > 0.0 ? options.unknown_threshold : bundle.ood->threshold;
     out.unknown = *out.ood_score > threshold;
   }

@@ -530,62 +530,6 @@ Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<flo
   return grid[best];
 }
 
-Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
-                                    std::span<const int> groups, std::span<const std::uint8_t> scored,
-                                    std::span<const double> held_out_decisions, int threads,
-                                    const ProgressFn& progress) {
-  if (!scored.empty() && scored.size() != features.size()) {
-    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: one scored flag per sample expected");
-  }
-  const std::size_t per_sample = features.empty() ? 0 : held_out_decisions.size() / features.size();
-  if (!held_out_decisions.empty() && (per_sample == 0 || per_sample * features.size() != held_out_decisions.size())) {
-    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: the held-out decision values are not a whole "
-                                                  "number per sample");
-  }
-  const auto bytes = [](const std::vector<float>& v) {
-    return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
-  };
-  std::unordered_map<std::string, int> group_of;
-  for (std::size_t i = 0; i < features.size(); ++i) group_of.emplace(bytes(features[i]), groups[i]);
-  std::vector<int> sv_group(svm.support_vectors.size(), -1);
-  for (std::size_t j = 0; j < sv_group.size(); ++j) {
-    if (auto it = group_of.find(bytes(svm.support_vectors[j])); it != group_of.end()) sv_group[j] = it->second;
-  }
-  OodCalibration calibration;
-  constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
-  std::vector<float> similarity(features.size(), kNan);
-  std::vector<float> confidence(features.size(), held_out_decisions.empty() ? 0.0f : kNan);
-  const ProgressFn samples = [&](const TrainingProgress& p) {
-    if (progress) progress({p.step, p.done, p.total, "samples"});
-  };
-  ParallelFor(features.size(), threads, "calibration", samples, [&](std::size_t i) {
-    if (!scored.empty() && scored[i] == 0) return;
-    std::vector<std::uint8_t> excluded(sv_group.size());
-    for (std::size_t j = 0; j < sv_group.size(); ++j) excluded[j] = sv_group[j] == groups[i] ? 1 : 0;
-    Result<double> s = SupportSimilarity(svm, features[i], calibration.k, excluded);
-    if (s) similarity[i] = static_cast<float>(*s);
-    if (held_out_decisions.empty()) return;
-    Result<std::vector<double>> p = ProbabilitiesFromDecisions(svm, held_out_decisions.subspan(i * per_sample, per_sample));
-    if (p) confidence[i] = static_cast<float>(*std::max_element(p->begin(), p->end()));
-  });
-  std::vector<std::pair<float, float>> kept;  // (similarity, confidence) of every sample scored
-  for (std::size_t i = 0; i < features.size(); ++i) {
-    if (std::isfinite(similarity[i]) && std::isfinite(confidence[i])) kept.emplace_back(similarity[i], confidence[i]);
-  }
-  if (kept.empty()) return MakeError(ErrorCode::kFailedPrecondition, "OOD calibration: no held-out similarity");
-  for (const auto& [s, c] : kept) calibration.held_out.push_back(s);
-  std::sort(calibration.held_out.begin(), calibration.held_out.end());
-  if (held_out_decisions.empty()) return calibration;
-  for (const auto& [s, c] : kept) calibration.held_out_confidence.push_back(c);
-  std::sort(calibration.held_out_confidence.begin(), calibration.held_out_confidence.end());
-  // Each sample ranked among all of them by the same function as a query, so that a query like
-  // them scores about uniformly.
-  for (const auto& [s, c] : kept) {
-    calibration.held_out_atypicality.push_back(static_cast<float>(OodAtypicality(calibration, s, c)));
-  }
-  std::sort(calibration.held_out_atypicality.begin(), calibration.held_out_atypicality.end());
-  return calibration;
-}
 
 }  // namespace models_detail
 
@@ -992,7 +936,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   // a query is ranked among samples like it.
   const std::span<const std::uint8_t> scored = CalibrationSamples(samples);
   Result<OodCalibration> ood =
-      models_detail::CalibrateOod(svm->model, samples.features, samples.groups, scored, svm->held_out_decisions,
+      CalibrateOod(svm->model, samples.features, samples.groups, scored, svm->held_out_decisions,
                                   threads, progress);
   if (!ood) return std::unexpected(ood.error());
   ood->threshold = options.unknown_threshold;
@@ -1003,6 +947,63 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   AddNotes(options, items, wants_views, complete_points, samples, svm->report.grid[svm->report.chosen], bundle);
   if (Status s = ValidateBundle(bundle); !s) return std::unexpected(s.error());
   return bundle;
+}
+
+Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
+                                    std::span<const int> groups, std::span<const std::uint8_t> scored,
+                                    std::span<const double> held_out_decisions, int threads,
+                                    const ProgressFn& progress) {
+  if (!scored.empty() && scored.size() != features.size()) {
+    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: one scored flag per sample expected");
+  }
+  const std::size_t per_sample = features.empty() ? 0 : held_out_decisions.size() / features.size();
+  if (!held_out_decisions.empty() && (per_sample == 0 || per_sample * features.size() != held_out_decisions.size())) {
+    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: the held-out decision values are not a whole "
+                                                  "number per sample");
+  }
+  const auto bytes = [](const std::vector<float>& v) {
+    return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+  };
+  std::unordered_map<std::string, int> group_of;
+  for (std::size_t i = 0; i < features.size(); ++i) group_of.emplace(bytes(features[i]), groups[i]);
+  std::vector<int> sv_group(svm.support_vectors.size(), -1);
+  for (std::size_t j = 0; j < sv_group.size(); ++j) {
+    if (auto it = group_of.find(bytes(svm.support_vectors[j])); it != group_of.end()) sv_group[j] = it->second;
+  }
+  OodCalibration calibration;
+  constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<float> similarity(features.size(), kNan);
+  std::vector<float> confidence(features.size(), held_out_decisions.empty() ? 0.0f : kNan);
+  const ProgressFn samples = [&](const TrainingProgress& p) {
+    if (progress) progress({p.step, p.done, p.total, "samples"});
+  };
+  ParallelFor(features.size(), threads, "calibration", samples, [&](std::size_t i) {
+    if (!scored.empty() && scored[i] == 0) return;
+    std::vector<std::uint8_t> excluded(sv_group.size());
+    for (std::size_t j = 0; j < sv_group.size(); ++j) excluded[j] = sv_group[j] == groups[i] ? 1 : 0;
+    Result<double> s = SupportSimilarity(svm, features[i], calibration.k, excluded);
+    if (s) similarity[i] = static_cast<float>(*s);
+    if (held_out_decisions.empty()) return;
+    Result<std::vector<double>> p = ProbabilitiesFromDecisions(svm, held_out_decisions.subspan(i * per_sample, per_sample));
+    if (p) confidence[i] = static_cast<float>(*std::max_element(p->begin(), p->end()));
+  });
+  std::vector<std::pair<float, float>> kept;  // (similarity, confidence) of every sample scored
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    if (std::isfinite(similarity[i]) && std::isfinite(confidence[i])) kept.emplace_back(similarity[i], confidence[i]);
+  }
+  if (kept.empty()) return MakeError(ErrorCode::kFailedPrecondition, "OOD calibration: no held-out similarity");
+  for (const auto& [s, c] : kept) calibration.held_out.push_back(s);
+  std::sort(calibration.held_out.begin(), calibration.held_out.end());
+  if (held_out_decisions.empty()) return calibration;
+  for (const auto& [s, c] : kept) calibration.held_out_confidence.push_back(c);
+  std::sort(calibration.held_out_confidence.begin(), calibration.held_out_confidence.end());
+  // Each sample ranked among all of them by the same function as a query, so that a query like
+  // them scores about uniformly.
+  for (const auto& [s, c] : kept) {
+    calibration.held_out_atypicality.push_back(static_cast<float>(OodAtypicality(calibration, s, c)));
+  }
+  std::sort(calibration.held_out_atypicality.begin(), calibration.held_out_atypicality.end());
+  return calibration;
 }
 
 }  // namespace gsh

@@ -79,17 +79,6 @@ Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<flo
                                                  std::span<const int> view_labels, std::span<const int> view_groups,
                                                  const TrainOptions& options, const Codebook* codebook, int threads);
 
-// The OOD calibration of a trained SVM: the SupportSimilarity of the training samples flagged in
-// `scored` (empty: all of them) against the support vectors of other objects (a support vector
-// is matched to its sample by value, among all `features`), so the scores are those of objects
-// the model has not seen, as a query's will be. With `held_out_decisions` (TrainedSvm's; empty:
-// similarity alone) also each sample's confidence, the top class probability those held-out
-// decision values give, and each sample's OodAtypicality among them all.
-Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
-                                    std::span<const int> groups, std::span<const std::uint8_t> scored,
-                                    std::span<const double> held_out_decisions, int threads,
-                                    const ProgressFn& progress = {});
-
 // Whether an object's sample `slot` is a partial view (rendered, or a point file used as it is
 // that was not taken for a whole object): what a depth camera sends the server.
 bool SlotIsView(const DatasetItem& item, const TrainOptions& options, std::size_t slot);

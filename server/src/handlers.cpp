@@ -104,6 +104,8 @@ Status RunClassify(const ModelBundle& bundle, const ClassifyJob& job, const Stop
   Result<Classification> c = ClassifyCloud(bundle, job.cloud, stop, {.unknown_threshold = job.unknown_threshold});
   if (!c) return std::unexpected(c.error());
   if (c->ood_score) out->set_ood_score(*c->ood_score);
+  if (c->ood_similarity_rank) out->set_ood_similarity_rank(*c->ood_similarity_rank);
+  if (c->ood_confidence_rank) out->set_ood_confidence_rank(*c->ood_confidence_rank);
   out->set_unknown(c->unknown);
   const std::size_t k = std::min(static_cast<std::size_t>(job.top_k), c->ranking.size());
   for (std::size_t i = 0; i < k; ++i) {

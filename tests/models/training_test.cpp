@@ -339,8 +339,8 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
   options.svm.kernel.block_sizes = {4};
   Result<TrainedSvm> svm = models_detail::TrainClassifier(features, labels, groups, options, nullptr, 1);
   ASSERT_TRUE(svm) << svm.error().message;
-  Result<OodCalibration> all = models_detail::CalibrateOod(svm->model, features, groups, {}, {}, 1);
-  Result<OodCalibration> views = models_detail::CalibrateOod(svm->model, features, groups, noisy, {}, 1);
+  Result<OodCalibration> all = CalibrateOod(svm->model, features, groups, {}, {}, 1);
+  Result<OodCalibration> views = CalibrateOod(svm->model, features, groups, noisy, {}, 1);
   ASSERT_TRUE(all) << all.error().message;
   ASSERT_TRUE(views) << views.error().message;
   EXPECT_EQ(all->held_out.size(), features.size());
@@ -351,12 +351,12 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
   // Every scored value is one of the full calibration's, and what is left is the clean samples'.
   std::vector<std::uint8_t> clean(noisy.size());
   for (std::size_t i = 0; i < noisy.size(); ++i) clean[i] = noisy[i] == 0 ? 1 : 0;
-  Result<OodCalibration> complete = models_detail::CalibrateOod(svm->model, features, groups, clean, {}, 1);
+  Result<OodCalibration> complete = CalibrateOod(svm->model, features, groups, clean, {}, 1);
   ASSERT_TRUE(complete) << complete.error().message;
   EXPECT_EQ(rest, complete->held_out);
   EXPECT_NE(views->held_out, std::vector<float>(all->held_out.begin(), all->held_out.begin() + 54));
   const std::vector<std::uint8_t> short_mask(features.size() - 1, 1);
-  Result<OodCalibration> bad = models_detail::CalibrateOod(svm->model, features, groups, short_mask, {}, 1);
+  Result<OodCalibration> bad = CalibrateOod(svm->model, features, groups, short_mask, {}, 1);
   ASSERT_FALSE(bad);
   EXPECT_EQ(bad.error().code, ErrorCode::kInvalidArgument);
   EXPECT_TRUE(all->held_out_confidence.empty() && all->held_out_atypicality.empty());
@@ -365,7 +365,7 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
   // top probability of its fold's model) and its atypicality among all of them.
   ASSERT_EQ(svm->held_out_decisions.size(), features.size() * 3);  // 3 pairs, or 3 one-vs-rest machines
   Result<OodCalibration> combined =
-      models_detail::CalibrateOod(svm->model, features, groups, noisy, svm->held_out_decisions, 1);
+      CalibrateOod(svm->model, features, groups, noisy, svm->held_out_decisions, 1);
   ASSERT_TRUE(combined) << combined.error().message;
   EXPECT_EQ(combined->held_out, views->held_out);
   std::vector<float> confidence;
@@ -401,7 +401,7 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
   EXPECT_NEAR(scores[scores.size() / 2], 0.5, 0.1);
   EXPECT_LT(scores.front(), 0.1);
   EXPECT_GT(scores.back(), 0.9);
-  Result<OodCalibration> ragged = models_detail::CalibrateOod(
+  Result<OodCalibration> ragged = CalibrateOod(
       svm->model, features, groups, noisy, std::span<const double>(svm->held_out_decisions).first(10), 1);
   ASSERT_FALSE(ragged);
   EXPECT_EQ(ragged.error().code, ErrorCode::kInvalidArgument);
@@ -439,6 +439,14 @@ TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
       ASSERT_TRUE(lenient);
       EXPECT_FALSE(lenient->unknown);
       EXPECT_EQ(result->unknown, *result->ood_score > 0.95);
+      // The two ranks the score is made of: the score ranks their sum among the held-out samples'.
+      ASSERT_TRUE(result->ood_similarity_rank && result->ood_confidence_rank);
+      const std::vector<float>& atypicality = bundle->ood->held_out_atypicality;
+      const auto sum = static_cast<float>(*result->ood_similarity_rank + *result->ood_confidence_rank);
+      EXPECT_DOUBLE_EQ(*result->ood_score,
+                       static_cast<double>(std::lower_bound(atypicality.begin(), atypicality.end(), sum) -
+                                           atypicality.begin()) /
+                           static_cast<double>(atypicality.size()));
     }
   }
   EXPECT_GT(unknown, known + 0.2) << "mean OOD score of spheres " << unknown << ", of boxes and cylinders " << known;
@@ -465,6 +473,8 @@ TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
                                                                              bundle->pipeline),
                                                 bundle->ood->k);
   ASSERT_TRUE(similarity);
+  EXPECT_EQ(ranked->ood_similarity_rank, ranked->ood_score);
+  EXPECT_FALSE(ranked->ood_confidence_rank);
   EXPECT_DOUBLE_EQ(*ranked->ood_score,
                    static_cast<double>(h.end() - std::upper_bound(h.begin(), h.end(), static_cast<float>(*similarity))) /
                        static_cast<double>(h.size()));
@@ -474,6 +484,7 @@ TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
   Result<Classification> plain = ClassifyCloud(old, *cloud);
   ASSERT_TRUE(plain);
   EXPECT_FALSE(plain->ood_score);
+  EXPECT_FALSE(plain->ood_similarity_rank || plain->ood_confidence_rank);
   EXPECT_FALSE(plain->unknown);
 }
 

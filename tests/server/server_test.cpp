@@ -74,6 +74,12 @@ TEST_F(ServerTest, ClassifyReturnsEveryClassBestFirstWithScoresSummingToOne) {
   EXPECT_GE(response.ood_score(), 0.0);
   EXPECT_LE(response.ood_score(), 1.0);
   EXPECT_EQ(response.unknown(), response.ood_score() > 0.95);
+  ASSERT_TRUE(response.has_ood_similarity_rank());
+  EXPECT_GE(response.ood_similarity_rank(), 0.0);
+  EXPECT_LE(response.ood_similarity_rank(), 1.0);
+  ASSERT_TRUE(response.has_ood_confidence_rank());  // its calibration holds confidences
+  EXPECT_GE(response.ood_confidence_rank(), 0.0);
+  EXPECT_LE(response.ood_confidence_rank(), 1.0);
   const v1::Diagnostics& d = response.diagnostics();
   EXPECT_EQ(d.points_received(), 320u);
   EXPECT_EQ(d.points_used(), 300u);

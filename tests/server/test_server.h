@@ -21,6 +21,7 @@
 
 #include "gsh/bundle.h"
 #include "gsh/svm_training.h"
+#include "gsh/training.h"
 #include "gsh/rpc.h"
 #include "gsh/server/grpc_handoff.h"
 #include "gsh/server/server.h"
@@ -75,18 +76,14 @@ inline ModelBundle MakeTestBundle(std::vector<DescriptorKind> descriptors, std::
   params.folds = 3;
   params.c_grid = {1.0, 10.0};
   params.gamma_factor_grid = {1.0};
-  auto svm = TrainSvm(features, labels, groups, params);
+  auto svm = TrainSvmWithReport(features, labels, groups, params);
   EXPECT_TRUE(svm) << svm.error().message;
-  b.svm = *svm;
-  // The OOD calibration as the trainer makes it: each sample against the other samples' support vectors.
-  OodCalibration ood;
-  for (const std::vector<float>& f : features) {
-    std::vector<std::uint8_t> excluded;
-    for (const auto& sv : b.svm.support_vectors) excluded.push_back(sv == f ? 1 : 0);
-    ood.held_out.push_back(static_cast<float>(SupportSimilarity(b.svm, f, ood.k, excluded).value()));
-  }
-  std::sort(ood.held_out.begin(), ood.held_out.end());
-  b.ood = std::move(ood);
+  b.svm = svm->model;
+  // The trainer's OOD calibration: each sample against the other objects' support vectors, with
+  // its held-out confidence.
+  auto ood = CalibrateOod(b.svm, features, groups, {}, svm->held_out_decisions, 1);
+  EXPECT_TRUE(ood) << ood.error().message;
+  b.ood = *ood;
   b.classes = {"sphere", "box", "cylinder"};
   b.summary.command_line = "test_server.h MakeTestBundle()";
   b.summary.created_utc = "2024-01-01T00:00:00Z";

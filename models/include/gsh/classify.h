@@ -19,6 +19,11 @@ struct Classification {
   // Out-of-distribution score in [0, 1] (OodScore); absent for a bundle without calibration.
   std::optional<double> ood_score;
   bool unknown = false;               // ood_score above the threshold: of no class the model knows
+  // What ood_score ranks (OodAtypicality): the fraction of the calibration's held-out samples
+  // more similar to the training set than the cloud, and the fraction more confident of their
+  // class. Absent with ood_score; the confidence's also for a calibration without confidences.
+  std::optional<double> ood_similarity_rank;
+  std::optional<double> ood_confidence_rank;
   PipelineDiagnostics diagnostics;    // every descriptor's stages, then "svm"
 };
 

@@ -160,6 +160,17 @@ Result<ShardReport> ExtractShard(const Dataset& dataset, const TrainOptions& opt
                                  ShardStage stop = ShardStage::kDescriptors, const ProgressFn& progress = {},
                                  CacheStats* cache_stats = nullptr);
 
+// The OOD calibration of a trained SVM: the SupportSimilarity of the training samples flagged in
+// `scored` (empty: all of them) against the support vectors of other objects (a support vector
+// is matched to its sample by value, among all `features`), so the scores are those of objects
+// the model has not seen, as a query's will be. With `held_out_decisions` (TrainedSvm's; empty:
+// similarity alone) also each sample's confidence, the top class probability those held-out
+// decision values give, and each sample's OodAtypicality among them all.
+Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::vector<float>> features,
+                                    std::span<const int> groups, std::span<const std::uint8_t> scored,
+                                    std::span<const double> held_out_decisions, int threads,
+                                    const ProgressFn& progress = {});
+
 // Trains on dataset.train. A sample whose pipeline fails (a degenerate view, an unreadable file)
 // is skipped and counted in summary.notes["skipped_samples"]; the run fails only on bad options,
 // no usable sample, or when the codebook or the SVM cannot be trained (e.g. a class left with
