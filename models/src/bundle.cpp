@@ -327,7 +327,8 @@ Status ValidateBundle(const ModelBundle& bundle) {
     const bool combined = !o.held_out_confidence.empty() || !o.held_out_atypicality.empty();
     if (combined && (o.held_out_confidence.size() != o.held_out.size() ||
                      o.held_out_atypicality.size() != o.held_out.size() ||
-                     !ascending_in(o.held_out_confidence, 0.0f, 1.0f) || !ascending_in(o.held_out_atypicality, 0.0f, 2.0f))) {
+                     !ascending_in(o.held_out_confidence, 0.0f, 1.0f) ||
+                     !ascending_in(o.held_out_atypicality, 0.0f, 2.0f))) {
       return invalid("the out-of-distribution calibration's confidences and atypicalities are malformed (one per "
                      "held-out sample, ascending, in [0, 1] and [0, 2])");
     }

@@ -51,7 +51,9 @@ double OodAtypicality(const OodCalibration& calibration, double similarity, doub
 }
 
 double OodScore(const OodCalibration& calibration, double similarity, double confidence) {
-  if (calibration.held_out_atypicality.empty()) return FractionAbove(calibration.held_out, static_cast<float>(similarity));
+  if (calibration.held_out_atypicality.empty()) {
+    return FractionAbove(calibration.held_out, static_cast<float>(similarity));
+  }
   const double atypicality = OodAtypicality(calibration, similarity, confidence);
   return FractionBelow(calibration.held_out_atypicality, static_cast<float>(atypicality));
 }

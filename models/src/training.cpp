@@ -530,7 +530,6 @@ Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<flo
   return grid[best];
 }
 
-
 }  // namespace models_detail
 
 namespace {
@@ -936,8 +935,7 @@ Result<ModelBundle> TrainModel(const Dataset& dataset, const TrainOptions& optio
   // a query is ranked among samples like it.
   const std::span<const std::uint8_t> scored = CalibrationSamples(samples);
   Result<OodCalibration> ood =
-      CalibrateOod(svm->model, samples.features, samples.groups, scored, svm->held_out_decisions,
-                                  threads, progress);
+      CalibrateOod(svm->model, samples.features, samples.groups, scored, svm->held_out_decisions, threads, progress);
   if (!ood) return std::unexpected(ood.error());
   ood->threshold = options.unknown_threshold;
   bundle.ood = std::move(*ood);
@@ -953,13 +951,13 @@ Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::ve
                                     std::span<const int> groups, std::span<const std::uint8_t> scored,
                                     std::span<const double> held_out_decisions, int threads,
                                     const ProgressFn& progress) {
-  if (!scored.empty() && scored.size() != features.size()) {
-    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: one scored flag per sample expected");
+  if (groups.size() != features.size() || (!scored.empty() && scored.size() != features.size())) {
+    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: one group id and scored flag per sample expected");
   }
   const std::size_t per_sample = features.empty() ? 0 : held_out_decisions.size() / features.size();
   if (!held_out_decisions.empty() && (per_sample == 0 || per_sample * features.size() != held_out_decisions.size())) {
-    return MakeError(ErrorCode::kInvalidArgument, "OOD calibration: the held-out decision values are not a whole "
-                                                  "number per sample");
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "OOD calibration: the held-out decision values are not a whole number per sample");
   }
   const auto bytes = [](const std::vector<float>& v) {
     return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
@@ -984,7 +982,8 @@ Result<OodCalibration> CalibrateOod(const SvmModel& svm, std::span<const std::ve
     Result<double> s = SupportSimilarity(svm, features[i], calibration.k, excluded);
     if (s) similarity[i] = static_cast<float>(*s);
     if (held_out_decisions.empty()) return;
-    Result<std::vector<double>> p = ProbabilitiesFromDecisions(svm, held_out_decisions.subspan(i * per_sample, per_sample));
+    const Result<std::vector<double>> p =
+        ProbabilitiesFromDecisions(svm, held_out_decisions.subspan(i * per_sample, per_sample));
     if (p) confidence[i] = static_cast<float>(*std::max_element(p->begin(), p->end()));
   });
   std::vector<std::pair<float, float>> kept;  // (similarity, confidence) of every sample scored

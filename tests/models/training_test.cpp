@@ -405,6 +405,10 @@ TEST(OodTest, TheCalibrationScoresTheFlaggedSamplesAgainstEveryOtherObject) {
       svm->model, features, groups, noisy, std::span<const double>(svm->held_out_decisions).first(10), 1);
   ASSERT_FALSE(ragged);
   EXPECT_EQ(ragged.error().code, ErrorCode::kInvalidArgument);
+  const std::vector<int> short_groups(groups.begin(), groups.end() - 1);
+  Result<OodCalibration> ungrouped = CalibrateOod(svm->model, features, short_groups, {}, {}, 1);
+  ASSERT_FALSE(ungrouped);
+  EXPECT_EQ(ungrouped.error().code, ErrorCode::kInvalidArgument);
 }
 
 TEST(OodTest, ObjectsOfAnUntrainedClassScoreHighAndUnknownFollowsTheThreshold) {
