@@ -456,8 +456,8 @@ std::vector<double> OneVsRestProbabilities(const SvmModel& model, std::span<cons
 
 // One-vs-one class probabilities, in `labels` order, as libsvm 3.24's svm_predict_probability
 // forms them from the pairwise decision values: each pair's Platt probability r_ij, clamped to
-// [1e-7, 1 - 1e-7], then (for more than two classes) coupled by Wu, Lin & Weng (2004)'s second method, the fixed-point
-// iteration on min_p p^T Q p (Q_tt = sum_{j != t} r_jt^2, Q_tj = -r_jt r_tj) subject to
+// [1e-7, 1 - 1e-7], then (for more than two classes) coupled by Wu, Lin & Weng (2004)'s second
+// method, the fixed-point iteration on min_p p^T Q p (Q_tt = sum_{j != t} r_jt^2, Q_tj = -r_jt r_tj) subject to
 // sum p = 1, stopped when every (Qp)_t is within 0.005 / K of p^T Q p, at most max(100, K) sweeps.
 // libsvm keeps both steps private, and a trainer needs them for held-out decision values.
 std::vector<double> OneVsOneProbabilities(const SvmModel& model, std::span<const double> f) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <numeric>
+#include <optional>
 #include <string>
 
 namespace gsh {
@@ -42,20 +43,37 @@ double FractionBelow(const std::vector<float>& ascending, float v) {
   return static_cast<double>(below) / static_cast<double>(ascending.size());
 }
 
+// The two ranks of a query among the calibration's held-out samples (OodAtypicality's terms);
+// the confidence's only for a calibration that holds confidences.
+struct OodRanks {
+  double similarity = 0.0;
+  std::optional<double> confidence;
+};
+
+OodRanks RanksOf(const OodCalibration& calibration, double similarity, double confidence) {
+  OodRanks ranks{FractionAbove(calibration.held_out, static_cast<float>(similarity)), std::nullopt};
+  if (!calibration.held_out_confidence.empty()) {
+    ranks.confidence = FractionAbove(calibration.held_out_confidence, static_cast<float>(confidence));
+  }
+  return ranks;
+}
+
+// The score from the ranks: the fraction of held-out samples less atypical, or, for a
+// calibration made before the confidences, the similarity's rank.
+double ScoreOf(const OodCalibration& calibration, const OodRanks& ranks) {
+  if (calibration.held_out_atypicality.empty() || !ranks.confidence) return ranks.similarity;
+  return FractionBelow(calibration.held_out_atypicality, static_cast<float>(ranks.similarity + *ranks.confidence));
+}
+
 }  // namespace
 
 double OodAtypicality(const OodCalibration& calibration, double similarity, double confidence) {
-  if (calibration.held_out_confidence.empty()) return 0.0;
-  return FractionAbove(calibration.held_out, static_cast<float>(similarity)) +
-         FractionAbove(calibration.held_out_confidence, static_cast<float>(confidence));
+  const OodRanks ranks = RanksOf(calibration, similarity, confidence);
+  return ranks.confidence ? ranks.similarity + *ranks.confidence : 0.0;
 }
 
 double OodScore(const OodCalibration& calibration, double similarity, double confidence) {
-  if (calibration.held_out_atypicality.empty()) {
-    return FractionAbove(calibration.held_out, static_cast<float>(similarity));
-  }
-  const double atypicality = OodAtypicality(calibration, similarity, confidence);
-  return FractionBelow(calibration.held_out_atypicality, static_cast<float>(atypicality));
+  return ScoreOf(calibration, RanksOf(calibration, similarity, confidence));
 }
 
 Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& cloud, const StopCheck& stop,
@@ -82,12 +100,10 @@ Result<Classification> ClassifyCloud(const ModelBundle& bundle, const Cloud& clo
   if (!predicted) return MakeError(predicted.error().code, "svm: " + predicted.error().message);
   if (bundle.ood) {
     const auto& p = predicted->probabilities;
-    const double confidence = *std::max_element(p.begin(), p.end());
-    out.ood_score = OodScore(*bundle.ood, predicted->similarity, confidence);
-    out.ood_similarity_rank = FractionAbove(bundle.ood->held_out, static_cast<float>(predicted->similarity));
-    if (!bundle.ood->held_out_confidence.empty()) {
-      out.ood_confidence_rank = FractionAbove(bundle.ood->held_out_confidence, static_cast<float>(confidence));
-    }
+    const OodRanks ranks = RanksOf(*bundle.ood, predicted->similarity, *std::max_element(p.begin(), p.end()));
+    out.ood_score = ScoreOf(*bundle.ood, ranks);
+    out.ood_similarity_rank = ranks.similarity;
+    out.ood_confidence_rank = ranks.confidence;
     const double threshold = options.unknown_threshold > 0.0 ? options.unknown_threshold : bundle.ood->threshold;
     out.unknown = *out.ood_score > threshold;
   }
