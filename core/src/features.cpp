@@ -208,6 +208,29 @@ Neighbourhoods RadiusNeighbourhoods(const internal::PclTree& tree, std::size_t n
   return out;
 }
 
+// Drops from each neighbourhood, in place, the neighbours whose normal is more than
+// max_angle_deg from the query point's (the query itself stays). The test is symmetric, so a
+// pair stays in both ends' rows or in neither, as FPFH's pair features need.
+void KeepFacingNeighbours(const std::vector<Eigen::Vector3f>& normals, float max_angle_deg, Neighbourhoods& hoods) {
+  const float min_cosine = static_cast<float>(std::cos(static_cast<double>(max_angle_deg) * M_PI / 180.0));
+  std::size_t kept = 0;
+  std::size_t begin = 0;
+  for (std::size_t i = 0; i + 1 < hoods.offsets.size(); ++i) {
+    const std::size_t end = hoods.offsets[i + 1];
+    for (std::size_t j = begin; j < end; ++j) {
+      const auto q = static_cast<std::size_t>(hoods.indices[j]);
+      if (q != i && normals[i].dot(normals[q]) < min_cosine) continue;
+      hoods.indices[kept] = hoods.indices[j];
+      hoods.sqr_distances[kept] = hoods.sqr_distances[j];
+      ++kept;
+    }
+    begin = end;
+    hoods.offsets[i + 1] = kept;
+  }
+  hoods.indices.resize(kept);
+  hoods.sqr_distances.resize(kept);
+}
+
 // PCL's FPFH (Rusu et al. 2009; pcl/features/impl/fpfh.hpp, the whole cloud as input and
 // surface) over neighbourhoods searched once, PCL's arithmetic term by term, so that the rows are
 // PCL's to the bit (ComputeFpfh.MatchesPclCalledDirectly). Two things PCL does twice are done
@@ -348,6 +371,9 @@ Status ValidateParams(const NormalParams& params) {
 Status ValidateParams(const FpfhParams& params) {
   if (!GoodFactor(params.radius_factor)) return InvalidParams("FpfhParams", "radius_factor must be in (0, 100]");
   if (params.fallback_k < 2) return InvalidParams("FpfhParams", "fallback_k must be at least 2");
+  if (!(params.max_normal_angle_deg >= 0.0f && params.max_normal_angle_deg <= 180.0f)) {
+    return InvalidParams("FpfhParams", "max_normal_angle_deg must be in [0, 180]");
+  }
   return {};
 }
 
@@ -568,7 +594,8 @@ Result<DescriptorMatrix> internal::FpfhOf(const Cloud& with_normals, float spaci
   // Unsorted, as FPFHEstimation's own default tree: its sums do not depend on the order.
   const PclTree::Ptr& tree = search.tree(/*sorted=*/false);
   const auto n = static_cast<Eigen::Index>(with_normals.size());
-  const Neighbourhoods hoods = RadiusNeighbourhoods(*tree, with_normals.size(), params.SearchRadius(spacing));
+  Neighbourhoods hoods = RadiusNeighbourhoods(*tree, with_normals.size(), params.SearchRadius(spacing));
+  if (params.max_normal_angle_deg > 0.0f) KeepFacingNeighbours(with_normals.normals, params.max_normal_angle_deg, hoods);
   DescriptorMatrix fpfh = FpfhFromNeighbourhoods(*pcl_cloud, hoods);
 
   auto sparse = std::make_shared<pcl::Indices>();

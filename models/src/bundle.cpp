@@ -67,6 +67,7 @@ v1::PipelineConfig ToProto(const PipelineParams& p) {
   c.set_local_feature(static_cast<int>(p.local_feature));
   c.set_fpfh_radius_factor(p.fpfh.radius_factor);
   c.set_fpfh_fallback_k(p.fpfh.fallback_k);
+  c.set_fpfh_max_normal_angle_deg(p.fpfh.max_normal_angle_deg);  // 0 (off) is not written
   c.set_rsd_radius_factor(p.rsd.radius_factor);
   c.set_rsd_plane_radius_factor(p.rsd.plane_radius_factor);
   c.set_rsd_num_subdivisions(p.rsd.num_subdivisions);
@@ -120,6 +121,7 @@ void LocalStagesFromProto(const v1::PipelineConfig& c, PipelineParams& p) {
   p.local_feature = static_cast<LocalFeature>(c.local_feature());
   p.fpfh.radius_factor = c.fpfh_radius_factor();
   p.fpfh.fallback_k = c.fpfh_fallback_k();
+  p.fpfh.max_normal_angle_deg = c.fpfh_max_normal_angle_deg();
   p.rsd.radius_factor = c.rsd_radius_factor();
   p.rsd.plane_radius_factor = c.rsd_plane_radius_factor();
   p.rsd.num_subdivisions = c.rsd_num_subdivisions();

@@ -20,6 +20,7 @@ struct PipelineFlags {
   std::string scale = "extent";      // spacing | extent (LocalScale)
   float extent_divisions = SpacingParams{}.extent_divisions;
   float fpfh_radius = FpfhParams{}.radius_factor;  // FpfhParams::radius_factor, in scales
+  float fpfh_max_angle = FpfhParams{}.max_normal_angle_deg;  // FpfhParams::max_normal_angle_deg
   std::string gsh_norm = "joint";    // row | joint (GshNormalization)
   std::string gsh_range = "extent";  // diameter | extent (GshDistanceRange)
   float range_extents = GshParams{}.range_extents;
@@ -44,6 +45,11 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--extent-divisions", flags.extent_divisions, "with --scale extent: scale = extent / this")
       ->capture_default_str();
   app.add_option("--fpfh-radius", flags.fpfh_radius, "FPFH's support radius, in scales (--scale's unit)")
+      ->capture_default_str();
+  app.add_option("--fpfh-max-angle", flags.fpfh_max_angle,
+                 "FPFH's neighbours: only those whose normal is within this many degrees of the point's "
+                 "(0 = every neighbour in the radius, PCL's FPFH and the models before)")
+      ->check(CLI::Range(0.0f, 180.0f))
       ->capture_default_str();
   app.add_option("--gsh-norm", flags.gsh_norm, "GSH values: row (each row sums to 1) or joint (the matrix sums to 1)")
       ->capture_default_str();
@@ -130,6 +136,7 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   p.gsh.num_bins = flags.bins;
   p.spacing.extent_divisions = flags.extent_divisions;
   p.fpfh.radius_factor = flags.fpfh_radius;
+  p.fpfh.max_normal_angle_deg = flags.fpfh_max_angle;
   p.gsh.range_extents = flags.range_extents;
   p.types.neighbours = flags.soft_types;
   p.types.sharpness = flags.soft_sharpness;

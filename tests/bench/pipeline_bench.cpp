@@ -34,6 +34,7 @@ PipelineParams BenchParams() {
   params.spacing.scale = LocalScale::kPointSpacing;
   params.gsh.range = GshDistanceRange::kDiameter;
   params.types.neighbours = 1;  // hard types, as before soft assignment: the soft cost is in BM_GshPipelineExtentScale/*/3
+  params.fpfh.max_normal_angle_deg = 0.0f;  // every neighbour, as PCL's FPFH
   return params;
 }
 

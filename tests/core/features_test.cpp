@@ -419,7 +419,9 @@ TEST(ComputeFpfh, MatchesPclCalledDirectly) {
   };
   for (const auto& [name, shape] : shapes) {
     SCOPED_TRACE(name);
-    const Features f = Compute(PointsOnly(shape));
+    Features f = Compute(PointsOnly(shape));
+    // Every neighbour in the radius, as PCL takes them.
+    f.fpfh = ComputeFpfh(f.with_normals, f.spacing, FpfhParams{.max_normal_angle_deg = 0.0f}).value();
     auto points = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
     auto normals = std::make_shared<pcl::PointCloud<pcl::Normal>>();
     for (std::size_t i = 0; i < f.with_normals.size(); ++i) {
@@ -446,6 +448,39 @@ TEST(ComputeFpfh, MatchesPclCalledDirectly) {
       << "features_test needs PCL's include directories for this reference test: add "
          "target_include_directories(features_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS}) in tests/CMakeLists.txt";
 #endif
+}
+
+// A thin plate: two sheets closer than FPFH's radius, their normals facing away from each
+// other, as a complete object's thin parts are sampled (a partial view sees one of them). With the
+// neighbours limited to those facing the point's way, a point of one sheet gets the FPFH it has
+// when that sheet is alone; with every neighbour the far sheet changes it.
+TEST(ComputeFpfh, KeepsToTheSurfaceFacingThePointsWay) {
+  Cloud top = test::MakePlanePatch(kPoints, 1.0f, 1.0f, 3);
+  top.normals.assign(top.size(), Eigen::Vector3f::UnitZ());
+  for (Eigen::Vector3f& p : top.points) p.z() += 0.02f * p.x() * p.x();  // gently curved: FPFH not trivial
+  for (std::size_t i = 0; i < top.size(); ++i) {
+    top.normals[i] = Eigen::Vector3f(-0.04f * top.points[i].x(), 0.0f, 1.0f).normalized();
+  }
+  Cloud plate = top;
+  const Cloud bottom = test::MakePlanePatch(kPoints, 1.0f, 1.0f, 4);
+  for (const Eigen::Vector3f& p : bottom.points) {
+    plate.points.emplace_back(p.x(), p.y(), -0.03f);
+    plate.normals.push_back(-Eigen::Vector3f::UnitZ());
+  }
+  const float spacing = EstimatePointSpacing(top).value();
+  ASSERT_GT(FpfhParams{}.SearchRadius(spacing), 0.03f * 2.0f);  // the far sheet is inside the radius
+  const FpfhParams facing{.max_normal_angle_deg = 60.0f};
+  const DescriptorMatrix alone = ComputeFpfh(top, spacing, facing).value();
+  const DescriptorMatrix kept = ComputeFpfh(plate, spacing, facing).value();
+  const DescriptorMatrix all = ComputeFpfh(plate, spacing, FpfhParams{.max_normal_angle_deg = 0.0f}).value();
+  float kept_difference = 0.0f, all_difference = 0.0f;
+  for (Eigen::Index i = 0; i < alone.rows(); ++i) {
+    kept_difference = std::max(kept_difference, (kept.row(i) - alone.row(i)).cwiseAbs().maxCoeff());
+    all_difference = std::max(all_difference, (all.row(i) - alone.row(i)).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(kept_difference, 1e-3f);
+  EXPECT_GT(all_difference, 10.0f);  // bins of a histogram summing to 100
+  EXPECT_EQ(FpfhParams{}.max_normal_angle_deg, 60.0f);  // the pipeline's default
 }
 
 // EstimateNormals runs PCL's estimator: up to orientation, the normals of a direct
@@ -523,6 +558,10 @@ TEST(ValidateParams, DefaultsAreValid) {
   EXPECT_TRUE(ValidateParams(FpfhParams{}).has_value());
   EXPECT_TRUE(ValidateParams(RsdParams{}).has_value());
   EXPECT_FALSE(ValidateParams(FpfhParams{.radius_factor = 1e9f}).has_value());
+  EXPECT_TRUE(ValidateParams(FpfhParams{.max_normal_angle_deg = 180.0f}).has_value());
+  EXPECT_FALSE(ValidateParams(FpfhParams{.max_normal_angle_deg = -1.0f}).has_value());
+  EXPECT_FALSE(ValidateParams(FpfhParams{.max_normal_angle_deg = 181.0f}).has_value());
+  EXPECT_FALSE(ValidateParams(FpfhParams{.max_normal_angle_deg = kNaN}).has_value());
   EXPECT_FALSE(ValidateParams(RsdParams{.plane_radius_factor = kNaN}).has_value());
 }
 

@@ -151,6 +151,22 @@ TEST(Bundle, SoftAssignmentRoundTrips) {
   EXPECT_LT(EncodeBundle(hard).size(), EncodeBundle(original).size());
 }
 
+TEST(Bundle, TheFpfhNeighbourAngleRoundTrips) {
+  ModelBundle original = SmallBundle();
+  original.pipeline.fpfh.max_normal_angle_deg = 45.0f;
+  auto decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->pipeline.fpfh.max_normal_angle_deg, 45.0f);
+  ModelBundle all = original;
+  all.pipeline.fpfh.max_normal_angle_deg = 0.0f;
+  EXPECT_NE(PipelineFingerprint(all.pipeline), PipelineFingerprint(original.pipeline));
+  EXPECT_LT(EncodeBundle(all).size(), EncodeBundle(original).size());  // off is not written
+  // A bundle that asks for an angle no normal can have is refused when it loads.
+  ModelBundle bad = original;
+  bad.pipeline.fpfh.max_normal_angle_deg = 200.0f;
+  EXPECT_FALSE(DecodeBundle(EncodeBundle(bad)).has_value());
+}
+
 TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   // Bundles written before the object-extent scale carry none of its fields (proto3 writes no
   // zero): they must decode to the point-spacing scale, per-row normalisation and the diameter
@@ -160,6 +176,7 @@ TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   legacy.pipeline.gsh.normalization = GshNormalization::kPerRow;
   legacy.pipeline.gsh.range = GshDistanceRange::kDiameter;
   legacy.pipeline.types.neighbours = 1;
+  legacy.pipeline.fpfh.max_normal_angle_deg = 0.0f;
   legacy.pipeline.spacing.extent_divisions = 99.0f;  // meaningless here: not written
   const std::string bytes = EncodeBundle(legacy);
   auto decoded = DecodeBundle(bytes);
@@ -168,6 +185,7 @@ TEST(Bundle, ABundleWithoutTheNewFieldsKeepsItsOldMeaning) {
   EXPECT_EQ(decoded->pipeline.gsh.normalization, GshNormalization::kPerRow);
   EXPECT_EQ(decoded->pipeline.gsh.range, GshDistanceRange::kDiameter);
   EXPECT_EQ(decoded->pipeline.types.neighbours, 1);
+  EXPECT_EQ(decoded->pipeline.fpfh.max_normal_angle_deg, 0.0f);  // every neighbour, PCL's FPFH
   EXPECT_EQ(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(legacy.pipeline));
   ModelBundle extent = legacy;
   extent.pipeline.spacing.scale = LocalScale::kObjectExtent;

@@ -102,6 +102,14 @@ Result<Cloud> EstimateNormals(const Cloud& cloud, float spacing, const NormalPar
 struct FpfhParams {
   float radius_factor = 5.0f;  // support radius in spacings; twice the normal radius (PCL: must exceed it)
   int fallback_k = 10;         // a point with no other point within the radius uses its k nearest
+  // A point's neighbourhood keeps only the neighbours whose normals lie within this angle of its
+  // own (the pairs of its SPFH and the SPFHs its FPFH weighs); 0 = every neighbour in the radius,
+  // PCL's FPFH and every bundle made before. A partial view holds only surfaces that face its
+  // camera, while a ball on a complete object also takes in what faces away: the far sheet of a
+  // thin part, the other side of an edge. Keeping the surface that faces the point's own way
+  // makes a complete object's descriptors those a view of it shows (README, "Results on
+  // psb-dev", row 7). In [0, 180].
+  float max_normal_angle_deg = 60.0f;
 
   float SearchRadius(float spacing) const { return radius_factor * spacing; }
 };
@@ -111,11 +119,12 @@ inline constexpr int kFpfhColumns = 33;  // 3 angle histograms x 11 bins, each s
 // normals point the other way look alike. GSH (b)/(c) 0.634/0.357, BOW 0.423/0.228, against
 // 0.646/0.377 and 0.462/0.288 unfolded: the normals' sign carries shape, README "Results".)
 
-// FPFH (Rusu et al. 2009) of every point, by pcl::FPFHEstimation with a radius search: one row
-// per point, kFpfhColumns columns. FPFH is built from angles between normals, so it is
+// FPFH (Rusu et al. 2009) of every point, by pcl::FPFHEstimation's arithmetic over a radius
+// search (its rows to the bit with max_normal_angle_deg = 0): one row per point, kFpfhColumns
+// columns. FPFH is built from angles between normals, so it is
 // invariant to rotation, translation and (with the radius in spacings) uniform scale. A point
-// with no other point within the radius would get an all-zero row; it is recomputed from its
-// fallback_k nearest neighbours. Requires unit normals (kInvalidArgument otherwise).
+// with no other point within the radius (none facing its way, with max_normal_angle_deg) would
+// get an all-zero row; it is recomputed from its fallback_k nearest neighbours, all of them. Requires unit normals (kInvalidArgument otherwise).
 Result<DescriptorMatrix> ComputeFpfh(const Cloud& with_normals, float spacing, const FpfhParams& params = {});
 
 struct RsdParams {
