@@ -156,7 +156,7 @@ Result<std::vector<double>> ProbabilitiesFromDecisions(const SvmModel& model, st
 // How much a query resembles what the model was trained on: the mean of its k largest kernel
 // values K(x, sv) over the support vectors (the training samples the model keeps). K(x, x) = 1,
 // so it is 1 for a query equal to k of them and falls towards 0 far from all of them; the
-// out-of-distribution score (gsh/ood.h) ranks it against held-out training samples. `excluded`
+// out-of-distribution score (OodScore, gsh/classify.h) ranks it against held-out training samples. `excluded`
 // (empty, or one flag per support vector) leaves support vectors out, e.g. those of the query's
 // own object when calibrating. k in [1, 100]; fewer usable support vectors than k: the mean of
 // those there are (kFailedPrecondition if none).
