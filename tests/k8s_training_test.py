@@ -149,7 +149,7 @@ with tempfile.TemporaryDirectory(prefix="gsh-k8s-") as work:
                 print(out[-2000:])
             elif not indexed:
                 check(" 0 misses" in out, f"{name}: the fit computed samples the shards had not written:\n{out}")
-                check("samples    81 (skipped 0)" in out, f"{name}: 9 meshes x 9 samples expected:\n{out}")
+                check("samples    117 (skipped 0)" in out, f"{name}: 9 meshes x 13 samples (the complete cloud and 12 views) expected:\n{out}")
                 print(out[out.find("samples"):].strip())
         print(f"{name}: {len(pods)} pod(s) done")
     check(os.path.getsize(os.path.join(work, "models", "model.gshm")) > 0, "the fit wrote /work/models/model.gshm")

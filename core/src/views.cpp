@@ -15,6 +15,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "gsh/preprocess.h"
+#include "gsh/text.h"
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -141,12 +142,34 @@ Result<std::vector<int>> HullVertices(const std::vector<Eigen::Vector3d>& points
 
 }  // namespace
 
-std::vector<Viewpoint> PaperViewpoints() {
+std::vector<Viewpoint> PaperViewpoints() { return RingViewpoints(kPaperViewElevations); }
+
+std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg) {
   std::vector<Viewpoint> out;
-  for (float elevation : {30.0f, 60.0f}) {
+  out.reserve(elevations_deg.size() * 4);
+  for (float elevation : elevations_deg) {
     for (float azimuth : {0.0f, 90.0f, 180.0f, 270.0f}) out.push_back({elevation, azimuth});
   }
   return out;
+}
+
+Status ValidateViewElevations(std::span<const float> elevations_deg) {
+  if (elevations_deg.empty() || elevations_deg.size() > kMaxViewElevations) {
+    return MakeError(ErrorCode::kInvalidArgument, "view elevations: give 1 to " + std::to_string(kMaxViewElevations) +
+                                                      ", not " + std::to_string(elevations_deg.size()));
+  }
+  for (std::size_t i = 0; i < elevations_deg.size(); ++i) {
+    const float e = elevations_deg[i];
+    if (!std::isfinite(e) || !(e > -90.0f && e < 90.0f)) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "view elevation " + FormatNumber("%g", e) + " outside (-90, 90) degrees");
+    }
+    if (std::find(elevations_deg.begin(), elevations_deg.begin() + static_cast<std::ptrdiff_t>(i), e) !=
+        elevations_deg.begin() + static_cast<std::ptrdiff_t>(i)) {
+      return MakeError(ErrorCode::kInvalidArgument, "view elevation " + FormatNumber("%g", e) + " given twice");
+    }
+  }
+  return {};
 }
 
 Eigen::Vector3f AzimuthReference(const Eigen::Vector3f& up) {

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <pcl/console/print.h>
@@ -44,6 +45,7 @@ struct Args {
   std::uint64_t seed = 1;
   gsh::PipelineFlags pipeline;
   float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
+  std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
 };
 
 int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
@@ -142,6 +144,7 @@ int EvaluateModel(const Args& args) {
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, flag_options); !ok) return Fail(ok.error().message);
   options.point_files = flag_options.point_files;
   options.view_params.depth_noise = args.test_view_noise;
+  options.view_elevations = args.test_view_elevations;
   gsh::ProgressLine progress;
   auto predictions = gsh::EvaluateBundle(*bundle, mapping.items, options,
                                          [&](const gsh::TrainingProgress& p) { progress(p); });
@@ -303,6 +306,7 @@ int RunProtocols(const Args& args) {
   options.eval.threads = args.threads;
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, options.train); !ok) return Fail(ok.error().message);
   options.eval.view_params.depth_noise = args.test_view_noise;
+  options.eval.view_elevations = args.test_view_elevations;
   const auto start = std::chrono::steady_clock::now();
   gsh::ProgressLine progress;
   auto reports = gsh::RunProtocols(*dataset, *protocols, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
@@ -324,7 +328,7 @@ int main(int argc, char** argv) {
   Args args;
   app.add_option("--model", args.model, "model bundle (.gshm) to evaluate");
   app.add_option("--data", args.data, "data directory, one folder per class")->required();
-  app.add_option("--views", args.views, "with --model: complete|partial (8 views per mesh)")->capture_default_str();
+  app.add_option("--views", args.views, "with --model: complete|partial (4 views per --test-view-elevations, 8 by default)")->capture_default_str();
   app.add_option("--protocol", args.protocol, "a|b|c|d or a list (a,b,c,d): train and test on 50:50 instance splits of DIR");
   app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone; a+b = one model on both (e.g. gsh,esf,gsh+esf)")
       ->capture_default_str();
@@ -341,6 +345,9 @@ int main(int argc, char** argv) {
                  "test views; --view-noise sets the training views')")
       ->check(CLI::Range(0.0f, 0.2f))
       ->capture_default_str();
+  gsh::AddViewElevationsOption(app, "--test-view-elevations", args.test_view_elevations,
+                               "the views tested (with --model --views partial, and the protocols' test views): "
+                               "4 cameras at each of these elevations, as --view-elevations");
   CLI11_PARSE(app, argc, argv);
   if (args.model.empty() == args.protocol.empty()) return Fail("give exactly one of --model and --protocol");
   return args.model.empty() ? RunProtocols(args) : EvaluateModel(args);

@@ -38,9 +38,10 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
     samples.push_back({"", LoadCloud(item.path)});
     return samples;
   }
+  const std::vector<Viewpoint> all = RingViewpoints(options.view_elevations);
   std::vector<int> viewpoints = options.viewpoints;
   if (viewpoints.empty()) {
-    for (int v = 0; v < static_cast<int>(PaperViewpoints().size()); ++v) viewpoints.push_back(v);
+    for (int v = 0; v < static_cast<int>(all.size()); ++v) viewpoints.push_back(v);
   }
   // As the trainer's shared sampling: the complete cloud and the views are one dense sampling.
   const std::uint64_t seed = options.seed + 2 * static_cast<std::uint64_t>(index);
@@ -48,7 +49,6 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
       models_detail::DenseObjectCloud(item, seed, options.num_points, options.view_params);
   if (options.views != ViewMode::kPartial) samples.push_back({"", object.cloud});
   if (options.views == ViewMode::kComplete) return samples;
-  const std::vector<Viewpoint> all = PaperViewpoints();
   for (int v : viewpoints) {
     const ViewParams view_params = models_detail::NoiseSeeded(object.view_params, seed, samples.size());
     samples.push_back({"#view" + std::to_string(v),
@@ -71,8 +71,10 @@ Prediction Classify(const ModelBundle& bundle, const Cloud& cloud, Prediction p)
   return p;
 }
 
-Status ValidateViewpoints(const std::vector<int>& viewpoints) {
-  const auto count = static_cast<int>(PaperViewpoints().size());
+// The elevations valid and every index inside their RingViewpoints.
+Status ValidateViewpoints(const std::vector<int>& viewpoints, const std::vector<float>& elevations) {
+  if (Status s = ValidateViewElevations(elevations); !s) return s;
+  const auto count = static_cast<int>(4 * elevations.size());
   for (int v : viewpoints) {
     if (v < 0 || v >= count) {
       return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
@@ -126,7 +128,7 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
                                                const EvalOptions& options, const ProgressFn& progress) {
   if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
   if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
-  if (Status s = ValidateViewpoints(options.viewpoints); !s) return std::unexpected(s.error());
+  if (Status s = ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
   for (const DatasetItem& item : items) {
     if (item.label < 0 || static_cast<std::size_t>(item.label) >= bundle.classes.size()) {
       return MakeError(ErrorCode::kInvalidArgument, "label " + std::to_string(item.label) + " of " +
@@ -159,7 +161,7 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
 
 Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem& item, std::size_t index,
                                    DescriptorKind kind, const EvalOptions& options) {
-  if (Status s = ValidateViewpoints(options.viewpoints); !s) return std::unexpected(s.error());
+  if (Status s = ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
   std::vector<DatasetItem> resolved{item};
   if (options.views != ViewMode::kComplete) ResolvePointFiles(resolved, options.point_files, 1);
   std::vector<Sample> samples = MakeEvalSamples(resolved.front(), index, options);
@@ -406,7 +408,7 @@ std::string_view ProtocolDescription(Protocol protocol) {
     case Protocol::kA: return "train and test on partial views (8 viewpoints)";
     case Protocol::kB: return "train on the 4 elevation-30 views, test on the 4 elevation-60 views";
     case Protocol::kC: return "train on complete clouds, test on partial views (8 viewpoints)";
-    case Protocol::kD: return "train on complete clouds and their 8 views (gsh-train's default), test on partial views";
+    case Protocol::kD: return "train on complete clouds and their views (as gsh-train does), test on partial views";
   }
   return "";
 }
@@ -607,6 +609,28 @@ ProtocolRun RunOnce(const DescriptorSet& kind, int repeat, std::uint64_t seed, c
 }
 
 
+// Indices into PaperViewpoints() (a protocol's fixed views, (b)'s) as indices into
+// RingViewpoints(elevations); kInvalidArgument naming the protocol when one is not in that set.
+Result<std::vector<int>> PaperIndicesIn(const std::vector<int>& paper, const std::vector<float>& elevations,
+                                        Protocol protocol) {
+  const std::vector<Viewpoint> ring = RingViewpoints(elevations);
+  const std::vector<Viewpoint> wanted = PaperViewpoints();
+  std::vector<int> out;
+  for (int v : paper) {
+    const Viewpoint& w = wanted[static_cast<std::size_t>(v)];
+    const auto at = std::find_if(ring.begin(), ring.end(), [&](const Viewpoint& r) {
+      return r.elevation_deg == w.elevation_deg && r.azimuth_deg == w.azimuth_deg;
+    });
+    if (at == ring.end()) {
+      return MakeError(ErrorCode::kInvalidArgument, "protocol (" + std::string(ProtocolName(protocol)) +
+                                                        ") needs views at elevation " +
+                                                        FormatNumber("%g", w.elevation_deg) + " degrees");
+    }
+    out.push_back(static_cast<int>(at - ring.begin()));
+  }
+  return out;
+}
+
 // Protocols, repeats, descriptors and viewpoints given, and every class with at least 4 objects.
 Status CheckProtocolInputs(const Dataset& dataset, std::span<const Protocol> protocols, const ProtocolOptions& options) {
   if (protocols.empty()) return MakeError(ErrorCode::kInvalidArgument, "no protocol selected");
@@ -616,8 +640,17 @@ Status CheckProtocolInputs(const Dataset& dataset, std::span<const Protocol> pro
     if (set.empty()) return MakeError(ErrorCode::kInvalidArgument, "an empty descriptor set");
   }
   if (Status s = ValidatePipelineParams(options.train.pipeline); !s) return s;
-  if (Status s = ValidateViewpoints(options.train.viewpoints); !s) return s;
-  if (Status s = ValidateViewpoints(options.eval.viewpoints); !s) return s;
+  if (Status s = ValidateViewpoints(options.train.viewpoints, options.train.view_elevations); !s) return s;
+  if (Status s = ValidateViewpoints(options.eval.viewpoints, options.eval.view_elevations); !s) return s;
+  for (Protocol protocol : protocols) {  // (b)'s fixed views among the elevations, before any work
+    const ProtocolViews views = ViewsOf(protocol);
+    if (auto found = PaperIndicesIn(views.train_viewpoints, options.train.view_elevations, protocol); !found) {
+      return std::unexpected(found.error());
+    }
+    if (auto found = PaperIndicesIn(views.test_viewpoints, options.eval.view_elevations, protocol); !found) {
+      return std::unexpected(found.error());
+    }
+  }
   std::vector<int> objects_per_class(dataset.classes.size(), 0);
   for (const DatasetItem& item : dataset.train) {
     if (item.label < 0 || static_cast<std::size_t>(item.label) >= objects_per_class.size()) {
@@ -635,10 +668,10 @@ Status CheckProtocolInputs(const Dataset& dataset, std::span<const Protocol> pro
   return {};
 }
 
-// Every sample of every object once: complete cloud and all 8 views, the PCL stages of every
+// Every sample of every object once: complete cloud and all views, the PCL stages of every
 // descriptor done here, so the repeats and descriptors only redo codebook-dependent work. Test
 // views with another depth noise than the training views (--view-noise's training views against
-// --test-view-noise's test views) are a second sampling.
+// --test-view-noise's test views) or from other elevations are a second sampling.
 struct ProtocolSamples {
   std::vector<DatasetItem> items;  // point files of whole objects resolved (they give views)
   std::size_t point_files = 0;
@@ -686,7 +719,9 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   TrainOptions test_sampling = sampling;
   test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
-  if (sampling.view_noise > 0.0f || test_sampling.view_params.depth_noise != sampling.view_params.depth_noise) {
+  test_sampling.view_elevations = options.eval.view_elevations;
+  if (sampling.view_noise > 0.0f || test_sampling.view_params.depth_noise != sampling.view_params.depth_noise ||
+      test_sampling.view_elevations != sampling.view_elevations) {
     out.prepared_apart = prepare_all(test_sampling);
   }
   return out;
@@ -703,9 +738,14 @@ Result<ProtocolReport> RunOneProtocol(Protocol protocol, const ProtocolSamples& 
     return out;
   };
   const ProtocolViews views = ViewsOf(protocol);
-  const std::vector<int>& train_viewpoints =
-      views.train_viewpoints.empty() ? options.train.viewpoints : views.train_viewpoints;
-  const std::vector<int>& test_viewpoints = views.test_viewpoints.empty() ? options.eval.viewpoints : views.test_viewpoints;
+  const Result<std::vector<int>> train_viewpoints =
+      views.train_viewpoints.empty() ? options.train.viewpoints
+                                     : PaperIndicesIn(views.train_viewpoints, options.train.view_elevations, protocol);
+  if (!train_viewpoints) return std::unexpected(train_viewpoints.error());
+  const Result<std::vector<int>> test_viewpoints =
+      views.test_viewpoints.empty() ? options.eval.viewpoints
+                                    : PaperIndicesIn(views.test_viewpoints, options.eval.view_elevations, protocol);
+  if (!test_viewpoints) return std::unexpected(test_viewpoints.error());
   ProtocolReport report;
   report.protocol = protocol;
   report.repeats = options.repeats;
@@ -717,9 +757,9 @@ Result<ProtocolReport> RunOneProtocol(Protocol protocol, const ProtocolSamples& 
     Result<InstanceSplit> split = SplitByInstance(samples.items, seed);
     if (!split) return std::unexpected(split.error());
     const std::vector<std::size_t> train_at = indices(split->train);
-    const std::vector<SampleRef> train = SamplesOf(split->train, train_at, samples.prepared, views.train_views, train_viewpoints);
+    const std::vector<SampleRef> train = SamplesOf(split->train, train_at, samples.prepared, views.train_views, *train_viewpoints);
     const std::vector<SampleRef> test =
-        SamplesOf(split->test, indices(split->test), samples.test(), views.test_views, test_viewpoints);
+        SamplesOf(split->test, indices(split->test), samples.test(), views.test_views, *test_viewpoints);
     const std::vector<SampleRef> train_views =
         options.train.select_weights_on_views && views.train_views == ViewMode::kComplete
             ? SamplesOf(split->train, train_at, samples.prepared, ViewMode::kPartial, {})

@@ -6,6 +6,7 @@
 #include <string>
 #include <utility>
 #include <string_view>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -31,9 +32,19 @@ struct PipelineFlags {
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
   std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
   float view_noise = TrainOptions{}.view_noise;  // TrainOptions::view_noise
+  std::vector<float> view_elevations = TrainOptions{}.view_elevations;  // TrainOptions::view_elevations
   std::string svm = "auto";          // auto | exact | linear (TrainOptions::svm_path)
   std::size_t landmarks = LinearSvmParams{}.landmarks;  // LinearSvmParams::landmarks
 };
+
+// A comma list of view elevations in degrees (RingViewpoints), checked as ValidateViewElevations does.
+inline void AddViewElevationsOption(CLI::App& app, const std::string& name, std::vector<float>& elevations,
+                                    const std::string& help) {
+  app.add_option(name, elevations, help)
+      ->delimiter(',')
+      ->expected(1, static_cast<int>(kMaxViewElevations))
+      ->capture_default_str();
+}
 
 inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--types", flags.types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
@@ -73,7 +84,7 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
                "with complete clouds only: choose a combination's kernel weights on views of the training meshes");
   app.add_option("--point-files", flags.point_files,
                  "point files (no faces): as-is (one sample each), complete (whole objects: views rendered as for "
-                 "meshes) or auto (decided per file by how much of it the paper's 8 cameras see)")
+                 "meshes) or auto (decided per file by how much of it any of 26 cameras around it sees)")
       ->capture_default_str();
   app.add_option("--view-noise", flags.view_noise,
                  "training views as a depth camera gives them: each point moved along its camera ray by a Gaussian "
@@ -81,6 +92,10 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
                  "(0 = clean views)")
       ->check(CLI::Range(0.0f, 0.2f))
       ->capture_default_str();
+  AddViewElevationsOption(app, "--view-elevations", flags.view_elevations,
+                          "the training views' cameras: 4 azimuths 90 degrees apart at each of these elevations "
+                          "(degrees above the plane orthogonal to the up axis z; the paper's 30,60; 0 is level "
+                          "with the object, negative below it)");
   app.add_option("--svm", flags.svm,
                  "SVM training: exact (libsvm on the whole kernel matrix, memory n^2), linear (Nystrom on "
                  "--landmarks samples and linear machines, memory n x landmarks) or auto (linear above " +
@@ -144,6 +159,10 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   options.codebook_from_views = flags.codebook_from_views;
   options.select_weights_on_views = flags.select_weights_on_views;
   options.view_noise = flags.view_noise;
+  options.view_elevations = flags.view_elevations;
+  if (Status s = ValidateViewElevations(options.view_elevations); !s) {
+    return MakeError(ErrorCode::kInvalidArgument, "--view-elevations: " + s.error().message);
+  }
   return ValidatePipelineParams(p);
 }
 

@@ -123,6 +123,10 @@ void AddFlags(CLI::App& app, Args& a, gsh::TrainOptions& options) {
   // (README "Sensor noise": no loss on clean views, and robust at 1-2%). The protocols of
   // gsh-eval keep the paper's clean views unless asked.
   a.pipeline_flags.view_noise = 0.02f;
+  // And for cameras at any height: the paper's views from 30 and 60 degrees above the object and
+  // 4 more level with it (README "Viewpoints": views from level or below, which the paper's never
+  // show, +6 points; the paper's own views unchanged). The protocols keep the paper's 30,60.
+  a.pipeline_flags.view_elevations = {0.0f, 30.0f, 60.0f};
   gsh::AddPipelineFlags(app, a.pipeline_flags);
 }
 

@@ -22,6 +22,7 @@
 #include "gsh/io.h"
 #include "gsh/names.h"
 #include "gsh/preprocess.h"
+#include "gsh/text.h"
 
 namespace gsh {
 namespace {
@@ -41,9 +42,9 @@ struct ObjectResult {
   std::string first_error;                                  // why the first skipped slot failed
 };
 
-// The partial views in use: options.viewpoints, or all of PaperViewpoints().
+// The partial views in use: options.viewpoints, or all of RingViewpoints(options.view_elevations).
 std::vector<Viewpoint> SelectedViewpoints(const TrainOptions& options) {
-  const std::vector<Viewpoint> all = PaperViewpoints();
+  const std::vector<Viewpoint> all = RingViewpoints(options.view_elevations);
   if (options.viewpoints.empty()) return all;
   std::vector<Viewpoint> chosen;
   for (int v : options.viewpoints) chosen.push_back(all[static_cast<std::size_t>(v)]);
@@ -80,6 +81,10 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   if (item.complete_points) key.Add("complete points");  // (mesh keys as before)
   key.Add(static_cast<std::uint64_t>(options.viewpoints.size()));
   for (int v : options.viewpoints) key.Add(static_cast<std::uint64_t>(v));
+  if (!std::ranges::equal(options.view_elevations, kPaperViewElevations)) {  // (the paper's keys as before)
+    key.Add("view elevations").Add(static_cast<std::uint64_t>(options.view_elevations.size()));
+    for (float e : options.view_elevations) key.Add(e);
+  }
   key.Add(static_cast<std::uint64_t>(options.num_points)).Add(static_cast<std::uint64_t>(kDenseViewSamples));
   const ViewParams& view = options.view_params;
   key.Add(view.distance_factor).Add(view.up.x()).Add(view.up.y()).Add(view.up.z()).Add(view.hpr.radius_exponent);
@@ -294,7 +299,8 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   if (!(options.unknown_threshold > 0.0 && options.unknown_threshold <= 1.0)) {
     return MakeError(ErrorCode::kInvalidArgument, "unknown_threshold must be in (0, 1]");
   }
-  const auto num_viewpoints = static_cast<int>(PaperViewpoints().size());
+  if (Status s = ValidateViewElevations(options.view_elevations); !s) return s;
+  const auto num_viewpoints = static_cast<int>(4 * options.view_elevations.size());
   for (int v : options.viewpoints) {
     if (v < 0 || v >= num_viewpoints) {
       return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
@@ -343,7 +349,7 @@ bool SlotIsView(const DatasetItem& item, const TrainOptions& options, std::size_
 
 std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options) {
   if (!RendersViews(item, options.views)) return 1;
-  const std::size_t views = options.viewpoints.empty() ? PaperViewpoints().size() : options.viewpoints.size();
+  const std::size_t views = options.viewpoints.empty() ? 4 * options.view_elevations.size() : options.viewpoints.size();
   switch (options.views) {
     case ViewMode::kComplete: return 1;
     case ViewMode::kPartial: return views;
@@ -861,6 +867,9 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
     for (int v : options.viewpoints) list += (list.empty() ? "" : ",") + std::to_string(v);
     notes["viewpoints"] = list;
   }
+  std::string elevations;
+  for (float e : options.view_elevations) elevations += (elevations.empty() ? "" : ",") + FormatNumber("%g", e);
+  notes["view_elevations"] = elevations;
 }
 
 // The bundle's identity and the summary's fields from the options and the chosen grid point.

@@ -7,6 +7,7 @@
 #include <limits>
 #include <numbers>
 #include <set>
+#include <string_view>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -61,6 +62,37 @@ TEST(PaperViewpoints, AreTheEightOfSectionVA) {
     EXPECT_EQ(views[i].elevation_deg, i < 4 ? 30.0f : 60.0f);
     EXPECT_EQ(views[i].azimuth_deg, 90.0f * static_cast<float>(i % 4));
   }
+}
+
+TEST(RingViewpoints, AreFourAzimuthsPerElevationInTheOrderGiven) {
+  const std::vector<float> elevations = {0.0f, -30.0f, 60.0f};
+  const std::vector<Viewpoint> views = RingViewpoints(elevations);
+  ASSERT_EQ(views.size(), 12u);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    EXPECT_EQ(views[i].elevation_deg, elevations[i / 4]);
+    EXPECT_EQ(views[i].azimuth_deg, 90.0f * static_cast<float>(i % 4));
+  }
+  const std::vector<Viewpoint> paper = RingViewpoints(kPaperViewElevations);
+  const std::vector<Viewpoint> expected = PaperViewpoints();
+  ASSERT_EQ(paper.size(), expected.size());
+  for (std::size_t i = 0; i < paper.size(); ++i) {
+    EXPECT_EQ(paper[i].elevation_deg, expected[i].elevation_deg);
+    EXPECT_EQ(paper[i].azimuth_deg, expected[i].azimuth_deg);
+  }
+}
+
+TEST(RingViewpoints, ElevationsAreValidatedWithAMessage) {
+  EXPECT_TRUE(ValidateViewElevations(std::vector<float>{0.0f, 30.0f, 60.0f}));
+  EXPECT_TRUE(ValidateViewElevations(std::vector<float>{-89.0f, 89.0f}));
+  const auto expect_refused = [](const std::vector<float>& e, std::string_view fragment) {
+    test::ExpectError(ValidateViewElevations(e), ErrorCode::kInvalidArgument, fragment);
+  };
+  expect_refused({}, "1 to 8");
+  expect_refused(std::vector<float>(9, 0.0f), "not 9");
+  expect_refused({30.0f, 90.0f}, "90 outside (-90, 90)");
+  expect_refused({-90.0f}, "outside");
+  expect_refused({std::nanf("")}, "outside");
+  expect_refused({30.0f, 0.0f, 30.0f}, "30 given twice");
 }
 
 TEST(AzimuthReference, IsTheLeastAlignedAxisMadeOrthogonal) {

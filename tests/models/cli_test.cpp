@@ -141,7 +141,7 @@ TEST_F(CliTest, TwoShardProcessesThenTheFitGiveTheOneProcessBundle) {
         << stage << ": " << both.output << Read(Path("shard0.txt")) << Read(Path("shard1.txt"));
   }
   EXPECT_NE(Read(Path("shard0.txt")).find("shard      0/2: 6 of 12 objects"), std::string::npos) << Read(Path("shard0.txt"));
-  EXPECT_NE(Read(Path("shard1.txt")).find("samples    54 described"), std::string::npos) << Read(Path("shard1.txt"));
+  EXPECT_NE(Read(Path("shard1.txt")).find("samples    78 described"), std::string::npos) << Read(Path("shard1.txt"));
 
   const CommandRun fit = Execute("cd " + Path("sharded").string() + " && " + shard_cache + train + " --out model.gshm");
   ASSERT_EQ(fit.exit_code, 0) << fit.output;

@@ -18,6 +18,7 @@
 #include "gsh/dataset.h"
 #include "gsh/sampling.h"
 #include "models/synthetic_dataset.h"
+#include "support/expect_error.h"
 
 namespace gsh {
 namespace {
@@ -240,6 +241,42 @@ TEST(TrainOptionsTest, ViewpointIndexOutOfRangeIsRejected) {
   EXPECT_EQ(bundle.error().code, ErrorCode::kInvalidArgument);
 }
 
+TEST(TrainOptionsTest, ViewElevationsSetTheViewsAndAreValidated) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 2, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  TrainOptions options = SmallOptions();
+  options.descriptors = {DescriptorKind::kEsf};
+  options.views = ViewMode::kBoth;
+  options.view_elevations = {0.0f};  // 4 views (and the complete cloud) per mesh
+  Result<ModelBundle> bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  for (const auto& [name, n] : bundle->summary.samples_per_class) EXPECT_EQ(n, 2 * 5) << name;
+  EXPECT_EQ(bundle->summary.notes.at("view_elevations"), "0");
+
+  options.viewpoints = {4};  // outside the 4 views of one elevation
+  test::ExpectError(TrainModel(*dataset, options), ErrorCode::kInvalidArgument, "outside 0..3");
+  options.viewpoints = {};
+  options.view_elevations = {30.0f, 95.0f};
+  test::ExpectError(TrainModel(*dataset, options), ErrorCode::kInvalidArgument, "95 outside (-90, 90)");
+  options.view_elevations = {};
+  test::ExpectError(TrainModel(*dataset, options), ErrorCode::kInvalidArgument, "view elevations");
+
+  EvalOptions eval;
+  eval.views = ViewMode::kPartial;
+  eval.view_elevations = {-30.0f, 0.0f};
+  eval.viewpoints = {1, 7};
+  eval.threads = 1;
+  Result<std::vector<Prediction>> views = EvaluateBundle(*bundle, {dataset->train[0]}, eval);
+  ASSERT_TRUE(views) << views.error().message;
+  ASSERT_EQ(views->size(), 2u);
+  EXPECT_NE((*views)[1].path.find("#view7"), std::string::npos);
+  eval.viewpoints = {8};
+  test::ExpectError(EvaluateBundle(*bundle, {dataset->train[0]}, eval), ErrorCode::kInvalidArgument, "outside 0..7");
+}
+
 TEST(EvaluateBundleTest, EndToEndOnSyntheticShapesBeatsChance) {
   SilenceLibsvmOutput();
   TempDir train_dir, test_dir;
@@ -345,6 +382,46 @@ TEST(RunProtocolTest, SeveralProtocolsAndACombinedSetShareOnePreparation) {
   EXPECT_EQ((*reports)[0].runs[0].samples + (*reports)[0].runs[0].failed, 2u * 6u);
   EXPECT_EQ((*reports)[1].runs[0].samples + (*reports)[1].runs[0].failed, 4u * 6u);
   EXPECT_EQ((*reports)[2].runs[0].samples + (*reports)[2].runs[0].failed, 2u * 6u);  // (d) tests views only
+}
+
+// Training views from one set of elevations and test views from another: each side gets its own
+// views, and (b), which is defined on the paper's elevations 30 and 60, finds them where they are
+// or says which is missing.
+TEST(RunProtocolTest, TrainingAndTestViewsFromOtherElevations) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 41);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  ProtocolOptions options;
+  options.descriptors = {{DescriptorKind::kEsf}};
+  options.repeats = 1;
+  options.train = SmallOptions();
+  options.train.view_elevations = {60.0f, 0.0f, 30.0f};
+  options.train.viewpoints = {4, 9};  // (0, 0) and (30, 90)
+  options.eval.view_elevations = {-30.0f};
+  options.eval.viewpoints = {2};
+  const Protocol ad[] = {Protocol::kA, Protocol::kD};
+  Result<std::vector<ProtocolReport>> reports = RunProtocols(*dataset, ad, options);
+  ASSERT_TRUE(reports) << reports.error().message;
+  for (const ProtocolReport& report : *reports) {
+    ASSERT_EQ(report.runs.size(), 1u);
+    EXPECT_TRUE(report.runs[0].error.empty()) << report.runs[0].error;
+    EXPECT_EQ(report.runs[0].samples + report.runs[0].failed, 1u * 6u);  // one view of each test object
+  }
+
+  const Protocol b[] = {Protocol::kB};
+  test::ExpectError(RunProtocols(*dataset, b, options), ErrorCode::kInvalidArgument,
+                    "protocol (b) needs views at elevation 60 degrees");
+  options.eval.view_elevations = {60.0f, 30.0f};  // (b)'s elevation-60 views are the first four here
+  options.eval.viewpoints = {};
+  reports = RunProtocols(*dataset, b, options);
+  ASSERT_TRUE(reports) << reports.error().message;
+  EXPECT_TRUE((*reports)[0].runs[0].error.empty()) << (*reports)[0].runs[0].error;
+  EXPECT_EQ((*reports)[0].runs[0].samples + (*reports)[0].runs[0].failed, 4u * 6u);
+
+  options.eval.view_elevations = {0.0f, 0.0f};
+  test::ExpectError(RunProtocols(*dataset, b, options), ErrorCode::kInvalidArgument, "0 given twice");
 }
 
 TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {

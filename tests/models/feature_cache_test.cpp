@@ -131,14 +131,8 @@ TEST(FeatureCacheTest, ConcurrentWritersAndReadersSeeWholeEntries) {
   EXPECT_FALSE(FeatureCache().Contains("shared0"));
 }
 
-// Noisy views (TrainOptions::view_noise) are other samples than clean ones: a cache filled by a
-// clean training must not serve a noisy one.
-TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
-  SilenceLibsvmOutput();
-  TempDir data, cache_dir;
-  WriteDataset(data.path(), 3, 43);
-  Result<Dataset> dataset = ScanDataset(data.path());
-  ASSERT_TRUE(dataset) << dataset.error().message;
+// ESF on two views of each mesh, a one-point SVM grid, the cache in dir.
+TrainOptions CachedViewOptions(const fs::path& dir) {
   TrainOptions options;
   options.descriptors = {DescriptorKind::kEsf};
   options.views = ViewMode::kPartial;
@@ -148,7 +142,19 @@ TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
   options.svm.gamma_factor_grid = {1.0};
   options.svm.folds = 2;
   options.threads = 2;
-  options.cache_dir = cache_dir.path();
+  options.cache_dir = dir;
+  return options;
+}
+
+// Noisy views (TrainOptions::view_noise) are other samples than clean ones: a cache filled by a
+// clean training must not serve a noisy one.
+TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
+  SilenceLibsvmOutput();
+  TempDir data, cache_dir;
+  WriteDataset(data.path(), 3, 43);
+  Result<Dataset> dataset = ScanDataset(data.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = CachedViewOptions(cache_dir.path());
   CacheStats clean_stats, noisy_stats, again_stats;
   Result<ModelBundle> clean = TrainModel(*dataset, options, {}, &clean_stats);
   ASSERT_TRUE(clean) << clean.error().message;
@@ -161,6 +167,31 @@ TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
   ASSERT_TRUE(again) << again.error().message;
   EXPECT_EQ(again_stats.misses, 0u);
   EXPECT_EQ(again->svm.support_vectors, noisy->svm.support_vectors);
+}
+
+// Views from other elevations (TrainOptions::view_elevations) are other samples: view 0 of
+// {0, 30} is not view 0 of the paper's {30, 60}, so the cache must not serve one for the other.
+TEST(FeatureCacheTest, TheViewElevationsArePartOfTheKey) {
+  SilenceLibsvmOutput();
+  TempDir data, cache_dir;
+  WriteDataset(data.path(), 3, 47);
+  Result<Dataset> dataset = ScanDataset(data.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = CachedViewOptions(cache_dir.path());
+  CacheStats paper_stats, level_stats, again_stats;
+  Result<ModelBundle> paper = TrainModel(*dataset, options, {}, &paper_stats);
+  ASSERT_TRUE(paper) << paper.error().message;
+  EXPECT_EQ(paper->summary.notes.at("view_elevations"), "30,60");
+  options.view_elevations = {0.0f, 30.0f};
+  Result<ModelBundle> level = TrainModel(*dataset, options, {}, &level_stats);
+  ASSERT_TRUE(level) << level.error().message;
+  EXPECT_EQ(level->summary.notes.at("view_elevations"), "0,30");
+  EXPECT_EQ(level_stats.hits, 0u);
+  EXPECT_NE(level->svm.support_vectors, paper->svm.support_vectors);
+  Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
+  ASSERT_TRUE(again) << again.error().message;
+  EXPECT_EQ(again_stats.misses, 0u);
+  EXPECT_EQ(again->svm.support_vectors, level->svm.support_vectors);
 }
 
 // Complete clouds of 600 points and a small SVM grid, with the cache in dir.

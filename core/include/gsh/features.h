@@ -121,10 +121,11 @@ inline constexpr int kFpfhColumns = 33;  // 3 angle histograms x 11 bins, each s
 
 // FPFH (Rusu et al. 2009) of every point, by pcl::FPFHEstimation's arithmetic over a radius
 // search (its rows to the bit with max_normal_angle_deg = 0): one row per point, kFpfhColumns
-// columns. FPFH is built from angles between normals, so it is
-// invariant to rotation, translation and (with the radius in spacings) uniform scale. A point
-// with no other point within the radius (none facing its way, with max_normal_angle_deg) would
-// get an all-zero row; it is recomputed from its fallback_k nearest neighbours, all of them. Requires unit normals (kInvalidArgument otherwise).
+// columns. FPFH is built from angles between normals, so it is invariant to rotation,
+// translation and (with the radius in spacings) uniform scale. A point with no other point
+// within the radius (none facing its way, with max_normal_angle_deg) would get an all-zero row;
+// it is recomputed from its fallback_k nearest neighbours, all of them. Requires unit normals
+// (kInvalidArgument otherwise).
 Result<DescriptorMatrix> ComputeFpfh(const Cloud& with_normals, float spacing, const FpfhParams& params = {});
 
 struct RsdParams {

@@ -17,7 +17,9 @@
 // Everything here is deterministic (no randomness: qhull runs without joggling) and
 // single-threaded.
 
+#include <array>
 #include <cstddef>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -39,6 +41,19 @@ struct Viewpoint {
 // The paper's 8 cameras (Sec. V.A): elevations {30, 60} x azimuths {0, 90, 180, 270}, in that
 // order (elevation-major).
 std::vector<Viewpoint> PaperViewpoints();
+
+// The paper's elevations, in degrees: RingViewpoints(kPaperViewElevations) is PaperViewpoints().
+inline constexpr std::array<float, 2> kPaperViewElevations = {30.0f, 60.0f};
+// At most this many elevations (4 cameras each) in one set: bounds the work per object.
+inline constexpr std::size_t kMaxViewElevations = 8;
+
+// Four cameras per elevation, at azimuths {0, 90, 180, 270}, elevation-major in the order given.
+// The paper's elevations see an object only from above; a camera at the object's height (0) or
+// below it sees what they never show (README, "Viewpoints").
+std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg);
+// kInvalidArgument unless there are 1 to kMaxViewElevations distinct finite elevations, each in
+// (-90, 90) (at +-90 the four azimuths would be one camera).
+Status ValidateViewElevations(std::span<const float> elevations_deg);
 
 struct HprParams {
   // gamma: the flipping sphere's radius is R = 10^gamma * max|p - C| (Katz et al. 2007; `param`

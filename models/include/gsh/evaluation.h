@@ -36,7 +36,9 @@ Result<InstanceSplit> SplitByInstance(const std::vector<DatasetItem>& items, std
 
 struct EvalOptions {
   ViewMode views = ViewMode::kComplete;  // kComplete: one surface sampling; kPartial: views
-  std::vector<int> viewpoints;           // partial views: indices into PaperViewpoints(); {} = all 8
+  // The views' cameras, as TrainOptions::view_elevations; `viewpoints` indexes that set ({} = all).
+  std::vector<float> view_elevations{kPaperViewElevations.begin(), kPaperViewElevations.end()};
+  std::vector<int> viewpoints;           // partial views: indices into RingViewpoints(view_elevations)
   std::size_t num_points = 2048;         // a complete cloud: at least kDenseViewSamples, shared with the views
   ViewParams view_params = SensorFrameViews();  // partial views, as in TrainOptions
   std::uint64_t seed = 1000003;          // surface sampling; differs from TrainOptions' default
@@ -119,7 +121,7 @@ std::string ConfusionMatrixSvg(const ConfusionMatrix& matrix, std::string_view t
 
 // ---- The paper's protocols (Sec. V.B) -----------------------------------------------------------
 
-// The paper's (a), (b), (c), and (d): train on each object's complete cloud and its 8 views, test
+// The paper's (a), (b), (c), and (d): train on each object's complete cloud and its views, test
 // on the views of other objects, which is how gsh-train's default (--views both) makes a model
 // from complete meshes for a depth camera.
 enum class Protocol { kA, kB, kC, kD };
@@ -130,9 +132,9 @@ Result<Protocol> ParseProtocol(std::string_view name);
 
 struct ProtocolViews {
   ViewMode train_views = ViewMode::kPartial;
-  std::vector<int> train_viewpoints;  // {} = all 8
+  std::vector<int> train_viewpoints;  // indices into PaperViewpoints(); {} = all the options' views
   ViewMode test_views = ViewMode::kPartial;
-  std::vector<int> test_viewpoints;   // {} = all 8
+  std::vector<int> test_viewpoints;   // indices into PaperViewpoints(); {} = all the options' views
 };
 
 // (a) partial views for both; (b) train on the 4 elevation-30 views, test on the 4 elevation-60
@@ -156,10 +158,10 @@ struct ProtocolOptions {
   int repeats = 3;          // splits, seeds seed, seed + 1, ...
   std::uint64_t seed = 1;   // splits; training and sampling seeds derive from it
   // Per run: descriptors, views and seed are set, viewpoints too where the protocol fixes them
-  // (b); otherwise train.viewpoints / eval.viewpoints ({} = all 8) apply. Sampling, pipeline,
-  // codebook, SVM and threads come from `train`; of `eval` only the viewpoints and the test
-  // views' depth noise (eval.view_params.depth_noise, fixed; train.view_noise draws the training
-  // views') are used.
+  // (b), found among train.view_elevations / eval.view_elevations; otherwise train.viewpoints /
+  // eval.viewpoints ({} = all) apply. Sampling, pipeline, codebook, SVM and threads come from
+  // `train`; of `eval` only the view elevations, the viewpoints and the test views' depth noise
+  // (eval.view_params.depth_noise, fixed; train.view_noise draws the training views') are used.
   TrainOptions train;
   EvalOptions eval;
 };
@@ -201,7 +203,7 @@ struct ProtocolProgress {
 };
 using ProtocolProgressFn = std::function<void(const ProtocolProgress&)>;
 
-// First, every object's samples (its complete cloud and all 8 partial views, sampled with
+// First, every object's samples (its complete cloud and all its partial views, sampled with
 // options.seed as TrainModel would) are prepared once for all descriptors (PrepareCloud: the
 // PCL stages), and kept in memory (~0.4 MB per sample with GSH). Then for each repeat r:
 // SplitByInstance(dataset.train, seed + r); for each descriptor, a codebook (if needed) on the

@@ -1,6 +1,6 @@
 #pragma once
 // Training a model bundle from a labelled data set (issue 4): samples per object (a complete
-// cloud and/or the paper's 8 partial views of each mesh and of each point file of a whole object;
+// cloud and/or its partial views (view_elevations) of each mesh and of each point file of a whole object;
 // other point files as they are), local features -> codebook, descriptors, then the chi^2 SVM
 // with folds grouped by object instance.
 
@@ -72,14 +72,17 @@ struct TrainOptions {
   // (ViewParams::depth_noise, a fraction of the object's extent) drawn uniformly in [0, this],
   // seeded per view, so that clean and noisy views are both trained on; 0 = clean views only.
   float view_noise = 0.0f;
-  std::vector<int> viewpoints;       // partial views: indices into PaperViewpoints(); {} = all 8
+  // The views' cameras: 4 azimuths at each of these elevations (RingViewpoints); the paper's
+  // 30 and 60 by default. `viewpoints` indexes that set; {} = all of it.
+  std::vector<float> view_elevations{kPaperViewElevations.begin(), kPaperViewElevations.end()};
+  std::vector<int> viewpoints;       // partial views: indices into RingViewpoints(view_elevations)
   // true: a mesh's complete cloud and its views come from one sampling of kDenseViewSamples
   // points (at least num_points), the views subsets of it, as in the paper (Sec. V.A: "a subset
   // of points of the complete model that are visible"); with the object-extent scale the
   // pipeline then brings both to the same density. false: the complete cloud is a num_points
   // sampling of its own and the views come from another (the models made before).
   bool shared_sampling = true;
-  // The codebook is trained on the complete cloud and all 8 views of every training mesh,
+  // The codebook is trained on the complete cloud and all views of every training mesh,
   // whatever `views` selects for the SVM, so that rims and half neighbourhoods of a view have
   // surface types of their own even in a model trained on complete clouds.
   bool codebook_from_views = false;
