@@ -7,10 +7,11 @@
 # GFPFH on request) and an OOD calibration (threshold 0.95). The SVM is the linear path's
 # one-vs-rest machines on the chi^2 kernel (--svm linear; README, "Training past one machine's
 # kernel matrix"): on psb-dev ahead of libsvm's one-vs-one in (a), (c) and (d), level in (b), with
-# fewer false `unknown`s on known classes.
+# fewer false `unknown`s on known classes. Its training views come from cameras level with the
+# object as well as the paper's 30 and 60 degrees above it (--view-elevations; README "Viewpoints").
 # Usage: bash models/train_default.sh [extra gsh-train flags]   (after `make build`)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${GSH_PSB_DEV:-../shared/data/psb-dev}"
 exec build/release/models/gsh-train --data "$data" --out models/default.gshm \
-  --descriptor gsh,esf --with-codebook --types 7 --bins 10 --views both --points 2048 --view-noise 0.02 --svm linear --seed 1 "$@"
+  --descriptor gsh,esf --with-codebook --types 7 --bins 10 --views both --points 2048 --view-noise 0.02 --view-elevations 0,30,60 --svm linear --seed 1 "$@"
