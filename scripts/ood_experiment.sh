@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The held-out-class measurement of the OOD score (issue 13). The 12 psb-dev classes are taken in
 # 4 groups of 3 (alphabetical order). For each group and each half: train on the even-numbered
-# (half "even") or odd-numbered ("odd") objects of the other 9 classes (complete cloud + 8 views
+# (half "even") or odd-numbered ("odd") objects of the other 9 classes (complete cloud + 12 views
 # each, as gsh-train does by default), then classify, as partial views, the other half of those
 # 9 classes (known: how many are wrongly flagged unknown) and every object of the 3 held-out
 # classes (unknown: how many are flagged), and the OOD score's ROC area between the two. The last

@@ -153,6 +153,12 @@ std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg) {
   return out;
 }
 
+std::string ViewElevationsText(std::span<const float> elevations_deg) {
+  std::string out;
+  for (float e : elevations_deg) out += (out.empty() ? "" : ",") + FormatNumber("%g", e);
+  return out;
+}
+
 Status ValidateViewElevations(std::span<const float> elevations_deg) {
   if (elevations_deg.empty() || elevations_deg.size() > kMaxViewElevations) {
     return MakeError(ErrorCode::kInvalidArgument, "view elevations: give 1 to " + std::to_string(kMaxViewElevations) +

@@ -405,9 +405,9 @@ ProtocolViews ViewsOf(Protocol protocol) {
 
 std::string_view ProtocolDescription(Protocol protocol) {
   switch (protocol) {
-    case Protocol::kA: return "train and test on partial views (8 viewpoints)";
+    case Protocol::kA: return "train and test on partial views";
     case Protocol::kB: return "train on the 4 elevation-30 views, test on the 4 elevation-60 views";
-    case Protocol::kC: return "train on complete clouds, test on partial views (8 viewpoints)";
+    case Protocol::kC: return "train on complete clouds, test on partial views";
     case Protocol::kD: return "train on complete clouds and their views (as gsh-train does), test on partial views";
   }
   return "";
@@ -752,6 +752,8 @@ Result<ProtocolReport> RunOneProtocol(Protocol protocol, const ProtocolSamples& 
   report.seed = options.seed;
   report.point_files = samples.point_files;
   report.whole_point_files = samples.whole_point_files;
+  report.train_view_elevations = options.train.view_elevations;
+  report.test_view_elevations = options.eval.view_elevations;
   for (int r = 0; r < options.repeats; ++r) {
     const std::uint64_t seed = options.seed + static_cast<std::uint64_t>(r);
     Result<InstanceSplit> split = SplitByInstance(samples.items, seed);
@@ -805,6 +807,8 @@ std::string ProtocolJson(const ProtocolReport& report, std::string_view data_dir
   std::string out = "{\n  \"protocol\": " + JsonString(ProtocolName(report.protocol)) + ",\n";
   out += "  \"description\": " + JsonString(ProtocolDescription(report.protocol)) + ",\n";
   out += "  \"data\": " + JsonString(data_dir) + ",\n";
+  out += "  \"view_elevations\": {\"train\": [" + ViewElevationsText(report.train_view_elevations) + "], \"test\": [" +
+         ViewElevationsText(report.test_view_elevations) + "]},\n";
   out += "  \"repeats\": " + std::to_string(report.repeats) + ",\n";
   out += "  \"seed\": " + std::to_string(report.seed) + ",\n  \"results\": [";
   for (std::size_t i = 0; i < report.rows.size(); ++i) {
@@ -832,7 +836,8 @@ std::string ProtocolMarkdown(const ProtocolReport& report, std::string_view data
                     std::string(ProtocolDescription(report.protocol)) + "\n\n";
   if (!data_dir.empty()) out += "Data: `" + std::string(data_dir) + "`; ";
   out += "50:50 splits by object instance, " + std::to_string(report.repeats) + " repeats (seed " +
-         std::to_string(report.seed) + ").\n\n";
+         std::to_string(report.seed) + "); views from elevations " + ViewElevationsText(report.train_view_elevations) +
+         " (training) and " + ViewElevationsText(report.test_view_elevations) + " (test).\n\n";
   out += "| descriptor | accuracy (mean ± std) | runs |\n|---|---|---|\n";
   for (const ProtocolRow& row : report.rows) {
     out += "| " + DescriptorSetName(row.descriptor) + " | " + FormatNumber("%.3f", row.mean) + " ± " +

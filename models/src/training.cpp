@@ -22,7 +22,6 @@
 #include "gsh/io.h"
 #include "gsh/names.h"
 #include "gsh/preprocess.h"
-#include "gsh/text.h"
 
 namespace gsh {
 namespace {
@@ -867,9 +866,7 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
     for (int v : options.viewpoints) list += (list.empty() ? "" : ",") + std::to_string(v);
     notes["viewpoints"] = list;
   }
-  std::string elevations;
-  for (float e : options.view_elevations) elevations += (elevations.empty() ? "" : ",") + FormatNumber("%g", e);
-  notes["view_elevations"] = elevations;
+  notes["view_elevations"] = ViewElevationsText(options.view_elevations);
 }
 
 // The bundle's identity and the summary's fields from the options and the chosen grid point.

@@ -111,6 +111,19 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   for (std::size_t at = others.find(",torus,"); at != std::string::npos; at = others.find(",torus,", at + 1)) ++torus_rows;
   EXPECT_EQ(torus_rows, 3u * 8u) << others;
 
+  // Views from other cameras: 4 per elevation (one here, negative, given with '='); a bad list refused
+  // with the reason.
+  const CommandRun level = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                                   Path("test").string() + " --views partial --test-view-elevations=-30 --out " +
+                                   Path("level-report").string());
+  ASSERT_EQ(level.exit_code, 0) << level.output;
+  const std::string level_csv = Read(Path("level-report") / "predictions.csv");
+  EXPECT_EQ(std::count(level_csv.begin(), level_csv.end(), '\n'), 1 + 9 * 4) << level_csv;  // not the paper's 8
+  const CommandRun twice = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                                   Path("test").string() + " --views partial --test-view-elevations 0,0");
+  EXPECT_NE(twice.exit_code, 0);
+  EXPECT_NE(twice.output.find("view elevation 0 given twice"), std::string::npos) << twice.output;
+
   // The same command again reads the codebook and every sample's descriptor from the cache.
   const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
                             Path("again.gshm").string() + " --descriptor gsh,esf --views complete --points 600" +

@@ -408,6 +408,12 @@ TEST(RunProtocolTest, TrainingAndTestViewsFromOtherElevations) {
     ASSERT_EQ(report.runs.size(), 1u);
     EXPECT_TRUE(report.runs[0].error.empty()) << report.runs[0].error;
     EXPECT_EQ(report.runs[0].samples + report.runs[0].failed, 1u * 6u);  // one view of each test object
+    EXPECT_NE(ProtocolMarkdown(report).find("views from elevations 60,0,30 (training) and -30 (test)"),
+              std::string::npos)
+        << ProtocolMarkdown(report);
+    EXPECT_NE(ProtocolJson(report).find("\"view_elevations\": {\"train\": [60,0,30], \"test\": [-30]}"),
+              std::string::npos)
+        << ProtocolJson(report);
   }
 
   const Protocol b[] = {Protocol::kB};

@@ -20,6 +20,7 @@
 #include <array>
 #include <cstddef>
 #include <span>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -54,6 +55,8 @@ std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg);
 // kInvalidArgument unless there are 1 to kMaxViewElevations distinct finite elevations, each in
 // (-90, 90) (at +-90 the four azimuths would be one camera).
 Status ValidateViewElevations(std::span<const float> elevations_deg);
+// "30,60": the elevations as the flags take them (shortest round-trip form, "%g").
+std::string ViewElevationsText(std::span<const float> elevations_deg);
 
 struct HprParams {
   // gamma: the flipping sphere's radius is R = 10^gamma * max|p - C| (Katz et al. 2007; `param`

@@ -192,6 +192,10 @@ struct ProtocolReport {
   // (views rendered as for meshes); the others count as their own complete cloud and view.
   std::size_t point_files = 0;
   std::size_t whole_point_files = 0;
+  // The cameras' elevations (degrees) of the training and of the test views (TrainOptions /
+  // EvalOptions::view_elevations), which the reports state.
+  std::vector<float> train_view_elevations;
+  std::vector<float> test_view_elevations;
 };
 
 // Progress of the shared preparation (repeat -1, step "prepare samples") and of each
