@@ -71,19 +71,6 @@ Prediction Classify(const ModelBundle& bundle, const Cloud& cloud, Prediction p)
   return p;
 }
 
-// The elevations valid and every index inside their RingViewpoints.
-Status ValidateViewpoints(const std::vector<int>& viewpoints, const std::vector<float>& elevations) {
-  if (Status s = ValidateViewElevations(elevations); !s) return s;
-  const auto count = static_cast<int>(4 * elevations.size());
-  for (int v : viewpoints) {
-    if (v < 0 || v >= count) {
-      return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
-                                                        std::to_string(count - 1));
-    }
-  }
-  return {};
-}
-
 std::string CsvField(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
   std::string out = "\"";
@@ -128,7 +115,7 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
                                                const EvalOptions& options, const ProgressFn& progress) {
   if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
   if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
-  if (Status s = ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
+  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
   for (const DatasetItem& item : items) {
     if (item.label < 0 || static_cast<std::size_t>(item.label) >= bundle.classes.size()) {
       return MakeError(ErrorCode::kInvalidArgument, "label " + std::to_string(item.label) + " of " +
@@ -161,7 +148,7 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
 
 Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem& item, std::size_t index,
                                    DescriptorKind kind, const EvalOptions& options) {
-  if (Status s = ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
+  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
   std::vector<DatasetItem> resolved{item};
   if (options.views != ViewMode::kComplete) ResolvePointFiles(resolved, options.point_files, 1);
   std::vector<Sample> samples = MakeEvalSamples(resolved.front(), index, options);
@@ -640,8 +627,8 @@ Status CheckProtocolInputs(const Dataset& dataset, std::span<const Protocol> pro
     if (set.empty()) return MakeError(ErrorCode::kInvalidArgument, "an empty descriptor set");
   }
   if (Status s = ValidatePipelineParams(options.train.pipeline); !s) return s;
-  if (Status s = ValidateViewpoints(options.train.viewpoints, options.train.view_elevations); !s) return s;
-  if (Status s = ValidateViewpoints(options.eval.viewpoints, options.eval.view_elevations); !s) return s;
+  if (Status s = models_detail::ValidateViewpoints(options.train.viewpoints, options.train.view_elevations); !s) return s;
+  if (Status s = models_detail::ValidateViewpoints(options.eval.viewpoints, options.eval.view_elevations); !s) return s;
   for (Protocol protocol : protocols) {  // (b)'s fixed views among the elevations, before any work
     const ProtocolViews views = ViewsOf(protocol);
     if (auto found = PaperIndicesIn(views.train_viewpoints, options.train.view_elevations, protocol); !found) {

@@ -298,14 +298,7 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   if (!(options.unknown_threshold > 0.0 && options.unknown_threshold <= 1.0)) {
     return MakeError(ErrorCode::kInvalidArgument, "unknown_threshold must be in (0, 1]");
   }
-  if (Status s = ValidateViewElevations(options.view_elevations); !s) return s;
-  const auto num_viewpoints = static_cast<int>(4 * options.view_elevations.size());
-  for (int v : options.viewpoints) {
-    if (v < 0 || v >= num_viewpoints) {
-      return MakeError(ErrorCode::kInvalidArgument, "viewpoint index " + std::to_string(v) + " outside 0.." +
-                                                        std::to_string(num_viewpoints - 1));
-    }
-  }
+  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return s;
   if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
   if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
   if (!(options.view_noise >= 0.0f && options.view_noise <= 0.2f)) {
@@ -317,6 +310,18 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
 }  // namespace
 
 namespace models_detail {
+
+Status ValidateViewpoints(std::span<const int> viewpoints, std::span<const float> elevations) {
+  if (Status s = ValidateViewElevations(elevations); !s) return s;
+  const auto count = static_cast<int>(4 * elevations.size());
+  for (int v : viewpoints) {
+    if (v < 0 || v >= count) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "viewpoint index " + std::to_string(v) + " outside 0.." + std::to_string(count - 1));
+    }
+  }
+  return {};
+}
 
 bool RendersViews(const DatasetItem& item, ViewMode views) {
   return item.is_mesh || (item.complete_points && views != ViewMode::kComplete);

@@ -83,4 +83,8 @@ Result<std::vector<double>> SelectWeightsOnViews(std::span<const std::vector<flo
 // that was not taken for a whole object): what a depth camera sends the server.
 bool SlotIsView(const DatasetItem& item, const TrainOptions& options, std::size_t slot);
 
+// The elevations valid (ValidateViewElevations) and every index inside their RingViewpoints:
+// the trainer's and the evaluator's one check of TrainOptions / EvalOptions::viewpoints.
+Status ValidateViewpoints(std::span<const int> viewpoints, std::span<const float> elevations);
+
 }  // namespace gsh::models_detail
