@@ -155,7 +155,10 @@ std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg) {
 
 std::string ViewElevationsText(std::span<const float> elevations_deg) {
   std::string out;
-  for (float e : elevations_deg) out += (out.empty() ? "" : ",") + FormatNumber("%g", e);
+  for (float e : elevations_deg) {
+    if (!out.empty()) out += ',';
+    out += FormatNumber("%g", e);
+  }
   return out;
 }
 

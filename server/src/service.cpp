@@ -46,7 +46,9 @@ std::string ClientRequestId(const grpc::CallbackServerContext& context) {
 
 // Registers the call: a request id (echoed in the initial metadata) and the in-flight gauge.
 CallInfo BeginCall(const ServiceContext& service, grpc::CallbackServerContext* context, std::string_view method) {
-  CallInfo call{ClientRequestId(*context), method};
+  CallInfo call;
+  call.request_id = ClientRequestId(*context);
+  call.method = method;
   context->AddInitialMetadata(std::string(kRequestIdKey), call.request_id);
   service.metrics->InFlightBegin();
   return call;
@@ -168,7 +170,9 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
       Finish(context_->IsCancelled() ? grpc::Status::CANCELLED : grpc::Status::OK);
       return;
     }
-    message_call_ = CallInfo{call_.request_id + "." + std::to_string(messages_), "ClassifyStream"};
+    message_call_ = CallInfo{};
+    message_call_.request_id = call_.request_id + "." + std::to_string(messages_);
+    message_call_.method = "ClassifyStream";
     message_call_.client_tag = request_.client_tag();
     ++messages_;
     Result<ClassifyJob> job = PrepareClassify(*service_.bundle, request_, service_.limits.max_points);

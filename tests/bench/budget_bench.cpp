@@ -38,7 +38,7 @@ Cloud SpotAndLattice() {
   Cloud cloud;
   for (int x = 0; x < 62; ++x)
     for (int y = 0; y < 62; ++y)
-      for (int z = 0; z < 62; ++z) cloud.points.emplace_back(x / 61.0f, y / 61.0f, z / 61.0f);
+      for (int z = 0; z < 62; ++z) cloud.points.emplace_back(static_cast<float>(x) / 61.0f, static_cast<float>(y) / 61.0f, static_cast<float>(z) / 61.0f);
   while (cloud.size() < kPoints) cloud.points.emplace_back(0.5f, 0.5f, 0.5f);
   return cloud;
 }
@@ -76,7 +76,8 @@ Cloud ClumpsAroundTheProbe() {
   while (cloud.size() + 28 * 28 * 28 <= kPoints)
     for (int x = 0; x < 28; ++x)
       for (int y = 0; y < 28; ++y)
-        for (int z = 0; z < 28; ++z) cloud.points.emplace_back(x / 27.0f, y / 27.0f, z / 27.0f);
+        for (int z = 0; z < 28; ++z) cloud.points.emplace_back(static_cast<float>(x) / 27.0f, static_cast<float>(y) / 27.0f,
+                                                              static_cast<float>(z) / 27.0f);
   for (std::size_t i : internal::BudgetProbe(cloud.size(), PipelineParams{}.budget)) cloud.points[i] = {0.5f, 0.5f, 0.5f};
   return cloud;
 }
