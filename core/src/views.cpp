@@ -153,6 +153,15 @@ std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg) {
   return out;
 }
 
+int IndexOfViewpoint(std::span<const Viewpoint> set, const Viewpoint& viewpoint) {
+  for (std::size_t i = 0; i < set.size(); ++i) {
+    if (set[i].elevation_deg == viewpoint.elevation_deg && set[i].azimuth_deg == viewpoint.azimuth_deg) {
+      return static_cast<int>(i);
+    }
+  }
+  return -1;
+}
+
 std::string ViewElevationsText(std::span<const float> elevations_deg) {
   std::string out;
   for (float e : elevations_deg) {

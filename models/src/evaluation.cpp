@@ -605,15 +605,13 @@ Result<std::vector<int>> PaperIndicesIn(const std::vector<int>& paper, const std
   std::vector<int> out;
   for (int v : paper) {
     const Viewpoint& w = wanted[static_cast<std::size_t>(v)];
-    const auto at = std::find_if(ring.begin(), ring.end(), [&](const Viewpoint& r) {
-      return r.elevation_deg == w.elevation_deg && r.azimuth_deg == w.azimuth_deg;
-    });
-    if (at == ring.end()) {
+    const int at = IndexOfViewpoint(ring, w);
+    if (at < 0) {
       return MakeError(ErrorCode::kInvalidArgument, "protocol (" + std::string(ProtocolName(protocol)) +
                                                         ") needs views at elevation " +
                                                         FormatNumber("%g", w.elevation_deg) + " degrees");
     }
-    out.push_back(static_cast<int>(at - ring.begin()));
+    out.push_back(at);
   }
   return out;
 }
@@ -658,7 +656,9 @@ Status CheckProtocolInputs(const Dataset& dataset, std::span<const Protocol> pro
 // Every sample of every object once: complete cloud and all views, the PCL stages of every
 // descriptor done here, so the repeats and descriptors only redo codebook-dependent work. Test
 // views with another depth noise than the training views (--view-noise's training views against
-// --test-view-noise's test views) or from other elevations are a second sampling.
+// --test-view-noise's test views) are a second sampling; clean test views from other elevations
+// take the training views of the cameras both sets hold and render only the others
+// (ShareCleanViews).
 struct ProtocolSamples {
   std::vector<DatasetItem> items;  // point files of whole objects resolved (they give views)
   std::size_t point_files = 0;
@@ -667,6 +667,44 @@ struct ProtocolSamples {
   std::vector<PreparedObject> prepared_apart;  // the test sampling, when it differs
   const std::vector<PreparedObject>& test() const { return prepared_apart.empty() ? prepared : prepared_apart; }
 };
+
+// The test sampling of clean views from other elevations than the training ones: a view from a
+// camera both sets hold is the same cloud in both (no noise, the same object seed), so it is
+// taken from `prepared` (training slots: the complete cloud, then RingViewpoints(sampling's
+// elevations)), and only the test cameras the training set lacks are rendered and prepared.
+template <typename PrepareAll>
+std::vector<PreparedObject> ShareCleanViews(const std::vector<PreparedObject>& prepared, const TrainOptions& sampling,
+                                            TrainOptions test_sampling, const PrepareAll& prepare_all) {
+  const std::vector<Viewpoint> train_ring = RingViewpoints(sampling.view_elevations);
+  const std::vector<Viewpoint> test_ring = RingViewpoints(test_sampling.view_elevations);
+  std::vector<int> in_training(test_ring.size());  // index in train_ring, or -1
+  std::vector<int> fresh;                          // test cameras to render
+  for (std::size_t t = 0; t < test_ring.size(); ++t) {
+    in_training[t] = IndexOfViewpoint(train_ring, test_ring[t]);
+    if (in_training[t] < 0) fresh.push_back(static_cast<int>(t));
+  }
+  std::vector<PreparedObject> rendered;
+  if (!fresh.empty()) {
+    test_sampling.views = ViewMode::kPartial;
+    test_sampling.viewpoints = fresh;
+    rendered = prepare_all(test_sampling);
+  }
+  std::vector<PreparedObject> out(prepared.size());
+  for (std::size_t i = 0; i < prepared.size(); ++i) {
+    const std::vector<std::optional<PreparedCloud>>& own = prepared[i].slots;
+    if (own.size() <= 1) {  // a point file used as it is: one sample, whatever the views
+      out[i].slots = own;
+      continue;
+    }
+    std::vector<std::optional<PreparedCloud>>& slots = out[i].slots;
+    slots.push_back(own.front());
+    std::size_t next = 0;
+    for (std::size_t t = 0; t < test_ring.size(); ++t) {
+      slots.push_back(in_training[t] >= 0 ? own[1 + static_cast<std::size_t>(in_training[t])] : rendered[i].slots[next++]);
+    }
+  }
+  return out;
+}
 
 ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOptions& options, int threads,
                                        const ProtocolProgressFn& progress) {
@@ -707,10 +745,14 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
   test_sampling.view_elevations = options.eval.view_elevations;
-  if (sampling.view_noise > 0.0f || test_sampling.view_params.depth_noise != sampling.view_params.depth_noise ||
-      test_sampling.view_elevations != sampling.view_elevations) {
-    out.prepared_apart = prepare_all(test_sampling);
+  if (sampling.view_noise == 0.0f && test_sampling.view_params.depth_noise == sampling.view_params.depth_noise &&
+      test_sampling.view_elevations == sampling.view_elevations) {
+    return out;  // the test views are training slots
   }
+  const bool clean = sampling.view_noise == 0.0f && sampling.view_params.depth_noise == 0.0f &&
+                     test_sampling.view_params.depth_noise == 0.0f;
+  out.prepared_apart = clean ? ShareCleanViews(out.prepared, sampling, test_sampling, prepare_all)
+                             : prepare_all(test_sampling);
   return out;
 }
 

@@ -81,6 +81,20 @@ TEST(RingViewpoints, AreFourAzimuthsPerElevationInTheOrderGiven) {
   }
 }
 
+TEST(RingViewpoints, IndexOfViewpointMatchesElevationAndAzimuthExactly) {
+  const std::vector<float> train = {0.0f, 30.0f, 60.0f};
+  const std::vector<Viewpoint> ring = RingViewpoints(train);
+  EXPECT_EQ(IndexOfViewpoint(ring, {30.0f, 0.0f}), 4);
+  EXPECT_EQ(IndexOfViewpoint(ring, {60.0f, 270.0f}), 11);
+  EXPECT_EQ(IndexOfViewpoint(ring, {0.0f, 90.0f}), 1);
+  EXPECT_EQ(IndexOfViewpoint(ring, {-30.0f, 0.0f}), -1);   // elevation not in the set
+  EXPECT_EQ(IndexOfViewpoint(ring, {30.0f, 45.0f}), -1);   // azimuth not in the set
+  EXPECT_EQ(IndexOfViewpoint(ring, {30.001f, 0.0f}), -1);  // exact, not nearest
+  EXPECT_EQ(IndexOfViewpoint({}, {30.0f, 0.0f}), -1);
+  const std::vector<Viewpoint> twice = {{10.0f, 0.0f}, {20.0f, 0.0f}, {10.0f, 0.0f}};
+  EXPECT_EQ(IndexOfViewpoint(twice, {10.0f, 0.0f}), 0);  // the first
+}
+
 TEST(RingViewpoints, ElevationsAreValidatedWithAMessage) {
   EXPECT_TRUE(ValidateViewElevations(std::vector<float>{0.0f, 30.0f, 60.0f}));
   EXPECT_TRUE(ValidateViewElevations(std::vector<float>{-89.0f, 89.0f}));

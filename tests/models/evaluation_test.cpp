@@ -353,6 +353,16 @@ TEST(DescriptorSetsTest, ParseNamesAndRejects) {
   }
 }
 
+// The protocol tests' usual options: ESF alone (no codebook, so quick), one repeat, SmallOptions'
+// training.
+ProtocolOptions SmallEsfProtocol() {
+  ProtocolOptions options;
+  options.descriptors = {{DescriptorKind::kEsf}};
+  options.repeats = 1;
+  options.train = SmallOptions();
+  return options;
+}
+
 TEST(RunProtocolTest, SeveralProtocolsAndACombinedSetShareOnePreparation) {
   SilenceLibsvmOutput();
   TempDir dir;
@@ -393,10 +403,7 @@ TEST(RunProtocolTest, TrainingAndTestViewsFromOtherElevations) {
   WriteDataset(dir.path(), 4, 41);
   Result<Dataset> dataset = ScanDataset(dir.path());
   ASSERT_TRUE(dataset);
-  ProtocolOptions options;
-  options.descriptors = {{DescriptorKind::kEsf}};
-  options.repeats = 1;
-  options.train = SmallOptions();
+  ProtocolOptions options = SmallEsfProtocol();
   options.train.view_elevations = {60.0f, 0.0f, 30.0f};
   options.train.viewpoints = {4, 9};  // (0, 0) and (30, 90)
   options.eval.view_elevations = {-30.0f};
@@ -430,18 +437,50 @@ TEST(RunProtocolTest, TrainingAndTestViewsFromOtherElevations) {
   test::ExpectError(RunProtocols(*dataset, b, options), ErrorCode::kInvalidArgument, "0 given twice");
 }
 
+// Clean test views from a camera the training set also holds are the training views themselves,
+// prepared once and taken over; only the other cameras' views are rendered for the test. Either
+// way every test view is the one its camera gives: the correct answers over {0, 60} are those
+// over {0} (none shared) and over {60} (all shared) together, and {60, 30} answers as {30, 60}
+// (the training set's own elevations, whose views the test then reads directly).
+TEST(RunProtocolTest, CleanTestViewsSharedWithTrainingAreTheSameViews) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 43);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  ProtocolOptions options = SmallEsfProtocol();
+  options.train.view_elevations = {30.0f, 60.0f};
+  const Protocol d[] = {Protocol::kD};
+  const auto correct = [&](std::vector<float> test_elevations) -> std::pair<long, std::size_t> {
+    options.eval.view_elevations = std::move(test_elevations);
+    Result<std::vector<ProtocolReport>> reports = RunProtocols(*dataset, d, options);
+    EXPECT_TRUE(reports) << reports.error().message;
+    if (!reports) return {-1, 0};
+    const ProtocolRun& run = (*reports)[0].runs[0];
+    EXPECT_TRUE(run.error.empty()) << run.error;
+    EXPECT_EQ(run.failed, 0u);
+    return {std::lround(run.accuracy * static_cast<double>(run.samples)), run.samples};
+  };
+  const auto level = correct({0.0f});
+  const auto high = correct({60.0f});
+  const auto both = correct({0.0f, 60.0f});
+  EXPECT_EQ(level.second, 4u * 6u);
+  EXPECT_EQ(both.second, level.second + high.second);
+  EXPECT_EQ(both.first, level.first + high.first);
+  EXPECT_LT(level.first, static_cast<long>(level.second)) << "every level view right: the check would not see a mix-up";
+  EXPECT_EQ(correct({60.0f, 30.0f}), correct({30.0f, 60.0f}));
+}
+
 TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {
   SilenceLibsvmOutput();
   TempDir dir;
   WriteDataset(dir.path(), 4, 31);
   Result<Dataset> dataset = ScanDataset(dir.path());
   ASSERT_TRUE(dataset);
-  ProtocolOptions options;
+  ProtocolOptions options = SmallEsfProtocol();
   options.protocol = Protocol::kC;
-  options.descriptors = {{DescriptorKind::kEsf}};
   options.repeats = 2;
   options.seed = 3;
-  options.train = SmallOptions();
   options.eval.viewpoints = {0, 6};  // two of the eight views keep the test short
   options.eval.threads = 2;
   const auto start = std::chrono::steady_clock::now();
@@ -467,11 +506,8 @@ TEST(RunProtocolTest, ProtocolCOnPointFilesTestsTheViewsOfWholeObjects) {
   WritePointDataset(dir.path(), 4, 32, /*views=*/false);
   Result<Dataset> dataset = ScanDataset(dir.path());
   ASSERT_TRUE(dataset) << dataset.error().message;
-  ProtocolOptions options;
+  ProtocolOptions options = SmallEsfProtocol();
   options.protocol = Protocol::kC;
-  options.descriptors = {{DescriptorKind::kEsf}};
-  options.repeats = 1;
-  options.train = SmallOptions();
   options.eval.viewpoints = {0, 6};
   for (const PointFileMode mode : {PointFileMode::kAuto, PointFileMode::kAsIs}) {
     options.train.point_files = mode;

@@ -52,6 +52,10 @@ inline constexpr std::size_t kMaxViewElevations = 8;
 // The paper's elevations see an object only from above; a camera at the object's height (0) or
 // below it sees what they never show (README, "Viewpoints").
 std::vector<Viewpoint> RingViewpoints(std::span<const float> elevations_deg);
+// The index in `set` of the first viewpoint with exactly `viewpoint`'s elevation and azimuth, or
+// -1 when there is none (a protocol's fixed views among the rings given; a test camera whose view
+// the training set already holds).
+int IndexOfViewpoint(std::span<const Viewpoint> set, const Viewpoint& viewpoint);
 // kInvalidArgument unless there are 1 to kMaxViewElevations distinct finite elevations, each in
 // (-90, 90) (at +-90 the four azimuths would be one camera).
 Status ValidateViewElevations(std::span<const float> elevations_deg);
