@@ -1,12 +1,14 @@
 #include "gsh/client/commands.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <span>
 #include <utility>
 
 #include "gsh/client/calls.h"
+#include "gsh/client/fusion.h"
 #include "gsh/client/output.h"
 #include "gsh/figures.h"
 #include "gsh/text.h"
@@ -71,7 +73,44 @@ grpc::Status CannotWrite(const std::string& path) {
   return grpc::Status(grpc::StatusCode::PERMISSION_DENIED, "cannot write " + path);
 }
 
+// The threshold a fused answer is held to: the request's, else the model's (GetModelInfo's
+// parameters), else none (0).
+double FuseThreshold(const ClassifyArgs& args, const Session& session) {
+  if (args.unknown_threshold > 0.0) return args.unknown_threshold;
+  const auto& parameters = session.info.parameters();
+  const auto it = parameters.find("unknown_threshold");
+  if (it == parameters.end()) return 0.0;
+  char* end = nullptr;
+  const double value = std::strtod(it->second.c_str(), &end);
+  return end != it->second.c_str() && value > 0.0 && value <= 1.0 ? value : 0.0;
+}
+
+// classify --fuse, after the files' rows: the answer of all the views that were classified.
+int PrintFused(const ClassifyArgs& args, const Session& session, const std::vector<ClassifyOutcome>& outcomes,
+               const std::vector<v1::ClassifyCloudResponse>& answers, std::size_t width, const Console& console) {
+  auto fused = FuseViews(answers, FuseThreshold(args, session), static_cast<std::size_t>(args.top_k));
+  if (!fused) {
+    if (console.json) console.out << ClassifyJson(outcomes);
+    return Fail(console, fused.error());
+  }
+  if (console.json) {
+    console.out << FusedClassifyJson(outcomes, *fused, answers.size());
+    return 0;
+  }
+  ClassifyOutcome row{FusedRowName(answers.size(), outcomes.size()), 0, {}, TimedClassification{*fused, 0.0}};
+  for (const ClassifyOutcome& o : outcomes) {
+    row.points_sent += o.points_sent;
+    if (o.result) row.result->milliseconds += o.result->milliseconds;
+  }
+  console.out << ClassifyRow(row, width) << std::flush;
+  return 0;
+}
+
 }  // namespace
+
+std::string FusedRowName(std::size_t fused, std::size_t files) {
+  return "fused (" + std::to_string(fused) + " of " + std::to_string(files) + " views)";
+}
 
 int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, const Console& console) {
   auto session = Connect(connection);
@@ -79,15 +118,18 @@ int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, c
 
   std::size_t width = 4;
   for (const std::string& f : args.files) width = std::max(width, f.size());
+  if (args.fuse) width = std::max(width, FusedRowName(args.files.size(), args.files.size()).size());
   if (!console.json) console.out << ClassifyHeader(width) << std::flush;
   std::vector<ClassifyOutcome> outcomes;
+  std::vector<v1::ClassifyCloudResponse> answers;  // --fuse: every class of each classified view
   int status = 0;
   for (const std::string& file : args.files) {
     ClassifyOutcome outcome{file, 0, {}, std::unexpected(grpc::Status::OK)};
     auto prepared = LoadForServer(file, args.prepare, session->max_points(), &outcome.warnings);
     if (prepared) {
       outcome.points_sent = prepared->cloud.size();
-      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(*prepared, args.top_k, file, args.unknown_threshold),
+      const int top_k = args.fuse ? 0 : args.top_k;
+      outcome.result = ClassifyCloud(*session->stub, MakeClassifyRequest(*prepared, top_k, file, args.unknown_threshold),
                                      connection.timeout_seconds);
     } else {
       outcome.result = std::unexpected(prepared.error());
@@ -97,9 +139,17 @@ int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, c
       grpc::Status s = outcome.result.error();
       const bool named = s.error_message().find(file) != std::string::npos;
       status = Fail(console, named ? s : grpc::Status(s.error_code(), file + ": " + s.error_message()));
+    } else if (args.fuse) {
+      answers.push_back(outcome.result->response);
+      auto* labels = outcome.result->response.mutable_labels();  // shown as without --fuse
+      if (args.top_k > 0 && labels->size() > args.top_k) labels->DeleteSubrange(args.top_k, labels->size() - args.top_k);
     }
     if (!console.json) console.out << ClassifyRow(outcome, width) << std::flush;
     outcomes.push_back(std::move(outcome));
+  }
+  if (args.fuse) {
+    const int fused = PrintFused(args, *session, outcomes, answers, width, console);
+    return status != 0 ? status : fused;
   }
   if (console.json) console.out << ClassifyJson(outcomes);
   return status;

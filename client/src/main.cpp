@@ -61,6 +61,9 @@ int main(int argc, char** argv) {
                            "OOD score above which an answer is 'unknown' (0 = the model's)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  classify_cmd->add_flag("--fuse", classify.fuse,
+                          "the files are views of one object: also one answer from all of them (the product of "
+                          "their probabilities; OOD: the mean of their scores)");
   AddPrepareOptions(*classify_cmd, classify.prepare);
 
   DescribeArgs describe;

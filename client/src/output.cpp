@@ -114,6 +114,14 @@ std::string ClassifyJson(const std::vector<ClassifyOutcome>& outcomes) {
   return out + "]\n";
 }
 
+std::string FusedClassifyJson(const std::vector<ClassifyOutcome>& outcomes, const v1::ClassifyCloudResponse& fused,
+                              std::size_t views) {
+  std::string array = ClassifyJson(outcomes);
+  array.pop_back();  // its newline
+  return "{\"views\":" + array + ",\n \"fused\":" +
+         PrependFields("\"views\":" + std::to_string(views), MessageJson(fused)) + "}\n";
+}
+
 std::string ModelInfoTable(const v1::GetModelInfoResponse& info) {
   std::string classes;
   for (const std::string& c : info.classes()) {

@@ -173,6 +173,51 @@ for item, points in zip(doc, (None, 1500)):
   EXPECT_EQ(check.exit_code, 0) << check.err << "\n" << r.out;
 }
 
+// classify --fuse: the files' rows as without it (top-k 2), then one row from the views that were
+// classified; in JSON both, the fused answer ranking at most top-k classes of the model's.
+TEST_F(ClientE2eTest, FuseCombinesTheViewsThatWereClassified) {
+  const fs::path a = temp_ / "sphere_a.xyz";
+  WriteSphereXyz(a, 1200);
+  const fs::path b = temp_ / "sphere_b.xyz";
+  WriteSphereXyz(b, 900);
+  const ProcessResult r = Client({"classify", "--fuse", "--top-k", "2", a.string(), b.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const std::string fused = RowOf(r.out, "fused (2 of 2 views)");
+  ASSERT_FALSE(fused.empty()) << r.out;
+  EXPECT_TRUE(NamesAClass(fused, "fused (2 of 2 views)", classes_)) << fused;
+  for (const fs::path& f : {a, b}) {
+    const std::string row = RowOf(r.out, f.string());
+    EXPECT_TRUE(NamesAClass(row, f.string(), classes_)) << row;
+    EXPECT_EQ(std::count(row.begin(), row.end(), ','), 1) << "two labels in the top-k column: " << row;
+  }
+
+  const std::string missing = (temp_ / "missing.xyz").string();
+  const ProcessResult partial = Client({"classify", "--fuse", a.string(), missing});
+  EXPECT_NE(partial.exit_code, 0);
+  EXPECT_NE(partial.err.find("error: NOT_FOUND: "), std::string::npos) << partial.err;
+  EXPECT_FALSE(RowOf(partial.out, "fused (1 of 2 views)").empty()) << partial.out;
+
+  const ProcessResult json = Client({"--json", "classify", "--fuse", "--top-k", "2", a.string(), b.string()});
+  ASSERT_EQ(json.exit_code, 0) << json.out << json.err;
+  std::string classes_arg;
+  for (const std::string& c : classes_) classes_arg += c + "\n";
+  const ProcessResult check = PythonCheck(R"(
+import json, sys
+doc = json.load(open(sys.argv[1]))
+classes = sys.argv[2].split("\n")
+assert len(doc["views"]) == 2 and all(v["ok"] for v in doc["views"]), doc
+assert all(len(v["labels"]) == 2 for v in doc["views"]), doc
+f = doc["fused"]
+assert f["views"] == 2, f
+assert len(f["labels"]) == 2 and f["labels"][0]["label"] in classes, f
+assert f["labels"][0]["score"] >= f["labels"][1]["score"] > 0, f
+assert f["model_id"] == doc["views"][0]["model_id"], f
+assert 0.0 <= f["ood_score"] <= 1.0 and isinstance(f["unknown"], bool), f
+)",
+                                          json.out, {classes_arg});
+  EXPECT_EQ(check.exit_code, 0) << check.err << "\n" << json.out;
+}
+
 TEST_F(ClientE2eTest, FailingFilesExitNonZeroWithTheCodeAndTheOthersStillRun) {
   const fs::path good = temp_ / "sphere.xyz";
   WriteSphereXyz(good, 1000);

@@ -5,6 +5,10 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
+#include <span>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <grpcpp/create_channel.h>
@@ -14,6 +18,7 @@
 #include "gsh/client/bench.h"
 #include "gsh/client/cloud_files.h"
 #include "gsh/client/connection.h"
+#include "gsh/client/fusion.h"
 #include "gsh/client/output.h"
 #include "gsh/client/stats.h"
 #include "gsh/rpc.h"
@@ -181,6 +186,102 @@ TEST(Output, ClassifyRowShowsTheCodeOfAFailure) {
   const std::string row = ClassifyRow(failed, 8);
   EXPECT_EQ(row.rfind("x.xyz     INVALID_ARGUMENT", 0), 0u) << row;
   EXPECT_NE(row.find("2 points"), std::string::npos) << row;
+}
+
+v1::ClassifyCloudResponse Answer(std::vector<std::pair<std::string, float>> scores, std::optional<double> ood = {},
+                                 const std::string& model = "m1") {
+  v1::ClassifyCloudResponse r;
+  r.set_model_id(model);
+  for (const auto& [label, score] : scores) {
+    v1::LabelScore* l = r.add_labels();
+    l->set_label(label);
+    l->set_score(score);
+  }
+  if (ood) r.set_ood_score(*ood);
+  return r;
+}
+
+TEST(FuseViews, MultipliesTheViewsProbabilitiesAndRenormalises) {
+  const std::vector<v1::ClassifyCloudResponse> views = {Answer({{"a", 0.6f}, {"b", 0.3f}, {"c", 0.1f}}),
+                                                        Answer({{"b", 0.7f}, {"a", 0.2f}, {"c", 0.1f}})};
+  auto fused = FuseViews(views, 0.0, 0);
+  ASSERT_TRUE(fused) << fused.error().error_message();
+  ASSERT_EQ(fused->labels_size(), 3);
+  // 0.6 x 0.2 = 0.12, 0.3 x 0.7 = 0.21, 0.1 x 0.1 = 0.01, over 0.34.
+  EXPECT_EQ(fused->labels(0).label(), "b");
+  EXPECT_NEAR(fused->labels(0).score(), 0.21 / 0.34, 1e-6);
+  EXPECT_EQ(fused->labels(1).label(), "a");
+  EXPECT_NEAR(fused->labels(1).score(), 0.12 / 0.34, 1e-6);
+  EXPECT_NEAR(fused->labels(2).score(), 0.01 / 0.34, 1e-6);
+  EXPECT_EQ(fused->model_id(), "m1");
+  EXPECT_FALSE(fused->has_ood_score());  // the views had none
+  EXPECT_FALSE(fused->unknown());
+
+  auto one = FuseViews(views, 0.0, 1);  // top_k: the best, its probability over every class
+  ASSERT_TRUE(one);
+  ASSERT_EQ(one->labels_size(), 1);
+  EXPECT_NEAR(one->labels(0).score(), 0.21 / 0.34, 1e-6);
+  auto alone = FuseViews(std::span(views).first(1), 0.0, 0);  // one view: its own answer
+  ASSERT_TRUE(alone);
+  EXPECT_EQ(alone->labels(0).label(), "a");
+  EXPECT_NEAR(alone->labels(0).score(), 0.6, 1e-6);
+}
+
+TEST(FuseViews, AZeroDoesNotVetoAndManyViewsDoNotUnderflow) {
+  const std::vector<v1::ClassifyCloudResponse> opposed = {Answer({{"b", 1.0f}, {"a", 0.0f}, {"c", 0.0f}}),
+                                                          Answer({{"a", 1.0f}, {"b", 0.0f}, {"c", 0.0f}})};
+  auto fused = FuseViews(opposed, 0.0, 0);
+  ASSERT_TRUE(fused);
+  EXPECT_EQ(fused->labels(0).label(), "a");  // a tie, by name
+  EXPECT_NEAR(fused->labels(0).score(), 0.5, 1e-6);
+  EXPECT_NEAR(fused->labels(1).score(), 0.5, 1e-6);
+  EXPECT_LT(fused->labels(2).score(), 1e-6);
+
+  const std::vector<v1::ClassifyCloudResponse> many(300, Answer({{"a", 0.01f}, {"b", 0.02f}}));
+  auto sure = FuseViews(many, 0.0, 0);  // 0.01^300 underflows a double; the log-sums do not
+  ASSERT_TRUE(sure);
+  EXPECT_EQ(sure->labels(0).label(), "b");
+  EXPECT_NEAR(sure->labels(0).score(), 1.0, 1e-9);
+}
+
+TEST(FuseViews, OodIsTheMeanScoreAgainstTheThreshold) {
+  const std::vector<v1::ClassifyCloudResponse> views = {Answer({{"a", 0.5f}, {"b", 0.5f}}, 0.90),
+                                                        Answer({{"a", 0.5f}, {"b", 0.5f}}, 0.99)};
+  auto at_095 = FuseViews(views, 0.95, 0);
+  ASSERT_TRUE(at_095);
+  ASSERT_TRUE(at_095->has_ood_score());
+  EXPECT_NEAR(at_095->ood_score(), 0.945, 1e-12);
+  EXPECT_FALSE(at_095->unknown());
+  auto at_094 = FuseViews(views, 0.94, 0);
+  ASSERT_TRUE(at_094);
+  EXPECT_TRUE(at_094->unknown());
+  auto none = FuseViews(views, 0.0, 0);  // no threshold: the score, no decision
+  ASSERT_TRUE(none);
+  EXPECT_TRUE(none->has_ood_score());
+  EXPECT_FALSE(none->unknown());
+  const std::vector<v1::ClassifyCloudResponse> mixed = {views[0], Answer({{"a", 0.5f}, {"b", 0.5f}})};
+  auto partial = FuseViews(mixed, 0.5, 0);  // one view without a score: no mean
+  ASSERT_TRUE(partial);
+  EXPECT_FALSE(partial->has_ood_score());
+  EXPECT_FALSE(partial->unknown());
+}
+
+TEST(FuseViews, RefusesViewsThatDoNotRankTheSameClasses) {
+  const auto expect_invalid = [](const std::vector<v1::ClassifyCloudResponse>& views, const std::string& part) {
+    auto fused = FuseViews(views, 0.0, 0);
+    ASSERT_FALSE(fused);
+    EXPECT_EQ(fused.error().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(fused.error().error_message().find(part), std::string::npos) << fused.error().error_message();
+  };
+  expect_invalid({}, "no view");
+  expect_invalid({Answer({{"a", 1.0f}})}, "every class");  // asked with top_k 1
+  expect_invalid({Answer({{"a", 0.5f}, {"a", 0.5f}})}, "every class, each once");
+  expect_invalid({Answer({{"a", 0.5f}, {"b", 0.5f}}), Answer({{"a", 0.4f}, {"b", 0.3f}, {"c", 0.3f}})},
+                 "view 1 ranks 3 labels");
+  expect_invalid({Answer({{"a", 0.5f}, {"b", 0.5f}}), Answer({{"a", 0.5f}, {"c", 0.5f}})}, "view 1 ranks label 'c', view 0 does not");
+  expect_invalid({Answer({{"a", 0.5f}, {"b", 0.5f}}), Answer({{"a", 0.5f}, {"b", 0.5f}}, {}, "m2")},
+                 "view 1 comes from another model");
+  expect_invalid({Answer({{"a", 0.5f}, {"b", std::nanf("")}})}, "view 0 has no finite score >= 0 for 'b'");
 }
 
 TEST(Connection, RejectsBadOptionsBeforeConnecting) {

@@ -22,6 +22,8 @@ struct ClassifyArgs {
   std::vector<std::string> files;
   int top_k = 3;  // 0 = every class
   double unknown_threshold = 0.0;  // 0 = the model's
+  // The files are views of one object: one answer from all of them too (FuseViews), after theirs.
+  bool fuse = false;
   PrepareOptions prepare;
 };
 
@@ -43,6 +45,8 @@ struct BenchArgs {
 
 // Every file, even after one fails; non-zero when any failed.
 int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, const Console& console);
+// The --fuse row's name in the table: "fused (F of N views)".
+std::string FusedRowName(std::size_t fused, std::size_t files);
 int RunDescribe(const ConnectionOptions& connection, const DescribeArgs& args, const Console& console);
 int RunInfo(const ConnectionOptions& connection, const Console& console);
 // 0 only when the service is SERVING.

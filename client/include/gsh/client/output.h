@@ -33,6 +33,10 @@ std::string ClassifyRow(const ClassifyOutcome& outcome, std::size_t file_width);
 // then either the response's fields (labels, model_id, diagnostics, client_tag) or "error":
 // {"code", "message"}}.
 std::string ClassifyJson(const std::vector<ClassifyOutcome>& outcomes);
+// classify --fuse: {"views": ClassifyJson's array, "fused": {"views": how many were combined, then
+// the fused answer's fields (labels, ood_score, unknown, model_id)}}.
+std::string FusedClassifyJson(const std::vector<ClassifyOutcome>& outcomes, const v1::ClassifyCloudResponse& fused,
+                              std::size_t views);
 
 std::string ModelInfoTable(const v1::GetModelInfoResponse& info);
 
