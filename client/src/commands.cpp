@@ -142,7 +142,9 @@ int RunClassify(const ConnectionOptions& connection, const ClassifyArgs& args, c
     } else if (args.fuse) {
       answers.push_back(outcome.result->response);
       auto* labels = outcome.result->response.mutable_labels();  // shown as without --fuse
-      if (args.top_k > 0 && labels->size() > args.top_k) labels->DeleteSubrange(args.top_k, labels->size() - args.top_k);
+      if (args.top_k > 0 && labels->size() > args.top_k) {
+        labels->DeleteSubrange(args.top_k, labels->size() - args.top_k);
+      }
     }
     if (!console.json) console.out << ClassifyRow(outcome, width) << std::flush;
     outcomes.push_back(std::move(outcome));

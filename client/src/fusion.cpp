@@ -34,7 +34,9 @@ CallResult<std::map<std::string, double>> LogSums(std::span<const v1::ClassifyCl
     }
     for (const v1::LabelScore& l : r.labels()) {
       const auto it = log_sum.find(l.label());
-      if (it == log_sum.end()) return std::unexpected(Invalid(view + " ranks label '" + l.label() + "', view 0 does not"));
+      if (it == log_sum.end()) {
+        return std::unexpected(Invalid(view + " ranks label '" + l.label() + "', view 0 does not"));
+      }
       if (!(std::isfinite(l.score()) && l.score() >= 0.0f)) {
         return std::unexpected(Invalid(view + " has no finite score >= 0 for '" + l.label() + "'"));
       }

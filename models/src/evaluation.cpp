@@ -115,7 +115,9 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
                                                const EvalOptions& options, const ProgressFn& progress) {
   if (options.num_points == 0) return MakeError(ErrorCode::kInvalidArgument, "num_points must be positive");
   if (options.threads < 0) return MakeError(ErrorCode::kInvalidArgument, "threads must be >= 0");
-  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
+  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) {
+    return std::unexpected(s.error());
+  }
   for (const DatasetItem& item : items) {
     if (item.label < 0 || static_cast<std::size_t>(item.label) >= bundle.classes.size()) {
       return MakeError(ErrorCode::kInvalidArgument, "label " + std::to_string(item.label) + " of " +
@@ -148,7 +150,9 @@ Result<std::vector<Prediction>> EvaluateBundle(const ModelBundle& bundle, const 
 
 Result<Descriptor> DescribeExample(const ModelBundle& bundle, const DatasetItem& item, std::size_t index,
                                    DescriptorKind kind, const EvalOptions& options) {
-  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return std::unexpected(s.error());
+  if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) {
+    return std::unexpected(s.error());
+  }
   std::vector<DatasetItem> resolved{item};
   if (options.views != ViewMode::kComplete) ResolvePointFiles(resolved, options.point_files, 1);
   std::vector<Sample> samples = MakeEvalSamples(resolved.front(), index, options);
@@ -700,7 +704,8 @@ std::vector<PreparedObject> ShareCleanViews(const std::vector<PreparedObject>& p
     slots.push_back(own.front());
     std::size_t next = 0;
     for (std::size_t t = 0; t < test_ring.size(); ++t) {
-      slots.push_back(in_training[t] >= 0 ? own[1 + static_cast<std::size_t>(in_training[t])] : rendered[i].slots[next++]);
+      const int shared = in_training[t];
+      slots.push_back(shared >= 0 ? own[1 + static_cast<std::size_t>(shared)] : rendered[i].slots[next++]);
     }
   }
   return out;
