@@ -178,7 +178,10 @@ Cloud ClumpsAroundTheProbe(const BudgetParams& params) {
   for (int copy = 0; copy < 4; ++copy)
     for (int x = 0; x < 28; ++x)
       for (int y = 0; y < 28; ++y)
-        for (int z = 0; z < 28; ++z) cloud.points.emplace_back(x / 27.0f, y / 27.0f, z / 27.0f);
+        for (int z = 0; z < 28; ++z) {
+          cloud.points.emplace_back(static_cast<float>(x) / 27.0f, static_cast<float>(y) / 27.0f,
+                                    static_cast<float>(z) / 27.0f);
+        }
   for (std::size_t i : internal::BudgetProbe(cloud.size(), params)) cloud.points[i] = {0.5f, 0.5f, 0.5f};
   return cloud;
 }
