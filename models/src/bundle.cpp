@@ -254,9 +254,15 @@ Result<SvmModel> FromProto(const v1::SvmData& d) {
   m.num_support_vectors.assign(d.num_support_vectors().begin(), d.num_support_vectors().end());
   // In 64 bits: (num_classes - 1) * l in int wraps for a crafted bundle (2^30 + 2 classes and 4
   // support vectors claim 4 coefficients), and the copy below would read far past them.
+  // The class count bounded by data present (one label each) before it sizes anything: with no
+  // support vectors, 0 coefficients match any count, and 2^30 classes made 2^30 empty rows
+  // (24 GB; found by fuzzing).
+  if (m.num_classes < 2 || static_cast<std::int64_t>(d.labels_size()) != m.num_classes) {
+    return MakeError(ErrorCode::kDataLoss, "the SVM states " + std::to_string(m.num_classes) + " classes and " +
+                                               std::to_string(d.labels_size()) + " labels");
+  }
   const int rows = m.decision == SvmDecision::kOneVsRest ? m.num_classes : m.num_classes - 1;
-  if (m.num_classes < 2 ||
-      static_cast<std::int64_t>(d.coefficients_size()) != static_cast<std::int64_t>(rows) * l) {
+  if (static_cast<std::int64_t>(d.coefficients_size()) != static_cast<std::int64_t>(rows) * l) {
     return MakeError(ErrorCode::kDataLoss, "the SVM coefficients do not match its classes and support vectors");
   }
   for (int k = 0; k < rows; ++k) {

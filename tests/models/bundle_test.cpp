@@ -238,7 +238,31 @@ TEST(Bundle, SvmCoefficientCountsAreCheckedWithoutIntOverflow) {
   auto decoded = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
   ASSERT_FALSE(decoded);
   EXPECT_EQ(decoded.error().code, ErrorCode::kDataLoss);
+  EXPECT_NE(decoded.error().message.find("1073741826 classes and"), std::string::npos) << decoded.error().message;
+
+  // As many classes as labels, and coefficients that do not match them: the count check's turn.
+  svm->set_num_classes(svm->labels_size());
+  svm->add_coefficients(0.5f);  // 5 for (classes - 1) x 4 support vectors
+  decoded = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
+  ASSERT_FALSE(decoded);
+  EXPECT_EQ(decoded.error().code, ErrorCode::kDataLoss);
   EXPECT_NE(decoded.error().message.find("coefficients"), std::string::npos) << decoded.error().message;
+}
+
+TEST(Bundle, AClassCountBeyondTheLabelsIsRefusedBeforeAnyAllocation) {
+  // Found by fuzzing: no support vectors, so 0 coefficients match any class count, and 2^30
+  // classes made the decoder allocate 2^30 empty coefficient rows (24 GB) before any check.
+  v1::ModelBundle message;
+  const std::string bytes = EncodeBundle(SmallBundle());
+  ASSERT_TRUE(message.ParseFromString(bytes.substr(8 + 4 + 4 + 8)));
+  v1::SvmData* svm = message.mutable_svm();
+  svm->set_num_classes(1 << 30);
+  svm->clear_support_vectors();
+  svm->clear_coefficients();
+  auto decoded = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
+  ASSERT_FALSE(decoded);
+  EXPECT_EQ(decoded.error().code, ErrorCode::kDataLoss);
+  EXPECT_NE(decoded.error().message.find("1073741824 classes and"), std::string::npos) << decoded.error().message;
 }
 
 TEST(Bundle, TheOodCalibrationRoundTripsAndAMalformedOneIsRefused) {
