@@ -280,6 +280,7 @@ void Server::Shutdown(std::chrono::milliseconds drain) {
   // once their current message is answered: they have nothing in flight.
   impl_->watchdog->Drain();
   impl_->server->Shutdown(std::chrono::system_clock::now() + drain);
+  impl_->service->AfterLastCall();
   impl_->pool->Stop();
   impl_->exposer.reset();
   impl_->log.Info("stopped", {});

@@ -222,6 +222,7 @@ class ClassifyStreamReactor final : public grpc::ServerBidiReactor<v1::ClassifyC
       watch_->on_idle = nullptr;
     }
     if (service_.watchdog != nullptr) service_.watchdog->Remove(watch_);
+    HandToGrpc(&service_);  // the last read of the service (Server::Shutdown waits for it)
     delete this;
   }
 

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "gsh/bundle.h"
+#include "gsh/server/grpc_handoff.h"
 #include "gsh/server/handlers.h"
 #include "gsh/server/logging.h"
 #include "gsh/server/metrics.h"
@@ -29,6 +30,11 @@ struct ServiceContext {
 class ClassifierService final : public v1::Classifier::CallbackService {
  public:
   explicit ClassifierService(ServiceContext context) : context_(std::move(context)) {}
+
+  // After grpc::Server::Shutdown has returned, before the service is destroyed: every reactor's
+  // OnDone (the last reads of the context) ends with HandToGrpc(&context), and gRPC's wait for
+  // them is invisible to ThreadSanitizer.
+  void AfterLastCall() const { BackFromGrpc(&context_); }
 
   grpc::ServerUnaryReactor* ClassifyCloud(grpc::CallbackServerContext* context,
                                           const v1::ClassifyCloudRequest* request,

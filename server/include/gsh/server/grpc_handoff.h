@@ -7,7 +7,9 @@
 // everything our code did before reads as racing with what it does after. HandToGrpc(call)
 // before the hand-over and BackFromGrpc(call) first thing in the callback, on the same address,
 // make that edge visible, so that `make test-tsan` still checks every access of our own code
-// (tests/tsan/own_races.py). They compile to nothing outside ThreadSanitizer builds.
+// (tests/tsan/own_races.py). The same pair marks the end of a call for the server's shutdown:
+// grpc::Server::Shutdown returns only after every reactor's OnDone has returned, and the
+// service (which those reactors read) is destroyed after it. They compile to nothing outside ThreadSanitizer builds.
 
 #if defined(__SANITIZE_THREAD__)
 #define GSH_THREAD_SANITIZER 1
@@ -24,15 +26,15 @@ extern "C" void __tsan_release(void* addr);
 
 namespace gsh::server {
 
-inline void HandToGrpc([[maybe_unused]] void* call) {
+inline void HandToGrpc([[maybe_unused]] const void* call) {
 #ifdef GSH_THREAD_SANITIZER
-  __tsan_release(call);
+  __tsan_release(const_cast<void*>(call));
 #endif
 }
 
-inline void BackFromGrpc([[maybe_unused]] void* call) {
+inline void BackFromGrpc([[maybe_unused]] const void* call) {
 #ifdef GSH_THREAD_SANITIZER
-  __tsan_acquire(call);
+  __tsan_acquire(const_cast<void*>(call));
 #endif
 }
 
