@@ -315,12 +315,13 @@ Batches FormBatches(const Renumbered& g) {
   return out;
 }
 
-// A batch's bits cut into runs, each run the bits of one source type within one word.
+// A batch's bits cut into runs, each run the bits of one source type within one word; the runs
+// of word w are [word_begin[w], word_begin[w + 1]).
 struct TypeRuns {
-  std::vector<int> word;
   std::vector<std::uint64_t> mask;
   std::vector<int> type;
-  int size() const { return static_cast<int>(word.size()); }
+  int word_begin[kWords + 1] = {};
+  int size() const { return static_cast<int>(mask.size()); }
 };
 
 TypeRuns CutRuns(std::span<const int> batch_sources, std::span<const int> labels) {
@@ -328,12 +329,13 @@ TypeRuns CutRuns(std::span<const int> batch_sources, std::span<const int> labels
   for (int k = 0; k < static_cast<int>(batch_sources.size()); ++k) {
     const int type = labels[batch_sources[k]];
     if (k % 64 == 0 || out.type.back() != type) {
-      out.word.push_back(k / 64);
       out.mask.push_back(0);
       out.type.push_back(type);
     }
     out.mask.back() |= std::uint64_t{1} << (k % 64);
+    out.word_begin[k / 64 + 1] = out.size();
   }
+  for (int w = 1; w <= kWords; ++w) out.word_begin[w] = std::max(out.word_begin[w], out.word_begin[w - 1]);
   return out;
 }
 
@@ -427,12 +429,15 @@ struct BatchCounting {
     s.label_dirty[label] = 1;
     s.dirty_labels[num_dirty++] = label;
   }
-  const int num_runs = c.runs.size();
-  const int* run_word = c.runs.word.data();
   const std::uint64_t* run_mask = c.runs.mask.data();
-  std::uint64_t* counts = s.run_counts.data() + static_cast<std::size_t>(label) * num_runs;
-  for (int r = 0; r < num_runs; ++r)
-    counts[r] += static_cast<std::uint64_t>(std::popcount(words[run_word[r]] & run_mask[r]));
+  std::uint64_t* counts = s.run_counts.data() + static_cast<std::size_t>(label) * c.runs.size();
+  // A vertex's fresh bits are the sources at one depth from it: most words are empty.
+  for (int w = 0; w < kWords; ++w) {
+    const std::uint64_t bits = words[w];
+    if (bits == 0) continue;
+    for (int r = c.runs.word_begin[w]; r < c.runs.word_begin[w + 1]; ++r)
+      counts[r] += static_cast<std::uint64_t>(std::popcount(bits & run_mask[r]));
+  }
 }
 
 // Moves one depth's run_counts into the table and clears them.

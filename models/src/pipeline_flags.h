@@ -19,6 +19,7 @@ struct PipelineFlags {
   int types = CodebookParams{}.num_types;  // n_C, CodebookParams::num_types
   int bins = GshParams{}.num_bins;         // B, GshParams::num_bins
   std::string scale = "extent";      // spacing | extent (LocalScale)
+  std::string local_feature = "fpfh";  // fpfh | rsd (LocalFeature)
   float extent_divisions = SpacingParams{}.extent_divisions;
   float fpfh_radius = FpfhParams{}.radius_factor;  // FpfhParams::radius_factor, in scales
   float fpfh_max_angle = FpfhParams{}.max_normal_angle_deg;  // FpfhParams::max_normal_angle_deg
@@ -52,6 +53,10 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--scale", flags.scale,
                  "scale of the local radii: extent (the object's extent / --extent-divisions, cloud thinned to it) "
                  "or spacing (the point spacing, models before issue 13)")
+      ->capture_default_str();
+  app.add_option("--local-feature", flags.local_feature,
+                 "the local descriptor the surface types are made of: fpfh (33 bins, the paper's choice) or rsd "
+                 "(the minimum and maximum curvature radii, the paper's alternative)")
       ->capture_default_str();
   app.add_option("--extent-divisions", flags.extent_divisions, "with --scale extent: scale = extent / this")
       ->capture_default_str();
@@ -129,6 +134,8 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
        {PickWord<LocalScale>("--scale", flags.scale,
                              {{"extent", LocalScale::kObjectExtent}, {"spacing", LocalScale::kPointSpacing}},
                              p.spacing.scale),
+        PickWord<LocalFeature>("--local-feature", flags.local_feature,
+                               {{"fpfh", LocalFeature::kFpfh}, {"rsd", LocalFeature::kRsd}}, p.local_feature),
         PickWord<GshNormalization>("--gsh-norm", flags.gsh_norm,
                                    {{"row", GshNormalization::kPerRow}, {"joint", GshNormalization::kJoint}},
                                    p.gsh.normalization),

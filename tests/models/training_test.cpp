@@ -651,6 +651,36 @@ TEST(TrainModelTest, AlwaysCodebookKeepsOneForAnEsfModel) {
   EXPECT_TRUE(ComputeDescriptor(*cloud, DescriptorKind::kGsh, &*bundle->codebook, bundle->pipeline));
 }
 
+// The paper's alternative local descriptor: surface types of RSD's two curvature radii, recorded
+// in the bundle so that a query is described the same way.
+TEST(TrainModelTest, AnRsdModelKeepsItsLocalFeatureThroughTheBundle) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 2, 29);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.pipeline.local_feature = LocalFeature::kRsd;
+  Result<ModelBundle> bundle = TrainModel(*dataset, options);
+  ASSERT_TRUE(bundle) << bundle.error().message;
+  ASSERT_TRUE(bundle->codebook);
+  EXPECT_EQ(bundle->codebook->Dimension(), kRsdColumns);
+  Result<ModelBundle> decoded = DecodeBundle(EncodeBundle(*bundle));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->pipeline.local_feature, LocalFeature::kRsd);
+  Result<Cloud> cloud = SampleSurface(Box({1.0f, 2.0f, 3.0f}), {.num_points = 600, .seed = 5});
+  ASSERT_TRUE(cloud);
+  Result<Classification> answer = ClassifyCloud(*decoded, *cloud);
+  ASSERT_TRUE(answer) << answer.error().message;
+  Result<Classification> before = ClassifyCloud(*bundle, *cloud);
+  ASSERT_TRUE(before);
+  EXPECT_EQ(answer->probabilities, before->probabilities);
+  // An FPFH pipeline cannot use the RSD codebook: the bundle check refuses the pair.
+  ModelBundle mixed = *bundle;
+  mixed.pipeline.local_feature = LocalFeature::kFpfh;
+  EXPECT_FALSE(ValidateBundle(mixed));
+}
+
 TEST(TrainModelTest, WholeObjectPointFilesTrainOnTheirViewsToo) {
   SilenceLibsvmOutput();
   TempDir dir;
@@ -824,7 +854,7 @@ TEST(TrainModelTest, RejectsASingleClass) {
 
 // gsh-train and gsh-eval share these flags: n_C and B among them, so a protocol run can ablate
 // what a model is made with.
-TEST(PipelineFlags, TypesAndBinsReachTheOptions) {
+TEST(PipelineFlags, TypesBinsAndTheLocalFeatureReachTheOptions) {
   const auto parse = [](std::vector<std::string> args, TrainOptions& options) -> Status {
     CLI::App app;
     PipelineFlags flags;
@@ -845,7 +875,15 @@ TEST(PipelineFlags, TypesAndBinsReachTheOptions) {
   ASSERT_TRUE(parse({"--types", "10", "--bins", "20"}, set));
   EXPECT_EQ(set.codebook.num_types, 10);
   EXPECT_EQ(set.pipeline.gsh.num_bins, 20);
+  EXPECT_EQ(defaults.pipeline.local_feature, LocalFeature::kFpfh);
+  TrainOptions rsd;
+  ASSERT_TRUE(parse({"--local-feature", "rsd"}, rsd));
+  EXPECT_EQ(rsd.pipeline.local_feature, LocalFeature::kRsd);
   TrainOptions bad;
+  const Status unknown = parse({"--local-feature", "shot"}, bad);
+  ASSERT_FALSE(unknown);
+  EXPECT_NE(unknown.error().message.find("--local-feature 'shot': one of fpfh, rsd"), std::string::npos)
+      << unknown.error().message;
   EXPECT_FALSE(parse({"--types", "0"}, bad));
   EXPECT_FALSE(parse({"--bins", "x"}, bad));
 }
