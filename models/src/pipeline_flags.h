@@ -47,7 +47,8 @@ inline void AddViewElevationsOption(CLI::App& app, const std::string& name, std:
       ->capture_default_str();
 }
 
-inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
+// What a cloud's descriptor is made with.
+inline void AddDescriptorFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--types", flags.types, "number of surface types n_C")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_option("--bins", flags.bins, "GSH distance bins B")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--scale", flags.scale,
@@ -81,6 +82,10 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--soft-sharpness", flags.soft_sharpness,
                  "with --soft-types > 1: the k-th nearest type weighs exp(-this x (d_k - d_1) / d_1)")
       ->capture_default_str();
+}
+
+// How training samples are made and fitted: sampling, views, the SVM.
+inline void AddTrainingFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_flag("--separate-sampling", flags.separate_sampling,
                "complete clouds sampled apart from the views (--points), as before issue 13");
   app.add_flag("--codebook-from-views", flags.codebook_from_views,
@@ -109,6 +114,11 @@ inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
   app.add_option("--landmarks", flags.landmarks, "the linear SVM's Nystrom landmarks")
       ->check(CLI::Range(std::size_t{1}, std::size_t{20000}))
       ->capture_default_str();
+}
+
+inline void AddPipelineFlags(CLI::App& app, PipelineFlags& flags) {
+  AddDescriptorFlags(app, flags);
+  AddTrainingFlags(app, flags);
 }
 
 // The value a word names, from a list of (word, value); kInvalidArgument naming the flag and
