@@ -267,14 +267,19 @@ Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vec
   return out;
 }
 
-Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params) {
+namespace {
+
+// The view both visibility tests share: the camera, the visible subset, depth noise and frame.
+template <typename Visible>
+Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params,
+                         Visible visible_from) {
   if (!(params.depth_noise >= 0.0f && params.depth_noise <= 0.2f)) {
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: depth_noise " + G(params.depth_noise) +
                                                       " is not in [0, 0.2] (a fraction of the object's extent)");
   }
   auto camera = CameraPosition(complete, viewpoint, params);
   if (!camera) return std::unexpected(camera.error());
-  auto visible = HiddenPointRemoval(complete, *camera, params.hpr);
+  Result<std::vector<int>> visible = visible_from(*camera);
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
   if (params.depth_noise > 0.0f) {
@@ -293,6 +298,20 @@ Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoin
     for (Eigen::Vector3f& p : view.points) p -= *camera;
   }
   return view;
+}
+
+}  // namespace
+
+Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params) {
+  return RenderView(complete, viewpoint, params,
+                    [&](const Eigen::Vector3f& camera) { return HiddenPointRemoval(complete, camera, params.hpr); });
+}
+
+Result<Cloud> RenderPartialView(const Cloud& complete, const Mesh& mesh, const Viewpoint& viewpoint,
+                                const ViewParams& params, const MeshVisibilityParams& visibility) {
+  return RenderView(complete, viewpoint, params, [&](const Eigen::Vector3f& camera) {
+    return MeshVisibility(mesh, complete, camera, visibility);
+  });
 }
 
 Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewParams& params) {

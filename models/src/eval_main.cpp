@@ -46,6 +46,7 @@ struct Args {
   gsh::PipelineFlags pipeline;
   float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
+  std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
 
 int WriteGshImages(const gsh::ModelBundle& bundle, const std::vector<gsh::DatasetItem>& items,
@@ -89,6 +90,13 @@ std::vector<std::string> UnknownTrueNames(const std::vector<gsh::Prediction>& ot
 }
 
 // --out of a bundle's evaluation: predictions.csv, summary.json, confusion_matrix.svg, gsh/.
+// --test-visibility, or --visibility's choice (`train`) when it is not given.
+gsh::Status TestVisibility(const Args& args, bool train, bool& out) {
+  out = train;
+  if (args.test_visibility.empty()) return {};
+  return gsh::PickWord<bool>("--test-visibility", args.test_visibility, {{"hpr", false}, {"mesh", true}}, out);
+}
+
 int WriteEvaluation(const Args& args, const gsh::ModelBundle& bundle, const gsh::ClassMapping& mapping,
                     const std::vector<gsh::Prediction>& predictions, const std::vector<gsh::Prediction>& others,
                     const gsh::ConfusionMatrix& matrix, const gsh::EvalOptions& options) {
@@ -145,6 +153,9 @@ int EvaluateModel(const Args& args) {
   options.point_files = flag_options.point_files;
   options.view_params.depth_noise = args.test_view_noise;
   options.view_elevations = args.test_view_elevations;
+  if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
+    return Fail(ok.error().message);
+  }
   gsh::ProgressLine progress;
   auto predictions = gsh::EvaluateBundle(*bundle, mapping.items, options,
                                          [&](const gsh::TrainingProgress& p) { progress(p); });
@@ -307,6 +318,9 @@ int RunProtocols(const Args& args) {
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, options.train); !ok) return Fail(ok.error().message);
   options.eval.view_params.depth_noise = args.test_view_noise;
   options.eval.view_elevations = args.test_view_elevations;
+  if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
+    return Fail(ok.error().message);
+  }
   const auto start = std::chrono::steady_clock::now();
   gsh::ProgressLine progress;
   auto reports = gsh::RunProtocols(*dataset, *protocols, options, [&](const gsh::ProtocolProgress& p) { progress(p); });
@@ -345,6 +359,8 @@ int main(int argc, char** argv) {
                  "test views; --view-noise sets the training views')")
       ->check(CLI::Range(0.0f, 0.2f))
       ->capture_default_str();
+  app.add_option("--test-visibility", args.test_visibility,
+                 "the views tested: hpr or mesh, as --visibility (default: --visibility's)");
   gsh::AddViewElevationsOption(app, "--test-view-elevations", args.test_view_elevations,
                                "the views tested (with --model --views partial, and the protocols' test views): "
                                "4 cameras at each of these elevations, as --view-elevations");

@@ -51,9 +51,9 @@ std::vector<Sample> MakeEvalSamples(const DatasetItem& item, std::size_t index, 
   if (options.views == ViewMode::kComplete) return samples;
   for (int v : viewpoints) {
     const ViewParams view_params = models_detail::NoiseSeeded(object.view_params, seed, samples.size());
-    samples.push_back({"#view" + std::to_string(v),
-                       object.cloud ? RenderPartialView(*object.cloud, all[static_cast<std::size_t>(v)], view_params)
-                                    : Result<Cloud>(std::unexpected(object.cloud.error()))});
+    samples.push_back({"#view" + std::to_string(v), models_detail::RenderObjectView(
+                                                          object, all[static_cast<std::size_t>(v)], view_params,
+                                                          options.mesh_visibility)});
   }
   return samples;
 }
@@ -750,11 +750,14 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
   test_sampling.view_elevations = options.eval.view_elevations;
-  if (sampling.view_noise == 0.0f && test_sampling.view_params.depth_noise == sampling.view_params.depth_noise &&
+  test_sampling.mesh_visibility = options.eval.mesh_visibility;
+  const bool same_views = test_sampling.mesh_visibility == sampling.mesh_visibility;
+  if (same_views && sampling.view_noise == 0.0f &&
+      test_sampling.view_params.depth_noise == sampling.view_params.depth_noise &&
       test_sampling.view_elevations == sampling.view_elevations) {
     return out;  // the test views are training slots
   }
-  const bool clean = sampling.view_noise == 0.0f && sampling.view_params.depth_noise == 0.0f &&
+  const bool clean = same_views && sampling.view_noise == 0.0f && sampling.view_params.depth_noise == 0.0f &&
                      test_sampling.view_params.depth_noise == 0.0f;
   out.prepared_apart = clean ? ShareCleanViews(out.prepared, sampling, test_sampling, prepare_all)
                              : prepare_all(test_sampling);

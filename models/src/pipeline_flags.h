@@ -33,6 +33,7 @@ struct PipelineFlags {
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
   std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
   float view_noise = TrainOptions{}.view_noise;  // TrainOptions::view_noise
+  std::string visibility = "hpr";    // hpr | mesh (TrainOptions::mesh_visibility)
   std::vector<float> view_elevations = TrainOptions{}.view_elevations;  // TrainOptions::view_elevations
   std::string svm = "auto";          // auto | exact | linear (TrainOptions::svm_path)
   std::size_t landmarks = LinearSvmParams{}.landmarks;  // LinearSvmParams::landmarks
@@ -102,6 +103,11 @@ inline void AddTrainingFlags(CLI::App& app, PipelineFlags& flags) {
                  "(0 = clean views)")
       ->check(CLI::Range(0.0f, 0.2f))
       ->capture_default_str();
+  app.add_option("--visibility", flags.visibility,
+                 "which points of a mesh a training view keeps: hpr (Hidden Point Removal on its samples, the "
+                 "paper's) or mesh (those a depth camera sees: a depth buffer of the mesh's triangles); point "
+                 "files always use hpr")
+      ->capture_default_str();
   AddViewElevationsOption(app, "--view-elevations", flags.view_elevations,
                           "the training views' cameras: 4 azimuths 90 degrees apart at each of these elevations "
                           "(degrees above the plane orthogonal to the up axis z; the paper's 30,60; 0 is level "
@@ -154,6 +160,11 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
                                     {"extent", GshDistanceRange::kExtent}},
                                    p.gsh.range)}) {
     if (!ok) return ok;
+  }
+  if (Status s = PickWord<bool>("--visibility", flags.visibility, {{"hpr", false}, {"mesh", true}},
+                                options.mesh_visibility);
+      !s) {
+    return s;
   }
   const Result<PointFileMode> point_files = ParsePointFileMode(flags.point_files);
   if (!point_files) {

@@ -91,6 +91,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   if ((view.depth_noise > 0.0f || options.view_noise > 0.0f) && models_detail::RendersViews(item, options.views)) {
     key.Add("depth noise").Add(view.depth_noise).Add(options.view_noise);  // (noiseless keys as before)
   }
+  if (options.mesh_visibility && item.is_mesh && options.views != ViewMode::kComplete) {
+    key.Add("mesh visibility");  // (HPR keys as before)
+  }
   key.Add(options.seed + 2 * static_cast<std::uint64_t>(index));
   key.Add(PipelineFingerprint(options.pipeline));
   return key;
@@ -329,11 +332,12 @@ bool RendersViews(const DatasetItem& item, ViewMode views) {
 
 DenseObject DenseObjectCloud(const DatasetItem& item, std::uint64_t seed, std::size_t num_points,
                              const ViewParams& view_params) {
-  DenseObject out{MakeError(ErrorCode::kInternal, "unset"), view_params};
+  DenseObject out{MakeError(ErrorCode::kInternal, "unset"), view_params, std::nullopt};
   if (item.is_mesh) {
     Result<Mesh> mesh = LoadMesh(item.path);
     out.cloud = mesh ? SampleSurface(*mesh, {.num_points = std::max(num_points, kDenseViewSamples), .seed = seed})
                      : Result<Cloud>(std::unexpected(mesh.error()));
+    if (mesh) out.mesh = std::move(*mesh);
     return out;
   }
   Result<Cloud> points = LoadCloud(item.path);
@@ -344,6 +348,13 @@ DenseObject DenseObjectCloud(const DatasetItem& item, std::uint64_t seed, std::s
   out.cloud = RandomSubset(*points, kDenseViewSamples, seed);
   out.view_params.hpr.radius_exponent = HprRadiusExponentFor(out.cloud->size());
   return out;
+}
+
+Result<Cloud> RenderObjectView(const DenseObject& object, const Viewpoint& viewpoint, const ViewParams& params,
+                               bool mesh_visibility) {
+  if (!object.cloud) return std::unexpected(object.cloud.error());
+  if (mesh_visibility && object.mesh) return RenderPartialView(*object.cloud, *object.mesh, viewpoint, params);
+  return RenderPartialView(*object.cloud, viewpoint, params);
 }
 
 bool SlotIsView(const DatasetItem& item, const TrainOptions& options, std::size_t slot) {
@@ -387,8 +398,7 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     if (options.views == ViewMode::kComplete) return slots;
     for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
       const ViewParams view_params = NoiseSeeded(object.view_params, seed, next, options.view_noise);
-      slots[next++].cloud = object.cloud ? RenderPartialView(*object.cloud, viewpoint, view_params)
-                                         : std::unexpected(object.cloud.error());
+      slots[next++].cloud = RenderObjectView(object, viewpoint, view_params, options.mesh_visibility);
     }
     return slots;
   }
@@ -401,11 +411,11 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     slots[next++].cloud = SampleSurface(*mesh, {.num_points = options.num_points, .seed = seed});
   }
   if (options.views == ViewMode::kComplete) return slots;
-  Result<Cloud> dense = SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1});
+  const DenseObject dense{SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1}),
+                          options.view_params, std::move(*mesh)};
   for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
     const ViewParams view_params = NoiseSeeded(options.view_params, seed, next, options.view_noise);
-    Slot& slot = slots[next++];
-    slot.cloud = dense ? RenderPartialView(*dense, viewpoint, view_params) : std::unexpected(dense.error());
+    slots[next++].cloud = RenderObjectView(dense, viewpoint, view_params, options.mesh_visibility);
   }
   return slots;
 }
@@ -872,6 +882,8 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
     notes["viewpoints"] = list;
   }
   notes["view_elevations"] = ViewElevationsText(options.view_elevations);
+  notes["view_visibility"] = options.mesh_visibility ? "mesh (depth buffer of a mesh's triangles; HPR for point files)"
+                                                     : "hpr";
 }
 
 // The bundle's identity and the summary's fields from the options and the chosen grid point.

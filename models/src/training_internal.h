@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <optional>
 #include <vector>
 
 #include "gsh/bundle.h"
@@ -29,7 +30,12 @@ bool RendersViews(const DatasetItem& item, ViewMode views);
 struct DenseObject {
   Result<Cloud> cloud;
   ViewParams view_params;
+  std::optional<Mesh> mesh;  // a mesh's, kept for MeshVisibility
 };
+// One view of the dense object: by MeshVisibility when asked and the object is a mesh, by HPR
+// otherwise.
+Result<Cloud> RenderObjectView(const DenseObject& object, const Viewpoint& viewpoint, const ViewParams& params,
+                               bool mesh_visibility);
 DenseObject DenseObjectCloud(const DatasetItem& item, std::uint64_t seed, std::size_t num_points,
                              const ViewParams& view_params);
 

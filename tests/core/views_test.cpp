@@ -402,6 +402,130 @@ TEST(RenderPaperViews, SamplesAMeshOnceAndViewsIt) {
   }
 }
 
+Mesh UnitCube(Eigen::Vector3f offset = Eigen::Vector3f::Zero(), float size = 1.0f) {
+  Mesh cube;
+  for (int i = 0; i < 8; ++i) {
+    cube.vertices.push_back(offset + size * Eigen::Vector3f(i & 1 ? 1.0f : 0.0f, i & 2 ? 1.0f : 0.0f, i & 4 ? 1.0f : 0.0f));
+  }
+  cube.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                    {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return cube;
+}
+
+Mesh Joined(const Mesh& a, const Mesh& b) {
+  Mesh out = a;
+  const int base = static_cast<int>(a.vertices.size());
+  out.vertices.insert(out.vertices.end(), b.vertices.begin(), b.vertices.end());
+  for (auto t : b.triangles) out.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+  return out;
+}
+
+// A camera on the +x axis sees the +x face of a cube and nothing else: the side faces point away
+// from it, however close to the edge a sample lies.
+TEST(MeshVisibility, SeesExactlyTheFaceTowardsTheCamera) {
+  const Mesh cube = UnitCube();
+  auto samples = SampleSurface(cube, {.num_points = 6000, .seed = 3});
+  ASSERT_TRUE(samples);
+  auto visible = MeshVisibility(cube, *samples, Eigen::Vector3f(6.0f, 0.5f, 0.5f));
+  ASSERT_TRUE(visible) << visible.error().message;
+  std::vector<char> seen(samples->size(), 0);
+  for (int i : *visible) seen[static_cast<std::size_t>(i)] = 1;
+  EXPECT_TRUE(std::is_sorted(visible->begin(), visible->end()));
+  int front = 0, wrong = 0, missed = 0;
+  for (std::size_t i = 0; i < samples->size(); ++i) {
+    const bool on_front = samples->points[i].x() > 1.0f - 1e-5f;
+    front += on_front ? 1 : 0;
+    if (on_front && !seen[i]) ++missed;
+    if (!on_front && seen[i] && samples->points[i].x() < 0.99f) ++wrong;
+  }
+  EXPECT_GT(front, 800);
+  EXPECT_EQ(missed, 0);
+  EXPECT_EQ(wrong, 0);
+  // From a corner direction, three faces, and of the others only samples within a few pixels of
+  // a silhouette edge (1 pixel is about 0.0025 here).
+  auto corner = MeshVisibility(cube, *samples, Eigen::Vector3f(5.0f, 5.0f, 5.0f));
+  ASSERT_TRUE(corner);
+  for (int i : *corner) EXPECT_GT(samples->points[static_cast<std::size_t>(i)].maxCoeff(), 0.99f);
+  EXPECT_GT(corner->size(), samples->size() * 45 / 100);
+}
+
+// A small cube in front of a large one hides the part of the large one's face behind it, which
+// HPR, seeing points only, cannot know exactly.
+TEST(MeshVisibility, ANearerObjectHidesWhatIsBehindIt) {
+  const Mesh scene = Joined(UnitCube({0.0f, 0.0f, 0.0f}, 2.0f), UnitCube({2.5f, 0.75f, 0.75f}, 0.5f));
+  auto samples = SampleSurface(scene, {.num_points = 20000, .seed = 5});
+  ASSERT_TRUE(samples);
+  const Eigen::Vector3f camera(20.0f, 1.0f, 1.0f);
+  auto visible = MeshVisibility(scene, *samples, camera);
+  ASSERT_TRUE(visible) << visible.error().message;
+  std::vector<char> seen(samples->size(), 0);
+  for (int i : *visible) seen[static_cast<std::size_t>(i)] = 1;
+  int shadowed = 0, lit = 0;
+  for (std::size_t i = 0; i < samples->size(); ++i) {
+    const Eigen::Vector3f& p = samples->points[i];
+    if (p.x() < 2.0f - 1e-5f) continue;  // only the large cube's front face (x = 2) and the small cube
+    if (p.x() > 2.0f + 1e-5f) continue;
+    // The small cube's shadow on the face, seen from the camera: a square a little smaller than
+    // the small cube's back face [0.75, 1.25]^2 scaled towards the camera axis.
+    const float scale = (20.0f - 2.0f) / (20.0f - 2.5f);
+    const Eigen::Vector2f q(1.0f + (p.y() - 1.0f) / scale, 1.0f + (p.z() - 1.0f) / scale);
+    const bool inside = q.x() > 0.77f && q.x() < 1.23f && q.y() > 0.77f && q.y() < 1.23f;
+    const bool outside = q.x() < 0.7f || q.x() > 1.3f || q.y() < 0.7f || q.y() > 1.3f;
+    if (inside) shadowed += seen[i] ? 100000 : 1;
+    if (outside && !seen[i]) ++lit;
+  }
+  EXPECT_GT(shadowed, 20);      // samples in the shadow, none of them seen
+  EXPECT_LT(shadowed, 100000);
+  EXPECT_EQ(lit, 0);            // every other sample of the face is seen
+}
+
+TEST(MeshVisibility, RefusesWhatItCannotDoWithAMessage) {
+  const Mesh cube = UnitCube();
+  auto samples = SampleSurface(cube, {.num_points = 500, .seed = 1});
+  ASSERT_TRUE(samples);
+  const Eigen::Vector3f camera(6.0f, 0.5f, 0.5f);
+  test::ExpectError(MeshVisibility(cube, *samples, Eigen::Vector3f(0.5f, 0.5f, 0.6f)), ErrorCode::kFailedPrecondition,
+                    "outside the sphere");
+  test::ExpectError(MeshVisibility(cube, Cloud{}, camera), ErrorCode::kInvalidArgument, "no points");
+  Mesh broken = cube;
+  broken.triangles.push_back({0, 1, 8});
+  test::ExpectError(MeshVisibility(broken, *samples, camera), ErrorCode::kInvalidArgument, "out of range");
+  Cloud nan = *samples;
+  nan.points[3].x() = std::numeric_limits<float>::quiet_NaN();
+  test::ExpectError(MeshVisibility(cube, nan, camera), ErrorCode::kInvalidArgument, "not finite");
+  test::ExpectError(MeshVisibility(cube, *samples, camera, {.resolution = 8}), ErrorCode::kInvalidArgument,
+                    "resolution");
+  // The work is bounded before anything is drawn: many triangles over the whole image.
+  Mesh heavy = cube;
+  for (int k = 0; k < 2000; ++k) heavy.triangles.push_back({0, 3, 5});
+  test::ExpectError(MeshVisibility(heavy, *samples, camera, {.max_pixel_visits_per_pixel = 16.0f}),
+                    ErrorCode::kResourceExhausted, "images' worth of pixels");
+}
+
+// The mesh's views are subsets of the cloud, with its normals, in the sensor frame when asked.
+TEST(RenderPartialView, WithTheMeshKeepsTheSamplesItsCameraSees) {
+  const Mesh cube = UnitCube();
+  auto dense = SampleSurface(cube, {.num_points = kDenseViewSamples});
+  ASSERT_TRUE(dense);
+  ViewParams params = SensorFrameViews();
+  for (const Viewpoint& viewpoint : PaperViewpoints()) {
+    auto view = RenderPartialView(*dense, cube, viewpoint, params);
+    ASSERT_TRUE(view) << view.error().message;
+    EXPECT_TRUE(view->HasNormals());
+    auto camera = CameraPosition(*dense, viewpoint, params);
+    ASSERT_TRUE(camera);
+    auto visible = MeshVisibility(cube, *dense, *camera);
+    ASSERT_TRUE(visible);
+    ASSERT_EQ(view->size(), visible->size());
+    for (std::size_t k = 0; k < view->size(); ++k) {
+      EXPECT_TRUE((view->points[k] + *camera).isApprox(dense->points[static_cast<std::size_t>((*visible)[k])], 1e-5f));
+    }
+    // The top and one side face, as HPR finds (RenderPaperViews.SamplesAMeshOnceAndViewsIt).
+    EXPECT_GT(view->size(), kDenseViewSamples * 30 / 100);
+    EXPECT_LT(view->size(), kDenseViewSamples * 37 / 100);
+  }
+}
+
 // Which points are visible depends on the camera relative to the object, not on units or place.
 class ViewInvariance : public ::testing::TestWithParam<int> {};
 

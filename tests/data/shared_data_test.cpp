@@ -1,6 +1,7 @@
 // Loads every file of ../shared/data and checks point counts and finiteness.
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <map>
 #include <set>
 #include <string>
@@ -190,5 +191,53 @@ TEST(SharedData, LooksCompleteTellsPsbObjectsFromTheirViews) {
   }
 }
 
+// HPR against the mesh's own visibility (MeshVisibility) on every sixth psb-dev mesh, 8 paper
+// views each at kDenseViewSamples: how many of the points a depth camera would see HPR keeps, and
+// how many it keeps that the camera would not.
+TEST(SharedData, HprAgainstTheMeshsOwnVisibility) {
+  const auto dir = SharedDataDir() / "psb-dev";
+  GSH_REQUIRE_DATA_DIR(dir);
+  const auto files = FilesUnder(dir);
+  std::size_t exact = 0, both = 0, hpr_only = 0, views = 0;
+  std::vector<double> view_agreement;
+  for (std::size_t f = 0; f < files.size(); f += 6) {
+    auto mesh = LoadMesh(files[f]);
+    ASSERT_TRUE(mesh) << mesh.error().message;
+    auto dense = SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = f});
+    ASSERT_TRUE(dense) << dense.error().message;
+    for (const Viewpoint& viewpoint : PaperViewpoints()) {
+      auto camera = CameraPosition(*dense, viewpoint);
+      ASSERT_TRUE(camera);
+      auto truth = MeshVisibility(*mesh, *dense, *camera);
+      ASSERT_TRUE(truth) << files[f] << ": " << truth.error().message;
+      auto hpr = HiddenPointRemoval(*dense, *camera);
+      ASSERT_TRUE(hpr) << files[f] << ": " << hpr.error().message;
+      std::vector<int> common;
+      std::set_intersection(truth->begin(), truth->end(), hpr->begin(), hpr->end(), std::back_inserter(common));
+      exact += truth->size();
+      both += common.size();
+      hpr_only += hpr->size() - common.size();
+      ++views;
+      // Intersection over union of the two visible sets.
+      if (std::getenv("GSH_PRINT_VIEWS")) std::printf("%s %zu %zu %zu\n", files[f].filename().c_str(), truth->size(), hpr->size(), common.size());
+      view_agreement.push_back(static_cast<double>(common.size()) /
+                               static_cast<double>(truth->size() + hpr->size() - common.size()));
+      // A camera sees a good part of every object, and never all of it.
+      EXPECT_GT(truth->size(), dense->size() / 20) << files[f];
+      EXPECT_LT(truth->size(), dense->size() * 9 / 10) << files[f];
+    }
+  }
+  const double missed = 1.0 - static_cast<double>(both) / static_cast<double>(exact);
+  const double extra = static_cast<double>(hpr_only) / static_cast<double>(exact);
+  std::printf("%zu views: the mesh shows %.1f%% of the samples; HPR misses %.1f%% of those and adds %.1f%% more; "
+              "per-view intersection over union min %.3f, median %.3f\n",
+              views, 100.0 * static_cast<double>(exact) / static_cast<double>(views * kDenseViewSamples), 100.0 * missed,
+              100.0 * extra, Quantile(view_agreement, 0.0), Quantile(view_agreement, 0.5));
+  // HPR approximates the camera (HprParams: about a fifth of the points wrong at this density).
+  EXPECT_LT(missed, 0.3);
+  EXPECT_LT(extra, 0.3);
+}
+
 }  // namespace
 }  // namespace gsh
+

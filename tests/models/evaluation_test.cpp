@@ -471,6 +471,33 @@ TEST(RunProtocolTest, CleanTestViewsSharedWithTrainingAreTheSameViews) {
   EXPECT_EQ(correct({60.0f, 30.0f}), correct({30.0f, 60.0f}));
 }
 
+// The test views' visibility (EvalOptions::mesh_visibility) is the test's own: protocol (c)
+// trains on complete clouds alone, so the training views' visibility changes nothing there, and
+// the test views follow the test's setting alone.
+TEST(RunProtocolTest, TheTestViewsVisibilityIsSetApartFromTheTrainingViews) {
+  SilenceLibsvmOutput();
+  TempDir dir;
+  WriteDataset(dir.path(), 4, 59);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset);
+  const auto run = [&](Protocol protocol, bool train_mesh, bool test_mesh) {
+    ProtocolOptions options = SmallEsfProtocol();
+    options.train.mesh_visibility = train_mesh;
+    options.eval.mesh_visibility = test_mesh;
+    const Protocol protocols[] = {protocol};
+    Result<std::vector<ProtocolReport>> reports = RunProtocols(*dataset, protocols, options);
+    EXPECT_TRUE(reports) << reports.error().message;
+    return reports ? (*reports)[0].runs[0] : ProtocolRun{};
+  };
+  const auto same = [](const ProtocolRun& a, const ProtocolRun& b) {
+    return a.accuracy == b.accuracy && a.samples == b.samples && a.failed == b.failed;
+  };
+  const ProtocolRun c_hpr = run(Protocol::kC, false, false);
+  EXPECT_EQ(c_hpr.samples + c_hpr.failed, 6u * 8u);
+  EXPECT_TRUE(same(run(Protocol::kC, true, false), c_hpr));
+  EXPECT_TRUE(same(run(Protocol::kC, false, true), run(Protocol::kC, true, true)));
+}
+
 TEST(RunProtocolTest, ProtocolCWithEsfRunsEveryRepeat) {
   SilenceLibsvmOutput();
   TempDir dir;

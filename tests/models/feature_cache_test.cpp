@@ -194,6 +194,30 @@ TEST(FeatureCacheTest, TheViewElevationsArePartOfTheKey) {
   EXPECT_EQ(again->svm.support_vectors, level->svm.support_vectors);
 }
 
+// Views by the mesh's depth buffer (TrainOptions::mesh_visibility) are other samples than HPR's.
+TEST(FeatureCacheTest, TheViewsVisibilityIsPartOfTheKey) {
+  SilenceLibsvmOutput();
+  TempDir data, cache_dir;
+  WriteDataset(data.path(), 3, 53);
+  Result<Dataset> dataset = ScanDataset(data.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = CachedViewOptions(cache_dir.path());
+  CacheStats hpr_stats, mesh_stats, again_stats;
+  Result<ModelBundle> hpr = TrainModel(*dataset, options, {}, &hpr_stats);
+  ASSERT_TRUE(hpr) << hpr.error().message;
+  EXPECT_EQ(hpr->summary.notes.at("view_visibility"), "hpr");
+  options.mesh_visibility = true;
+  Result<ModelBundle> mesh = TrainModel(*dataset, options, {}, &mesh_stats);
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  EXPECT_EQ(mesh->summary.notes.at("view_visibility").rfind("mesh", 0), 0u);
+  EXPECT_EQ(mesh_stats.hits, 0u);
+  EXPECT_NE(mesh->svm.support_vectors, hpr->svm.support_vectors);
+  Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
+  ASSERT_TRUE(again) << again.error().message;
+  EXPECT_EQ(again_stats.misses, 0u);
+  EXPECT_EQ(again->svm.support_vectors, mesh->svm.support_vectors);
+}
+
 // Complete clouds of 600 points and a small SVM grid, with the cache in dir.
 TrainOptions QuickCachedOptions(const fs::path& dir) {
   TrainOptions options;

@@ -224,6 +224,46 @@ TEST(MakeSamplesTest, ViewsAreSubsetsOfTheCompleteSamplingAsInThePaper) {
   }
 }
 
+// --visibility mesh: a mesh's views are the samples its own depth buffer shows (MeshVisibility),
+// still subsets of the one sampling, and the feature cache keeps them apart from HPR's.
+TEST(MakeSamplesTest, MeshVisibilityViewsAreWhatTheMeshShows) {
+  TempDir dir;
+  WriteDataset(dir.path(), 1, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  const DatasetItem& item = dataset->train.front();
+  TrainOptions options = SmallOptions();
+  options.views = ViewMode::kBoth;
+  options.mesh_visibility = true;
+  const std::vector<models_detail::Slot> slots = models_detail::MakeSamples(item, 0, options);
+  ASSERT_EQ(slots.size(), 9u);
+  const models_detail::DenseObject object =
+      models_detail::DenseObjectCloud(item, options.seed, options.num_points, options.view_params);
+  ASSERT_TRUE(object.cloud && object.mesh);
+  ASSERT_TRUE(slots[0].cloud);
+  EXPECT_EQ(slots[0].cloud->points, object.cloud->points);
+  TrainOptions hpr = options;
+  hpr.mesh_visibility = false;
+  const std::vector<models_detail::Slot> hpr_slots = models_detail::MakeSamples(item, 0, hpr);
+  int differ = 0;
+  for (std::size_t v = 1; v < slots.size(); ++v) {
+    ASSERT_TRUE(slots[v].cloud) << slots[v].cloud.error().message;
+    auto expected = RenderPartialView(*object.cloud, *object.mesh, PaperViewpoints()[v - 1],
+                                      models_detail::NoiseSeeded(options.view_params, options.seed, v));
+    ASSERT_TRUE(expected) << expected.error().message;
+    EXPECT_EQ(slots[v].cloud->points, expected->points) << "view " << v;
+    ASSERT_TRUE(hpr_slots[v].cloud);
+    differ += slots[v].cloud->points != hpr_slots[v].cloud->points ? 1 : 0;
+  }
+  EXPECT_GT(differ, 0);
+  // A point file has no mesh: HPR, whatever the option.
+  const models_detail::DenseObject points{object.cloud, options.view_params, std::nullopt};
+  auto by_hpr = models_detail::RenderObjectView(points, PaperViewpoints()[0], options.view_params, true);
+  auto expected = RenderPartialView(*object.cloud, PaperViewpoints()[0], options.view_params);
+  ASSERT_TRUE(by_hpr && expected);
+  EXPECT_EQ(by_hpr->points, expected->points);
+}
+
 TEST(SelectWeightsOnViewsTest, PicksTheBlockThatCarriesOverToViews) {
   // Two kernel blocks of 4 bins. Block 0 shows the class in complete clouds and views alike;
   // block 1 shows it in complete clouds only and is noise in views. Cross-validation on the
@@ -879,7 +919,12 @@ TEST(PipelineFlags, TypesBinsAndTheLocalFeatureReachTheOptions) {
   TrainOptions rsd;
   ASSERT_TRUE(parse({"--local-feature", "rsd"}, rsd));
   EXPECT_EQ(rsd.pipeline.local_feature, LocalFeature::kRsd);
+  EXPECT_FALSE(defaults.mesh_visibility);
+  TrainOptions mesh;
+  ASSERT_TRUE(parse({"--visibility", "mesh"}, mesh));
+  EXPECT_TRUE(mesh.mesh_visibility);
   TrainOptions bad;
+  EXPECT_FALSE(parse({"--visibility", "raycast"}, bad));
   const Status unknown = parse({"--local-feature", "shot"}, bad);
   ASSERT_FALSE(unknown);
   EXPECT_NE(unknown.error().message.find("--local-feature 'shot': one of fpfh, rsd"), std::string::npos)

@@ -141,6 +141,27 @@ Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vec
 // params.depth_noise along the camera rays, translated by -camera when params.sensor_frame.
 Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params = {});
 
+// What a depth camera sees of a mesh, exactly: the mesh drawn into a depth buffer from `camera`
+// (a pinhole image of the sphere around the object), then each of `samples` (points on that
+// mesh, e.g. SampleSurface's) kept when it is no deeper than the buffer at its pixel, within a
+// tolerance of depth_tolerance x (a pixel's width + the buffer's depth slope there). HPR approximates this from the points alone and errs on about a fifth of them at
+// kDenseViewSamples (HprParams); with the mesh there is no need to. Returns the visible samples'
+// indices in increasing order. Errors: bad params, non-finite input, out-of-range indices
+// (kInvalidArgument); the camera inside the object's sphere (kFailedPrecondition); triangles
+// covering more than max_pixel_visits_per_pixel images' worth of pixels (kResourceExhausted: the
+// work is bounded before any is drawn).
+struct MeshVisibilityParams {
+  int resolution = 1024;                      // depth-buffer pixels across the sphere's image, [16, 4096]
+  float depth_tolerance = 1.5f;               // x (pixel width + depth change per pixel) at the pixel
+  float max_pixel_visits_per_pixel = 256.0f;  // triangles' bounding boxes, summed, in images
+};
+Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, const Eigen::Vector3f& camera,
+                                        const MeshVisibilityParams& params = {});
+
+// RenderPartialView with MeshVisibility instead of HPR: `complete` must be points on `mesh`.
+Result<Cloud> RenderPartialView(const Cloud& complete, const Mesh& mesh, const Viewpoint& viewpoint,
+                                const ViewParams& params = {}, const MeshVisibilityParams& visibility = {});
+
 // RenderPartialView for each of PaperViewpoints(), in that order.
 Result<std::vector<Cloud>> RenderPaperViews(const Cloud& complete, const ViewParams& params = {});
 

@@ -41,6 +41,7 @@ struct EvalOptions {
   std::vector<int> viewpoints;           // partial views: indices into RingViewpoints(view_elevations)
   std::size_t num_points = 2048;         // a complete cloud: at least kDenseViewSamples, shared with the views
   ViewParams view_params = SensorFrameViews();  // partial views, as in TrainOptions
+  bool mesh_visibility = false;          // a mesh's views by MeshVisibility, as in TrainOptions
   std::uint64_t seed = 1000003;          // surface sampling; differs from TrainOptions' default
   // Point files: views of whole objects rendered as for meshes (only when `views` asks for them)
   PointFileMode point_files = PointFileMode::kAuto;

@@ -72,6 +72,10 @@ struct TrainOptions {
   // (ViewParams::depth_noise, a fraction of the object's extent) drawn uniformly in [0, this],
   // seeded per view, so that clean and noisy views are both trained on; 0 = clean views only.
   float view_noise = 0.0f;
+  // A mesh's views as a depth camera sees the mesh (MeshVisibility: a depth buffer of its
+  // triangles) instead of by HPR on its sampled points, which misses about a fifth of the visible
+  // points and keeps some hidden ones (README, "Viewpoints"). Point files always use HPR.
+  bool mesh_visibility = false;
   // The views' cameras: 4 azimuths at each of these elevations (RingViewpoints); the paper's
   // 30 and 60 by default. `viewpoints` indexes that set; {} = all of it.
   std::vector<float> view_elevations{kPaperViewElevations.begin(), kPaperViewElevations.end()};
