@@ -50,7 +50,7 @@ double EdgeFunction(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double x
 
 // The nearest depth at every pixel centre a triangle covers (infinity where none does); 1/z is
 // interpolated across a triangle, which is exact under perspective.
-void Rasterise(const std::array<Eigen::Vector3d, 3>& v, int resolution, std::vector<double>& depth) {
+void Rasterise(const std::array<Eigen::Vector3d, 3>& v, int resolution, std::vector<float>& depth) {
   const double area = EdgeFunction(v[0], v[1], v[2].x(), v[2].y());
   if (!(std::abs(area) > 1e-12)) return;  // edge-on or degenerate: covers no pixel centre
   const auto first = [&](double lo) { return std::max(0, static_cast<int>(std::ceil(lo - 0.5))); };
@@ -68,8 +68,8 @@ void Rasterise(const std::array<Eigen::Vector3d, 3>& v, int resolution, std::vec
       const double w2 = 1.0 - w0 - w1;
       if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) continue;
       const double z = 1.0 / (w0 / v[0].z() + w1 / v[1].z() + w2 / v[2].z());
-      double& d = depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(resolution) + static_cast<std::size_t>(x)];
-      d = std::min(d, z);
+      float& d = depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(resolution) + static_cast<std::size_t>(x)];
+      d = std::min(d, static_cast<float>(z));
     }
   }
 }
@@ -150,8 +150,8 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
                      std::string(kStage) + "the mesh's triangles cover " + FormatNumber("%g", visits / (double(n) * n)) +
                          " images' worth of pixels (at most " + FormatNumber("%g", params.max_pixel_visits_per_pixel) + ")");
   }
-  std::vector<double> depth(static_cast<std::size_t>(n) * static_cast<std::size_t>(n),
-                            std::numeric_limits<double>::infinity());
+  std::vector<float> depth(static_cast<std::size_t>(n) * static_cast<std::size_t>(n),
+                           std::numeric_limits<float>::infinity());
   for (const auto& v : projected) Rasterise(v, n, depth);
 
   // A sample on the visible surface lies up to ~0.7 pixel from the pixel centre whose depth the
@@ -159,7 +159,7 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
   // follows the buffer's own slope at the pixel (the smaller one-sided difference along each
   // axis, so that a silhouette's jump does not count), not the sample's surface, which may be a
   // face seen edge-on behind the visible one.
-  const auto at = [&](int x, int y) {
+  const auto at = [&](int x, int y) -> double {
     return depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(n) + static_cast<std::size_t>(x)];
   };
   const auto slope = [&](int x, int y, int dx, int dy) {
