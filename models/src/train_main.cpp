@@ -127,6 +127,10 @@ void AddFlags(CLI::App& app, Args& a, gsh::TrainOptions& options) {
   // 4 more level with it (README "Viewpoints": views from level or below, which the paper's never
   // show, +6 points; the paper's own views unchanged). The protocols keep the paper's 30,60.
   a.pipeline_flags.view_elevations = {0.0f, 30.0f, 60.0f};
+  // And a mesh's views are what a depth camera sees of it (its own depth buffer), not HPR's
+  // approximation from the samples (README "Viewpoints": HPR misses 19% of the visible points).
+  // The protocols keep the paper's HPR.
+  a.pipeline_flags.visibility = "mesh";
   gsh::AddPipelineFlags(app, a.pipeline_flags);
 }
 
