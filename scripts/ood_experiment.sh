@@ -12,7 +12,8 @@
 #
 # Environment: BIN (build/release/models), OUT (a temporary directory), THRESHOLD (the bundle's
 # --unknown-threshold, 0.95), TRAIN_FLAGS (more gsh-train flags, e.g. "--svm exact"), HALVES
-# ("even odd"; "even" alone is the measurement of before).
+# ("even odd"; "even" alone is the measurement of before), VISIBILITY (how a mesh's views are
+# made, for training and test alike: mesh, gsh-train's default, or hpr, the README's figures).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=$(realpath "${1:-../shared/data/psb-dev}")
@@ -21,6 +22,7 @@ BIN=${BIN:-build/release/models}
 THRESHOLD=${THRESHOLD:-0.95}
 OUT=${OUT:-$(mktemp -d)}
 HALVES=${HALVES:-even odd}
+VISIBILITY=${VISIBILITY:-mesh}
 mapfile -t CLASSES < <(find "$DATA" -mindepth 1 -maxdepth 1 -type d -printf '%f\n' | sort)
 if (( ${#CLASSES[@]} < 6 )); then
   echo "ood_experiment: $DATA has ${#CLASSES[@]} class folders; at least 6 are needed" >&2
@@ -52,8 +54,9 @@ for half in $HALVES; do
       done < <(find "$DATA/$c" -maxdepth 1 -type f \( -name '*.obj' -o -name '*.off' -o -name '*.ply' -o -name '*.stl' \) | sort)
     done
     "$BIN/gsh-train" --data "$dir/train" --out "$dir/model.gshm" --descriptor "$DESCRIPTOR" --no-cache \
-        --unknown-threshold "$THRESHOLD" ${TRAIN_FLAGS:-} > "$dir/train.log" 2>&1
-    "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial > "$dir/eval.log" 2>&1
+        --unknown-threshold "$THRESHOLD" --visibility "$VISIBILITY" ${TRAIN_FLAGS:-} > "$dir/train.log" 2>&1
+    "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial --test-visibility "$VISIBILITY" \
+        > "$dir/eval.log" 2>&1
     known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
     unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')
     auc=$(grep '^ood .*ROC area' "$dir/eval.log" | awk '{print $NF}')
