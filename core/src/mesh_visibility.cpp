@@ -24,7 +24,8 @@ struct Pinhole {
   double scale = 0.0;  // pixels per unit of tangent
   double centre = 0.0;
 
-  Pinhole(const Eigen::Vector3d& camera, const Eigen::Vector3d& target, double radius, int resolution) : origin(camera) {
+  Pinhole(const Eigen::Vector3d& camera, const Eigen::Vector3d& target, double radius, int resolution)
+      : origin(camera) {
     forward = (target - camera).normalized();
     const Eigen::Vector3d helper =
         std::abs(forward.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
@@ -68,8 +69,9 @@ void Rasterise(const std::array<Eigen::Vector3d, 3>& v, int resolution, std::vec
       const double w2 = 1.0 - w0 - w1;
       if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) continue;
       const double z = 1.0 / (w0 / v[0].z() + w1 / v[1].z() + w2 / v[2].z());
-      float& d = depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(resolution) + static_cast<std::size_t>(x)];
-      d = std::min(d, static_cast<float>(z));
+      const std::size_t at = static_cast<std::size_t>(y) * static_cast<std::size_t>(resolution) +
+                             static_cast<std::size_t>(x);
+      depth[at] = std::min(depth[at], static_cast<float>(z));
     }
   }
 }
@@ -85,7 +87,9 @@ Status CheckInputs(const Mesh& mesh, const Cloud& samples, const Eigen::Vector3f
     return MakeError(ErrorCode::kInvalidArgument, std::string(kStage) + "depth_tolerance must be in (0, 100] and " +
                                                       "max_pixel_visits_per_pixel in (0, 4096]");
   }
-  if (!camera.allFinite()) return MakeError(ErrorCode::kInvalidArgument, std::string(kStage) + "the camera is not finite");
+  if (!camera.allFinite()) {
+    return MakeError(ErrorCode::kInvalidArgument, std::string(kStage) + "the camera is not finite");
+  }
   if (samples.empty()) return MakeError(ErrorCode::kInvalidArgument, std::string(kStage) + "no points to test");
   for (const Eigen::Vector3f& p : samples.points) {
     if (!p.allFinite()) return MakeError(ErrorCode::kInvalidArgument, std::string(kStage) + "a point is not finite");
@@ -120,7 +124,9 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
   double radius = 0.0;
   for (const Eigen::Vector3f& p : samples.points) radius = std::max(radius, (p.cast<double>() - centre).norm());
   for (const auto& t : mesh.triangles) {
-    for (int i : t) radius = std::max(radius, (mesh.vertices[static_cast<std::size_t>(i)].cast<double>() - centre).norm());
+    for (int i : t) {
+      radius = std::max(radius, (mesh.vertices[static_cast<std::size_t>(i)].cast<double>() - centre).norm());
+    }
   }
   const Eigen::Vector3d eye = camera.cast<double>();
   if (!(radius > 0.0) || (eye - centre).norm() <= radius * (1.0 + 1e-6)) {
@@ -140,15 +146,16 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
     for (int k = 0; k < 3; ++k) v[k] = pinhole.Project(mesh.vertices[static_cast<std::size_t>(t[k])]);
     const auto [xmin, xmax] = std::minmax({v[0].x(), v[1].x(), v[2].x()});
     const auto [ymin, ymax] = std::minmax({v[0].y(), v[1].y(), v[2].y()});
-    visits += (std::min(xmax, static_cast<double>(n)) - std::max(xmin, 0.0) + 1.0) *
-              (std::min(ymax, static_cast<double>(n)) - std::max(ymin, 0.0) + 1.0);
+    visits += std::max(0.0, std::min(xmax, static_cast<double>(n)) - std::max(xmin, 0.0) + 1.0) *
+              std::max(0.0, std::min(ymax, static_cast<double>(n)) - std::max(ymin, 0.0) + 1.0);
     projected.push_back(v);
   }
   const double budget = static_cast<double>(params.max_pixel_visits_per_pixel) * n * n;
   if (visits > budget) {
     return MakeError(ErrorCode::kResourceExhausted,
-                     std::string(kStage) + "the mesh's triangles cover " + FormatNumber("%g", visits / (double(n) * n)) +
-                         " images' worth of pixels (at most " + FormatNumber("%g", params.max_pixel_visits_per_pixel) + ")");
+                     std::string(kStage) + "the mesh's triangles cover " +
+                         FormatNumber("%g", visits / (double(n) * n)) + " images' worth of pixels (at most " +
+                         FormatNumber("%g", params.max_pixel_visits_per_pixel) + ")");
   }
   std::vector<float> depth(static_cast<std::size_t>(n) * static_cast<std::size_t>(n),
                            std::numeric_limits<float>::infinity());

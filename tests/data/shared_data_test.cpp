@@ -219,7 +219,6 @@ TEST(SharedData, HprAgainstTheMeshsOwnVisibility) {
       hpr_only += hpr->size() - common.size();
       ++views;
       // Intersection over union of the two visible sets.
-      if (std::getenv("GSH_PRINT_VIEWS")) std::printf("%s %zu %zu %zu\n", files[f].filename().c_str(), truth->size(), hpr->size(), common.size());
       view_agreement.push_back(static_cast<double>(common.size()) /
                                static_cast<double>(truth->size() + hpr->size() - common.size()));
       // A camera sees a good part of every object, and never all of it.

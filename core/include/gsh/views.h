@@ -144,8 +144,9 @@ Result<Cloud> RenderPartialView(const Cloud& complete, const Viewpoint& viewpoin
 // What a depth camera sees of a mesh, exactly: the mesh drawn into a depth buffer from `camera`
 // (a pinhole image of the sphere around the object), then each of `samples` (points on that
 // mesh, e.g. SampleSurface's) kept when it is no deeper than the buffer at its pixel, within a
-// tolerance of depth_tolerance x (a pixel's width + the buffer's depth slope there). HPR approximates this from the points alone and errs on about a fifth of them at
-// kDenseViewSamples (HprParams); with the mesh there is no need to. Returns the visible samples'
+// tolerance of depth_tolerance x (a pixel's width + the buffer's depth slope there). HPR
+// approximates this from the points alone and misses about a fifth of the visible ones at
+// kDenseViewSamples (README, "Viewpoints"); with the mesh there is no need to. Returns the visible samples'
 // indices in increasing order. Errors: bad params, non-finite input, out-of-range indices
 // (kInvalidArgument); the camera inside the object's sphere (kFailedPrecondition); triangles
 // covering more than max_pixel_visits_per_pixel images' worth of pixels (kResourceExhausted: the
