@@ -830,6 +830,7 @@ class SoftTable {
   }
 
   const HopTable& table() const { return hops_; }
+  int num_types() const { return w_.num_types; }
 
  private:
   const TypeWeights& w_;
@@ -959,6 +960,25 @@ Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, cons
   return TableToCounts(table, weights.num_types, graph.num_vertices(), kSoftPairWeight);
 }
 
+// A soft table binned at num_bins as a histogram, checked to hold every one of the n(n-1)/2
+// pairs exactly once.
+Result<PairDistanceHistogram> SoftHistogram(std::string_view where, const SoftTable& table, int num_bins,
+                                            double max_distance, int n) {
+  PairDistanceHistogram out = EmptyHistogram(table.num_types(), num_bins, max_distance);
+  const std::size_t bins = static_cast<std::size_t>(num_bins);
+  std::uint64_t total = 0;
+  for (std::size_t pair = 0; pair < table.table().rows.size(); ++pair) {
+    const std::vector<std::uint64_t>& row = table.table().rows[pair];
+    for (std::size_t b = 0; b < row.size() && b < bins; ++b) {
+      out.counts[pair * bins + b] = row[b];
+      total += row[b];
+    }
+  }
+  if (total != SoftTotal(n))
+    return MakeError(ErrorCode::kInternal, Describe(where, "did not weigh every vertex pair exactly once"));
+  return out;
+}
+
 Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, const TypeWeights& weights,
                                                      const WeightedGeodesicParams& params) {
   constexpr std::string_view kWhere = "HistogramPairDistances";
@@ -982,19 +1002,47 @@ Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, 
       column[target] = DistanceBin(scratch.dist[target], diameter, params.num_bins);
     table.AddSource(source, column);
   }
-  PairDistanceHistogram out = EmptyHistogram(weights.num_types, params.num_bins, diameter);
-  const std::size_t bins = static_cast<std::size_t>(params.num_bins);
-  std::uint64_t total = 0;
-  for (std::size_t pair = 0; pair < table.table().rows.size(); ++pair) {
-    const std::vector<std::uint64_t>& row = table.table().rows[pair];
-    for (std::size_t b = 0; b < row.size() && b < bins; ++b) {
-      out.counts[pair * bins + b] = row[b];
-      total += row[b];
-    }
+  return SoftHistogram(kWhere, table, params.num_bins, diameter, n);
+}
+
+Result<PairDistanceHistogram> HistogramEuclideanDistances(std::span<const Eigen::Vector3f> points,
+                                                          const TypeWeights& weights,
+                                                          const EuclideanPairParams& params) {
+  constexpr std::string_view kWhere = "HistogramEuclideanDistances";
+  if (points.empty()) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "no points"));
+  if (points.size() > static_cast<std::size_t>(std::max(params.max_points, 0))) {
+    return MakeError(ErrorCode::kResourceExhausted,
+                     Describe(kWhere, std::to_string(points.size()) + " points, more than the " +
+                                          std::to_string(params.max_points) + " allowed"));
   }
-  if (total != SoftTotal(n))
-    return MakeError(ErrorCode::kInternal, Describe(kWhere, "did not weigh every vertex pair exactly once"));
-  return out;
+  if (auto ok = ValidateTypeWeights(weights, points.size()); !ok)
+    return MakeError(ok.error().code, Describe(kWhere, ok.error().message));
+  if (params.num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "num_bins must be positive"));
+  if (auto size = CheckTableSize(kWhere, weights.num_types, static_cast<std::size_t>(params.num_bins)); !size)
+    return std::unexpected(size.error());
+  if (!std::isfinite(params.fixed_range) || params.fixed_range < 0.0) {
+    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "fixed_range must be finite and >= 0"));
+  }
+  if (!std::all_of(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return p.allFinite(); })) {
+    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "a point has a non-finite coordinate"));
+  }
+  const auto distance = [&](std::size_t u, std::size_t v) {
+    return (points[u].cast<double>() - points[v].cast<double>()).norm();
+  };
+  const std::size_t n = points.size();
+  double range = params.fixed_range;
+  if (range == 0.0) {
+    for (std::size_t u = 0; u < n; ++u)
+      for (std::size_t v = u + 1; v < n; ++v) range = std::max(range, distance(u, v));
+  }
+  SoftTable table(weights);
+  std::vector<int> column(n, 0);
+  for (std::size_t source = 0; source + 1 < n; ++source) {
+    for (std::size_t target = source + 1; target < n; ++target)
+      column[target] = DistanceBin(distance(source, target), range, params.num_bins);
+    table.AddSource(static_cast<int>(source), column);
+  }
+  return SoftHistogram(kWhere, table, params.num_bins, range, static_cast<int>(n));
 }
 
 // ---------------------------------------------------------------------------------------------

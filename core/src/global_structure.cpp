@@ -61,6 +61,9 @@ Status ValidateParams(const GshParams& params) {
   if (params.range != GshDistanceRange::kDiameter && params.range != GshDistanceRange::kExtent) {
     return MakeError(ErrorCode::kInvalidArgument, "unknown GSH distance range");
   }
+  if (params.distance != GshDistance::kSurface && params.distance != GshDistance::kEuclidean) {
+    return MakeError(ErrorCode::kInvalidArgument, "unknown GSH distance");
+  }
   if (!std::isfinite(params.range_extents) || params.range_extents <= 0.0f || params.range_extents > 100.0f) {
     return MakeError(ErrorCode::kInvalidArgument, "gsh.range_extents must be in (0, 100]");
   }

@@ -108,13 +108,9 @@ Status CheckInputs(const Mesh& mesh, const Cloud& samples, const Eigen::Vector3f
   return {};
 }
 
-}  // namespace
-
-Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, const Eigen::Vector3f& camera,
-                                        const MeshVisibilityParams& params) {
-  if (Status ok = CheckInputs(mesh, samples, camera, params); !ok) return std::unexpected(ok.error());
-  // The image spans the sphere around the samples' bounding-box centre that holds every sample
-  // and every vertex used: nothing that can occlude a sample falls outside it.
+// The sphere around the samples' bounding-box centre that holds every sample and every vertex
+// used: nothing that can occlude a sample falls outside it.
+std::pair<Eigen::Vector3d, double> BoundingSphere(const Mesh& mesh, const Cloud& samples) {
   Eigen::Vector3d lo = samples.points.front().cast<double>(), hi = lo;
   for (const Eigen::Vector3f& p : samples.points) {
     lo = lo.cwiseMin(p.cast<double>());
@@ -128,16 +124,13 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
       radius = std::max(radius, (mesh.vertices[static_cast<std::size_t>(i)].cast<double>() - centre).norm());
     }
   }
-  const Eigen::Vector3d eye = camera.cast<double>();
-  if (!(radius > 0.0) || (eye - centre).norm() <= radius * (1.0 + 1e-6)) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     std::string(kStage) + "the camera must lie outside the sphere around the object (radius " +
-                         FormatNumber("%g", radius) + ")");
-  }
-  const int n = params.resolution;
-  const Pinhole pinhole(eye, centre, radius, n);
+  return {centre, radius};
+}
 
-  // Projected triangles, and the pixels their boxes cover: bounded before any is drawn.
+// The nearest depth per pixel of the projected triangles; the pixels their boxes cover are
+// bounded before any is drawn.
+Result<std::vector<float>> DepthBuffer(const Mesh& mesh, const Pinhole& pinhole, const MeshVisibilityParams& params) {
+  const int n = params.resolution;
   std::vector<std::array<Eigen::Vector3d, 3>> projected;
   projected.reserve(mesh.triangles.size());
   double visits = 0.0;
@@ -160,12 +153,17 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
   std::vector<float> depth(static_cast<std::size_t>(n) * static_cast<std::size_t>(n),
                            std::numeric_limits<float>::infinity());
   for (const auto& v : projected) Rasterise(v, n, depth);
+  return depth;
+}
 
-  // A sample on the visible surface lies up to ~0.7 pixel from the pixel centre whose depth the
-  // buffer holds, so it may be deeper by that much times the surface's depth slope: the tolerance
-  // follows the buffer's own slope at the pixel (the smaller one-sided difference along each
-  // axis, so that a silhouette's jump does not count), not the sample's surface, which may be a
-  // face seen edge-on behind the visible one.
+// The samples no deeper than the buffer at their pixel. A sample on the visible surface lies up
+// to ~0.7 pixel from the pixel centre whose depth the buffer holds, so it may be deeper by that
+// much times the surface's depth slope: the tolerance follows the buffer's own slope at the
+// pixel (the smaller one-sided difference along each axis, so that a silhouette's jump does not
+// count), not the sample's surface, which may be a face seen edge-on behind the visible one.
+std::vector<int> SamplesInFront(const Cloud& samples, const Pinhole& pinhole, const std::vector<float>& depth,
+                                const MeshVisibilityParams& params) {
+  const int n = params.resolution;
   const auto at = [&](int x, int y) -> double {
     return depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(n) + static_cast<std::size_t>(x)];
   };
@@ -194,6 +192,24 @@ Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, 
     if (q.z() <= nearest + tolerance) visible.push_back(static_cast<int>(i));
   }
   return visible;
+}
+
+}  // namespace
+
+Result<std::vector<int>> MeshVisibility(const Mesh& mesh, const Cloud& samples, const Eigen::Vector3f& camera,
+                                        const MeshVisibilityParams& params) {
+  if (Status ok = CheckInputs(mesh, samples, camera, params); !ok) return std::unexpected(ok.error());
+  const auto [centre, radius] = BoundingSphere(mesh, samples);
+  const Eigen::Vector3d eye = camera.cast<double>();
+  if (!(radius > 0.0) || (eye - centre).norm() <= radius * (1.0 + 1e-6)) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     std::string(kStage) + "the camera must lie outside the sphere around the object (radius " +
+                         FormatNumber("%g", radius) + ")");
+  }
+  const Pinhole pinhole(eye, centre, radius, params.resolution);
+  const Result<std::vector<float>> depth = DepthBuffer(mesh, pinhole, params);
+  if (!depth) return std::unexpected(depth.error());
+  return SamplesInFront(samples, pinhole, *depth, params);
 }
 
 }  // namespace gsh

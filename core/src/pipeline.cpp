@@ -217,6 +217,20 @@ double GeodesicRange(const PreparedCloud& prepared, const PipelineParams& params
 // Pair distances counted per type pair (hop counts, the paper; or edge lengths), then the matrix.
 Result<GshMatrix> GshOfTypes(const PreparedCloud& prepared, const Types& types, int num_types,
                              const PipelineParams& params, StageRunner& run, PipelineDiagnostics& diag) {
+  if (params.gsh.distance == GshDistance::kEuclidean) {
+    EuclideanPairParams euclidean;
+    euclidean.num_bins = params.gsh.num_bins;
+    euclidean.fixed_range = GeodesicRange(prepared, params, false);
+    euclidean.max_points = params.geodesic.max_vertices;  // the same V^2 bound as the surface search
+    auto histogram = run.Run("geodesics", [&] {
+      return HistogramEuclideanDistances(prepared.cloud.points,
+                                         types.soft ? types.weights : HardTypeWeights(types.labels, num_types),
+                                         euclidean);
+    });
+    if (!histogram) return std::unexpected(histogram.error());
+    diag.max_geodesic_length = histogram->max_distance;
+    return run.Run("gsh", [&] { return ComputeGsh(*histogram, params.gsh); });
+  }
   const SurfaceGraph& graph = prepared.surface.graph;
   if (params.weighted_geodesics) {
     WeightedGeodesicParams weighted = params.weighted;
@@ -269,6 +283,9 @@ Status ValidatePipelineParams(const PipelineParams& params) {
     if (!ok) return ok;
   }
   if (auto ok = ValidateParams(params.gsh); !ok) return ok;
+  if (params.gsh.distance == GshDistance::kEuclidean && params.weighted_geodesics) {
+    return MakeError(ErrorCode::kInvalidArgument, "weighted_geodesics are surface paths: not with gsh.distance euclidean");
+  }
   if (params.gsh.range != GshDistanceRange::kDiameter) {
     if (params.spacing.scale != LocalScale::kObjectExtent) {
       return MakeError(ErrorCode::kInvalidArgument, "gsh.range extent needs spacing.scale object extent");
@@ -307,7 +324,7 @@ Result<PreparedCloud> PrepareCloud(const Cloud& cloud, std::span<const Descripto
   if (!prepared) return std::unexpected(prepared.error());
   out.spacing = prepared->spacing;
   out.has_local_features = local;
-  out.has_surface = wants(DescriptorKind::kGsh);
+  out.has_surface = wants(DescriptorKind::kGsh) && params.gsh.distance == GshDistance::kSurface;
   if (local) {
     auto descriptors = LocalDescriptors(*prepared, params, run);
     if (!descriptors) return std::unexpected(descriptors.error());
@@ -349,7 +366,8 @@ Result<Descriptor> DescribePrepared(const PreparedCloud& prepared, DescriptorKin
   const bool missing = (kind == DescriptorKind::kVfh && prepared.vfh.empty()) ||
                        (kind == DescriptorKind::kEsf && prepared.esf.empty()) ||
                        (NeedsCodebook(kind) && !prepared.has_local_features) ||
-                       (kind == DescriptorKind::kGsh && !prepared.has_surface);
+                       (kind == DescriptorKind::kGsh && params.gsh.distance == GshDistance::kSurface &&
+                        !prepared.has_surface);
   if (missing) return MakeError(ErrorCode::kFailedPrecondition, "the cloud was not prepared for " + name);
 
   PipelineDiagnostics diag;

@@ -93,6 +93,7 @@ v1::PipelineConfig ToProto(const PipelineParams& p) {
   c.set_spacing_scale(static_cast<int>(p.spacing.scale));
   c.set_gsh_normalization(static_cast<int>(p.gsh.normalization));
   c.set_gsh_range(static_cast<int>(p.gsh.range));
+  c.set_gsh_distance(static_cast<int>(p.gsh.distance));
   // Only where they mean something, so that an old configuration keeps its fingerprint.
   if (p.spacing.scale == LocalScale::kObjectExtent) {
     c.set_spacing_extent_divisions(p.spacing.extent_divisions);
@@ -151,7 +152,8 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   PipelineParams p;
   if (c.budget_method() < 0 || c.budget_method() > 1 || c.normal_orientation() < 0 || c.normal_orientation() > 2 ||
       c.local_feature() < 0 || c.local_feature() > 1 || c.spacing_scale() < 0 || c.spacing_scale() > 1 ||
-      c.gsh_normalization() < 0 || c.gsh_normalization() > 1 || c.gsh_range() < 0 || c.gsh_range() > 1) {
+      c.gsh_normalization() < 0 || c.gsh_normalization() > 1 || c.gsh_range() < 0 || c.gsh_range() > 1 ||
+      c.gsh_distance() < 0 || c.gsh_distance() > 1) {
     return MakeError(ErrorCode::kDataLoss, "an enumerated pipeline parameter is out of range");
   }
   LocalStagesFromProto(c, p);
@@ -171,6 +173,7 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   }
   p.gsh.normalization = static_cast<GshNormalization>(c.gsh_normalization());
   p.gsh.range = static_cast<GshDistanceRange>(c.gsh_range());
+  p.gsh.distance = static_cast<GshDistance>(c.gsh_distance());
   if (p.gsh.range != GshDistanceRange::kDiameter) p.gsh.range_extents = c.gsh_range_extents();
   // Absent: hard assignment, as every bundle before soft assignment was made.
   p.types.neighbours = c.soft_neighbours() > 1 ? c.soft_neighbours() : 1;

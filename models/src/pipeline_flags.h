@@ -25,6 +25,7 @@ struct PipelineFlags {
   float fpfh_max_angle = FpfhParams{}.max_normal_angle_deg;  // FpfhParams::max_normal_angle_deg
   std::string gsh_norm = "joint";    // row | joint (GshNormalization)
   std::string gsh_range = "extent";  // diameter | extent (GshDistanceRange)
+  std::string gsh_distance = "surface";  // surface | euclidean (GshDistance)
   float range_extents = GshParams{}.range_extents;
   int soft_types = SoftAssignParams{}.neighbours;          // SoftAssignParams::neighbours
   float soft_sharpness = SoftAssignParams{}.sharpness;
@@ -76,6 +77,10 @@ inline void AddDescriptorFlags(CLI::App& app, PipelineFlags& flags) {
                  "extents, longer in the last bin)")
       ->capture_default_str();
   app.add_option("--range-extents", flags.range_extents, "with --gsh-range extent: the binned range")
+      ->capture_default_str();
+  app.add_option("--gsh-distance", flags.gsh_distance,
+                 "GSH pair distances: surface (shortest paths over the triangulated surface, the paper) or "
+                 "euclidean (straight lines, no triangulation)")
       ->capture_default_str();
   app.add_option("--soft-types", flags.soft_types,
                  "BOW and GSH: each point weighted over its nearest this many surface types (1 = hard, the paper)")
@@ -158,7 +163,10 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
         PickWord<GshDistanceRange>("--gsh-range", flags.gsh_range,
                                    {{"diameter", GshDistanceRange::kDiameter},
                                     {"extent", GshDistanceRange::kExtent}},
-                                   p.gsh.range)}) {
+                                   p.gsh.range),
+        PickWord<GshDistance>("--gsh-distance", flags.gsh_distance,
+                              {{"surface", GshDistance::kSurface}, {"euclidean", GshDistance::kEuclidean}},
+                              p.gsh.distance)}) {
     if (!ok) return ok;
   }
   if (Status s = PickWord<bool>("--visibility", flags.visibility, {{"hpr", false}, {"mesh", true}},

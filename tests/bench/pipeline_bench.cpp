@@ -79,6 +79,23 @@ void BM_GshPipelineExtentScale(benchmark::State& state) {
 }
 BENCHMARK(BM_GshPipelineExtentScale)->ArgsProduct({{2000, 10000}, {1, 3}})->Unit(benchmark::kMillisecond);
 
+// BM_GshPipelineExtentScale/N/3 with straight-line pair distances (GshDistance::kEuclidean): no
+// triangulation, no surface graph.
+void BM_GshPipelineEuclidean(benchmark::State& state) {
+  const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
+  PipelineParams params;
+  params.budget.max_points = 0;
+  params.gsh.distance = GshDistance::kEuclidean;
+  const Codebook& codebook = BenchCodebook();
+  for (auto _ : state) {
+    auto d = ComputeDescriptor(cloud, DescriptorKind::kGsh, &codebook, params);
+    if (!d) return state.SkipWithError(d.error().message.c_str());
+    benchmark::DoNotOptimize(d->values.data());
+    state.counters["points_used"] = static_cast<double>(d->diagnostics.points_used);
+  }
+}
+BENCHMARK(BM_GshPipelineEuclidean)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
+
 // The ESF path at the defaults of new models (the default bundle's other descriptor, and the
 // model before it): time and heap allocations per call (malloc, calloc, realloc and the aligned
 // forms; allocation_counter.h).

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <string>
@@ -677,6 +678,96 @@ TEST(SoftHopCountsTest, RefusesMalformedWeightsAndGraphs) {
   const SurfaceGraph disconnected = MustGraph(4, {{0, 1}, {2, 3}});
   EXPECT_EQ(CountPairHopDistances(disconnected, HardTypeWeights(std::vector<int>{0, 0, 0, 0}, 1)).error().code,
             ErrorCode::kFailedPrecondition);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Straight-line distances.
+
+std::vector<Eigen::Vector3f> RandomPoints(int n, std::mt19937& rng) {
+  std::uniform_real_distribution<float> coordinate(-2.0f, 2.0f);
+  std::vector<Eigen::Vector3f> points;
+  for (int i = 0; i < n; ++i) points.emplace_back(coordinate(rng), coordinate(rng), coordinate(rng));
+  return points;
+}
+
+TEST(EuclideanHistogramTest, MatchesThePairByPairDefinition) {
+  std::mt19937 rng(17);
+  for (const int n : {2, 37, 200}) {
+    const std::vector<Eigen::Vector3f> points = RandomPoints(n, rng);
+    for (const int per_point : {1, 3}) {
+      const TypeWeights w = RandomWeights(n, 5, per_point, rng);
+      for (const double fixed : {0.0, 2.5}) {
+        auto histogram = HistogramEuclideanDistances(points, w, {.num_bins = 8, .fixed_range = fixed});
+        ASSERT_TRUE(histogram.has_value()) << histogram.error().message;
+        double longest = 0.0;
+        for (int u = 0; u < n; ++u)
+          for (int v = u + 1; v < n; ++v) longest = std::max(longest, (points[u].cast<double>() - points[v].cast<double>()).norm());
+        const double range = fixed > 0.0 ? fixed : longest;
+        EXPECT_DOUBLE_EQ(histogram->max_distance, range);
+        std::vector<std::uint64_t> expected(histogram->counts.size(), 0);
+        for (int u = 0; u < n; ++u) {
+          for (int v = u + 1; v < n; ++v) {
+            const int bin = DistanceBin((points[u].cast<double>() - points[v].cast<double>()).norm(), range, 8);
+            for (int i = 0; i < per_point; ++i) {
+              for (int j = 0; j < per_point; ++j) {
+                const auto a = static_cast<std::size_t>(u * per_point + i), b = static_cast<std::size_t>(v * per_point + j);
+                expected[static_cast<std::size_t>(TypePairIndex(w.types[a], w.types[b], 5)) * 8 + bin] +=
+                    std::uint64_t{w.weights[a]} * w.weights[b];
+              }
+            }
+          }
+        }
+        EXPECT_EQ(histogram->counts, expected) << "n " << n << " per point " << per_point << " range " << fixed;
+        EXPECT_EQ(Total(histogram->counts), AllPairs(n) * kTypeWeightUnit * kTypeWeightUnit);
+      }
+    }
+  }
+}
+
+TEST(EuclideanHistogramTest, ASquaresSidesAndDiagonalsFallIntoTheirBins) {
+  // Unit square, opposite corners of one type: the four sides (length 1) pair the two types, the
+  // diagonals (1.41) pair each type with itself. 8 bins over [0, 1.6]: sides in bin 5, diagonals
+  // in bin 7; over [0, 1.2] the diagonals pass the range and stay in the last bin, sides in bin 6.
+  const std::vector<Eigen::Vector3f> square{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  const TypeWeights w = HardTypeWeights(std::vector<int>{0, 1, 0, 1}, 2);
+  const std::uint64_t unit = std::uint64_t{kTypeWeightUnit} * kTypeWeightUnit;
+  for (const auto& [range, side_bin] : {std::pair{1.6, 5}, std::pair{1.2, 6}}) {
+    auto h = HistogramEuclideanDistances(square, w, {.num_bins = 8, .fixed_range = range});
+    ASSERT_TRUE(h.has_value()) << h.error().message;
+    const auto at = [&](int a, int b, int bin) {
+      return h->counts[static_cast<std::size_t>(TypePairIndex(a, b, 2)) * 8 + static_cast<std::size_t>(bin)];
+    };
+    EXPECT_EQ(at(0, 1, side_bin), 4 * unit) << range;
+    EXPECT_EQ(at(0, 0, 7), unit) << range;
+    EXPECT_EQ(at(1, 1, 7), unit) << range;
+    EXPECT_EQ(Total(h->counts), 6 * unit) << range;
+  }
+  auto single = HistogramEuclideanDistances(std::vector<Eigen::Vector3f>{{1, 2, 3}}, HardTypeWeights(std::vector<int>{0}, 1));
+  ASSERT_TRUE(single.has_value());
+  EXPECT_EQ(Total(single->counts), 0u);
+}
+
+TEST(EuclideanHistogramTest, RefusesBadInputAndTooManyPoints) {
+  const std::vector<Eigen::Vector3f> points{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  const TypeWeights w = HardTypeWeights(std::vector<int>{0, 1, 0}, 2);
+  EXPECT_EQ(HistogramEuclideanDistances({}, HardTypeWeights(std::vector<int>{}, 1)).error().code,
+            ErrorCode::kInvalidArgument);
+  EXPECT_EQ(HistogramEuclideanDistances(points, HardTypeWeights(std::vector<int>{0, 1}, 2)).error().code,
+            ErrorCode::kInvalidArgument);
+  EXPECT_EQ(HistogramEuclideanDistances(points, w, {.num_bins = 0}).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(HistogramEuclideanDistances(points, w, {.fixed_range = -1.0}).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(HistogramEuclideanDistances(points, w, {.fixed_range = std::nan("")}).error().code,
+            ErrorCode::kInvalidArgument);
+  std::vector<Eigen::Vector3f> bad = points;
+  bad[1].x() = std::numeric_limits<float>::infinity();
+  auto refused = HistogramEuclideanDistances(bad, w);
+  ASSERT_FALSE(refused.has_value());
+  EXPECT_EQ(refused.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(refused.error().message.find("non-finite"), std::string::npos) << refused.error().message;
+  auto big = HistogramEuclideanDistances(points, w, {.max_points = 2});
+  ASSERT_FALSE(big.has_value());
+  EXPECT_EQ(big.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_NE(big.error().message.find("3 points"), std::string::npos) << big.error().message;
 }
 
 }  // namespace

@@ -133,6 +133,41 @@ TEST_F(PipelineTest, WeightedGeodesicsGiveTheSameShape) {
   EXPECT_GT(d.diagnostics.max_geodesic_length, 0.0);
 }
 
+TEST_F(PipelineTest, EuclideanDistancesNeedNoSurfaceAndStayInvariant) {
+  PipelineParams params;
+  params.gsh.distance = GshDistance::kEuclidean;
+  const Cloud torus = MakeTorus(2000);
+  const Descriptor d = Compute(torus, DescriptorKind::kGsh, params);
+  EXPECT_EQ(d.rows, 28);
+  EXPECT_EQ(d.cols, 10);
+  EXPECT_NEAR(std::accumulate(d.values.begin(), d.values.end(), 0.0f), 1.0f, 1e-4f);
+  std::vector<std::string> stages;
+  for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
+  EXPECT_EQ(stages, (std::vector<std::string>{"spacing", "budget", "index", "normals", "local_features", "assign",
+                                              "geodesics", "gsh"}));
+  EXPECT_EQ(d.diagnostics.surface.triangles, 0);
+  // The range is 1.5 object extents, so the torus's pairs (at most one extent apart) leave the
+  // last bins empty; surface paths, longer than the chords, reach further.
+  const Descriptor surface = Compute(torus, DescriptorKind::kGsh, PipelineParams{});
+  EXPECT_EQ(d.labels, surface.labels);  // the same surface types, only the distances differ
+  EXPECT_NE(d.values, surface.values);
+  float last_bins = 0.0f;
+  for (int r = 0; r < d.rows; ++r) last_bins += d.values[r * d.cols + 9] + d.values[r * d.cols + 8];
+  EXPECT_EQ(last_bins, 0.0f);
+  // No triangulation: rotation, translation and order change nothing but float rounding.
+  const Descriptor moved =
+      Compute(Transformed(Permuted(torus, RandomPermutation(static_cast<int>(torus.size()), 5)), RandomRotation(7),
+                          Eigen::Vector3f(3, 1, -4)),
+              DescriptorKind::kGsh, params);
+  EXPECT_LT(L1(d.values, moved.values), 0.25f * L1(d.values, Compute(MakeBoxSurface(2000), DescriptorKind::kGsh, params).values));
+  PipelineParams both = params;
+  both.weighted_geodesics = true;
+  EXPECT_EQ(ValidatePipelineParams(both).error().code, ErrorCode::kInvalidArgument);
+  PipelineParams unknown;
+  unknown.gsh.distance = static_cast<GshDistance>(7);
+  EXPECT_FALSE(ValidatePipelineParams(unknown));
+}
+
 TEST_F(PipelineTest, SoftAssignmentSpreadsTypesAndKeepsTheShape) {
   const Cloud torus = MakeTorus(1500);
   PipelineParams hard_params;

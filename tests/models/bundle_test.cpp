@@ -129,7 +129,23 @@ TEST(Bundle, TheViewConsistentPipelineChoicesRoundTrip) {
   EXPECT_EQ(p.gsh.normalization, GshNormalization::kJoint);
   EXPECT_EQ(p.gsh.range, GshDistanceRange::kExtent);
   EXPECT_EQ(p.gsh.range_extents, 1.25f);
+  EXPECT_EQ(p.gsh.distance, GshDistance::kSurface);  // not set: the surface, as every bundle before
   EXPECT_EQ(PipelineFingerprint(p), PipelineFingerprint(original.pipeline));
+}
+
+TEST(Bundle, TheGshsDistanceRoundTripsAndAnUnknownOneIsRefused) {
+  ModelBundle original = SmallBundle();
+  original.pipeline.gsh.distance = GshDistance::kEuclidean;
+  auto decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->pipeline.gsh.distance, GshDistance::kEuclidean);
+  EXPECT_NE(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(SmallBundle().pipeline));
+  v1::ModelBundle message;
+  ASSERT_TRUE(message.ParseFromString(EncodeBundle(original).substr(8 + 4 + 4 + 8)));  // after the header
+  message.mutable_pipeline()->set_gsh_distance(2);
+  auto refused = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("out of range"), std::string::npos) << refused.error().message;
 }
 
 TEST(Bundle, SoftAssignmentRoundTrips) {

@@ -925,6 +925,14 @@ TEST(PipelineFlags, TypesBinsAndTheLocalFeatureReachTheOptions) {
   EXPECT_TRUE(mesh.mesh_visibility);
   TrainOptions bad;
   EXPECT_FALSE(parse({"--visibility", "raycast"}, bad));
+  EXPECT_EQ(defaults.pipeline.gsh.distance, GshDistance::kSurface);
+  TrainOptions euclidean;
+  ASSERT_TRUE(parse({"--gsh-distance", "euclidean"}, euclidean));
+  EXPECT_EQ(euclidean.pipeline.gsh.distance, GshDistance::kEuclidean);
+  const Status wrong = parse({"--gsh-distance", "geodesic"}, bad);
+  ASSERT_FALSE(wrong);
+  EXPECT_NE(wrong.error().message.find("--gsh-distance 'geodesic': one of surface, euclidean"), std::string::npos)
+      << wrong.error().message;
   const Status unknown = parse({"--local-feature", "shot"}, bad);
   ASSERT_FALSE(unknown);
   EXPECT_NE(unknown.error().message.find("--local-feature 'shot': one of fpfh, rsd"), std::string::npos)

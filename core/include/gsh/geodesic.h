@@ -11,6 +11,8 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "gsh/codebook.h"
 #include "gsh/error.h"
 #include "gsh/surface_graph.h"
@@ -140,6 +142,27 @@ Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, cons
                                                  const GeodesicParams& params = {});
 Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, const TypeWeights& weights,
                                                      const WeightedGeodesicParams& params = {});
+
+struct EuclideanPairParams {
+  int num_bins = 64;  // B: bins over [0, range] (DistanceBin)
+  // > 0: bins over [0, fixed_range] in the points' unit, longer pairs in the last bin (the
+  // pipeline's GshDistanceRange::kExtent); 0: over the largest pair distance (kDiameter).
+  double fixed_range = 0.0;
+  // Larger clouds fail with kResourceExhausted: n(n-1)/2 distances, each adding its partner's
+  // few type weights (about 0.3 s for 10000 points with 3 types per point).
+  int max_points = 50000;
+};
+
+// Straight-line variant (a GSH whose pair distances are Euclidean, not along the surface; no
+// triangulation): counts[TypePairIndex(a, b) * num_bins + k] sums w_u[a] * w_v[b] over the
+// unordered pairs of distinct points {u, v} whose distance falls in bin k, so counts are in units
+// of kTypeWeightUnit^2 like the soft versions above; max_distance is the range binned over.
+// Errors: kInvalidArgument for no points, a non-finite coordinate, malformed weights (or not one
+// row per point), num_bins < 1 or a negative or non-finite fixed_range; kResourceExhausted above
+// max_points or for a table beyond 2^27 counts.
+Result<PairDistanceHistogram> HistogramEuclideanDistances(std::span<const Eigen::Vector3f> points,
+                                                          const TypeWeights& weights,
+                                                          const EuclideanPairParams& params = {});
 
 // Reference implementations (the paper's Floyd-Warshall), kept as test oracles and benchmark
 // baselines only: O(V^2) memory, O(V^3) time; refuse more than 8192 vertices

@@ -33,6 +33,18 @@ enum class GshDistanceRange {
   kExtent = 1,
 };
 
+// What the pair distances are measured along.
+enum class GshDistance {
+  // Shortest paths along the triangulated surface (the paper): hop counts, or edge lengths with
+  // PipelineParams::weighted_geodesics.
+  kSurface = 0,
+  // Straight lines between the points (HistogramEuclideanDistances), no triangulation. For a pair
+  // a view keeps it is the same length as in the complete object, whatever the view's cut or the
+  // triangulation's holes do to the surface path: GSH alone +3.6 to +5.7 points in protocol (c),
+  // GSH + ESF level (README "Ablation", checks).
+  kEuclidean = 1,
+};
+
 struct GshParams {
   int num_bins = 10;  // B: distance bins per type-pair row
   // New models: joint and extent (measured on psb-dev's protocols, README "Results"); a bundle
@@ -40,6 +52,7 @@ struct GshParams {
   GshNormalization normalization = GshNormalization::kJoint;
   GshDistanceRange range = GshDistanceRange::kExtent;
   float range_extents = 1.5f;  // kExtent: bins over [0, range_extents x the object's extent]
+  GshDistance distance = GshDistance::kSurface;  // a bundle without the field: the surface, as made
 };
 
 // Rows are the unordered type pairs in Fig. 3's order (1-1, 1-2, ..., n-n), columns the B

@@ -63,7 +63,7 @@ struct PipelineDiagnostics {
   float spacing = 0.0f;         // estimated point spacing, in the cloud's units
   SurfaceDiagnostics surface;   // GSH only: triangles, components before joining, ...
   int max_geodesic_hops = 0;    // GSH only (hop counts): the object's geodesic diameter
-  double max_geodesic_length = 0.0;  // GSH only (weighted): the diameter in the cloud's units
+  double max_geodesic_length = 0.0;  // GSH only (weighted or Euclidean): the range binned, in the cloud's units
   std::vector<StageTime> stages;
 
   double TotalMilliseconds() const;
