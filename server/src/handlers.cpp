@@ -158,6 +158,7 @@ void FillModelInfo(const ModelBundle& bundle, const ServiceLimits& limits, v1::G
   params["gsh_normalization"] = p.gsh.normalization == GshNormalization::kJoint ? "joint" : "per_row";
   params["gsh_range"] = p.gsh.range == GshDistanceRange::kDiameter ? "diameter" : "extent";
   if (p.gsh.range != GshDistanceRange::kDiameter) params["gsh_range_extents"] = Number(p.gsh.range_extents);
+  params["gsh_distance"] = p.gsh.distance == GshDistance::kEuclidean ? "euclidean" : "surface";
   params["unknown_threshold"] = bundle.ood ? Number(bundle.ood->threshold) : "none (no OOD calibration)";
   params["normal_radius_factor"] = Number(p.normals.radius_factor);
   params["fpfh_radius_factor"] = Number(p.fpfh.radius_factor);

@@ -189,6 +189,7 @@ TEST(Handlers, ModelInfoHasParametersLimitsAndSummary) {
   EXPECT_EQ(info.parameters().at("point_budget"), "300");
   EXPECT_EQ(info.parameters().at("local_feature"), "fpfh");
   EXPECT_EQ(info.parameters().at("weighted_geodesics"), "false");
+  EXPECT_EQ(info.parameters().at("gsh_distance"), "surface");
   EXPECT_EQ(info.parameters().at("descriptors"), "gsh,esf");
   EXPECT_EQ(info.limits().max_points(), 5000u);
   EXPECT_EQ(info.limits().point_budget(), 300u);
