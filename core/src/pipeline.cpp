@@ -214,7 +214,8 @@ double GeodesicRange(const PreparedCloud& prepared, const PipelineParams& params
   return hops ? length / MedianEdgeLength(prepared.surface.graph) : length;
 }
 
-// Pair distances counted per type pair (hop counts, the paper; or edge lengths), then the matrix.
+// Pair distances counted per type pair (hop counts, the paper; edge lengths; or straight lines),
+// then the matrix.
 Result<GshMatrix> GshOfTypes(const PreparedCloud& prepared, const Types& types, int num_types,
                              const PipelineParams& params, StageRunner& run, PipelineDiagnostics& diag) {
   if (params.gsh.distance == GshDistance::kEuclidean) {

@@ -40,7 +40,7 @@ enum class GshDistance {
   kSurface = 0,
   // Straight lines between the points (HistogramEuclideanDistances), no triangulation. For a pair
   // a view keeps it is the same length as in the complete object, whatever the view's cut or the
-  // triangulation's holes do to the surface path: GSH alone +3.6 to +5.7 points in protocol (c),
+  // triangulation's holes do to the surface path: GSH alone +3.5 to +5.7 points in protocol (c),
   // GSH + ESF level (README "Ablation", checks).
   kEuclidean = 1,
 };
