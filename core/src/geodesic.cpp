@@ -38,6 +38,16 @@ Status CheckTableSize(std::string_view where, int num_types, std::size_t columns
   return {};
 }
 
+// A distance histogram's own parameters: positive bins, a table that fits, a finite range >= 0.
+Status CheckHistogramParams(std::string_view where, int num_types, int num_bins, double fixed_range) {
+  if (num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(where, "num_bins must be positive"));
+  if (auto size = CheckTableSize(where, num_types, static_cast<std::size_t>(num_bins)); !size) return size;
+  if (!std::isfinite(fixed_range) || fixed_range < 0.0) {
+    return MakeError(ErrorCode::kInvalidArgument, Describe(where, "fixed_range must be finite and >= 0"));
+  }
+  return {};
+}
+
 // ---------------------------------------------------------------------------------------------
 // Graph construction and checks.
 
@@ -765,17 +775,13 @@ Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, 
   constexpr std::string_view kWhere = "HistogramPairDistances";
   if (auto ok = ValidateInputs(kWhere, graph, labels, num_types, params.max_vertices); !ok)
     return std::unexpected(ok.error());
-  if (params.num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "num_bins must be positive"));
-  if (auto size = CheckTableSize(kWhere, num_types, static_cast<std::size_t>(params.num_bins)); !size)
-    return std::unexpected(size.error());
+  if (auto ok = CheckHistogramParams(kWhere, num_types, params.num_bins, params.fixed_range); !ok)
+    return std::unexpected(ok.error());
   const int n = graph.num_vertices();
   if (n > 1 && !graph.HasLengths())
     return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "graph has no edge lengths"));
 
   DijkstraScratch scratch;
-  if (!std::isfinite(params.fixed_range) || params.fixed_range < 0.0) {
-    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "fixed_range must be finite and >= 0"));
-  }
   const double diameter = params.fixed_range > 0.0 ? params.fixed_range : n > 1 ? ExactDiameter(graph, scratch) : 0.0;
   PairDistanceHistogram out = EmptyHistogram(num_types, params.num_bins, diameter);
   const std::size_t bins = static_cast<std::size_t>(params.num_bins);
@@ -983,15 +989,11 @@ Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, 
                                                      const WeightedGeodesicParams& params) {
   constexpr std::string_view kWhere = "HistogramPairDistances";
   if (auto ok = ValidateSoftInputs(kWhere, graph, weights, params.max_vertices); !ok) return std::unexpected(ok.error());
-  if (params.num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "num_bins must be positive"));
-  if (auto size = CheckTableSize(kWhere, weights.num_types, static_cast<std::size_t>(params.num_bins)); !size)
-    return std::unexpected(size.error());
+  if (auto ok = CheckHistogramParams(kWhere, weights.num_types, params.num_bins, params.fixed_range); !ok)
+    return std::unexpected(ok.error());
   const int n = graph.num_vertices();
   if (n > 1 && !graph.HasLengths())
     return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "graph has no edge lengths"));
-  if (!std::isfinite(params.fixed_range) || params.fixed_range < 0.0) {
-    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "fixed_range must be finite and >= 0"));
-  }
   DijkstraScratch scratch;
   const double diameter = params.fixed_range > 0.0 ? params.fixed_range : n > 1 ? ExactDiameter(graph, scratch) : 0.0;
   SoftTable table(weights);
@@ -1017,12 +1019,8 @@ Result<PairDistanceHistogram> HistogramEuclideanDistances(std::span<const Eigen:
   }
   if (auto ok = ValidateTypeWeights(weights, points.size()); !ok)
     return MakeError(ok.error().code, Describe(kWhere, ok.error().message));
-  if (params.num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "num_bins must be positive"));
-  if (auto size = CheckTableSize(kWhere, weights.num_types, static_cast<std::size_t>(params.num_bins)); !size)
-    return std::unexpected(size.error());
-  if (!std::isfinite(params.fixed_range) || params.fixed_range < 0.0) {
-    return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "fixed_range must be finite and >= 0"));
-  }
+  if (auto ok = CheckHistogramParams(kWhere, weights.num_types, params.num_bins, params.fixed_range); !ok)
+    return std::unexpected(ok.error());
   if (!std::all_of(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return p.allFinite(); })) {
     return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "a point has a non-finite coordinate"));
   }
@@ -1090,9 +1088,7 @@ Result<PairDistanceHistogram> FloydWarshallHistogram(const SurfaceGraph& graph, 
   constexpr std::string_view kWhere = "FloydWarshallHistogram";
   if (auto ok = ValidateInputs(kWhere, graph, labels, num_types, kMaxOracleVertices); !ok)
     return std::unexpected(ok.error());
-  if (num_bins < 1) return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "num_bins must be positive"));
-  if (auto size = CheckTableSize(kWhere, num_types, static_cast<std::size_t>(num_bins)); !size)
-    return std::unexpected(size.error());
+  if (auto ok = CheckHistogramParams(kWhere, num_types, num_bins, 0.0); !ok) return std::unexpected(ok.error());
   const std::size_t n = static_cast<std::size_t>(graph.num_vertices());
   if (n > 1 && !graph.HasLengths())
     return MakeError(ErrorCode::kInvalidArgument, Describe(kWhere, "graph has no edge lengths"));
