@@ -76,14 +76,23 @@ struct Prepared {
   std::optional<internal::SearchSpace> search;    // over `cloud` (with its normals), when asked for
 };
 
-Result<Prepared> Prepare(const Cloud& cloud, const PipelineParams& params, bool normals, StageRunner& run,
+Result<Prepared> Prepare(const Cloud& input_cloud, const PipelineParams& params, bool normals, StageRunner& run,
                          PipelineDiagnostics& diag) {
   // Parameters once per request (the bundle loader has checked them too); the stages below do
   // not validate their own.
   if (auto ok = ValidatePipelineParams(params); !ok) return std::unexpected(ok.error());
-  const auto input = CheckInputCloud(cloud);
+  const auto input = CheckInputCloud(input_cloud);
   if (!input) return std::unexpected(input.error());
-  diag.points_in = cloud.size();
+  diag.points_in = input_cloud.size();
+  // Sparse outliers before anything measures the object: the extent and the thinning would
+  // give each of them the weight of a patch of surface.
+  std::optional<Cloud> filtered;
+  if (params.outliers.distance_ratio > 0.0f) {
+    auto kept = run.Run("outliers", [&] { return RemoveSparseOutliers(input_cloud, params.outliers, run.stop()); });
+    if (!kept) return std::unexpected(kept.error());
+    filtered = std::move(*kept);
+  }
+  const Cloud& cloud = filtered ? *filtered : input_cloud;
   // kObjectExtent: the scale comes from the whole cloud, and the budget thins it to that scale,
   // so every descriptor sees the same density whatever the sensor or sampling gave.
   const bool extent = params.spacing.scale == LocalScale::kObjectExtent;
@@ -277,7 +286,8 @@ double PipelineDiagnostics::TotalMilliseconds() const {
 }
 
 Status ValidatePipelineParams(const PipelineParams& params) {
-  for (const Status& ok : {ValidateParams(params.spacing), ValidateParams(params.normals),
+  for (const Status& ok : {ValidateParams(params.outliers), ValidateParams(params.spacing),
+                           ValidateParams(params.normals),
                            ValidateParams(params.fpfh), ValidateParams(params.rsd), ValidateParams(params.surface),
                            ValidateParams(params.vfh), ValidateParams(params.esf), ValidateParams(params.gfpfh),
                            ValidateParams(params.types)}) {

@@ -8,6 +8,7 @@
 #include <random>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include <pcl/PointIndices.h>
@@ -269,7 +270,48 @@ Result<std::vector<int>> HiddenPointRemoval(const Cloud& cloud, const Eigen::Vec
 
 namespace {
 
-// The view both visibility tests share: the camera, the visible subset, depth noise and frame.
+// Each point moved along its camera ray by a Gaussian of this standard deviation.
+void AddDepthNoise(std::vector<Eigen::Vector3f>& points, const Eigen::Vector3f& camera, float sd,
+                   std::mt19937_64& rng) {
+  std::normal_distribution<double> offset(0.0, static_cast<double>(sd));
+  for (Eigen::Vector3f& p : points) {
+    const Eigen::Vector3d ray = (p - camera).cast<double>();
+    const double length = ray.norm();
+    if (length > 0.0) p = (p.cast<double>() + offset(rng) * ray / length).cast<float>();
+  }
+}
+
+// ViewParams::flying_pixels: round(fraction x points) copies of points drawn at random from the
+// twice as many most grazing ones (smallest |normal . ray|), each pushed back along its ray.
+std::vector<Eigen::Vector3f> FlyingPixels(const Cloud& view, const Eigen::Vector3f& camera, float fraction,
+                                          float extent, std::mt19937_64& rng) {
+  const double wanted = static_cast<double>(fraction) * static_cast<double>(view.size());
+  const auto count = static_cast<std::size_t>(std::lround(wanted));
+  if (count == 0) return {};
+  std::vector<std::pair<float, int>> grazing(view.size());
+  for (std::size_t i = 0; i < view.size(); ++i) {
+    const Eigen::Vector3f ray = (view.points[i] - camera).normalized();
+    const float cosine = view.HasNormals() ? std::abs(view.normals[i].normalized().dot(ray)) : 0.0f;
+    grazing[i] = {std::isfinite(cosine) ? cosine : 1.0f, static_cast<int>(i)};
+  }
+  const std::size_t pool = std::min(view.size(), 2 * count);
+  std::partial_sort(grazing.begin(), grazing.begin() + static_cast<std::ptrdiff_t>(pool), grazing.end());
+  std::shuffle(grazing.begin(), grazing.begin() + static_cast<std::ptrdiff_t>(pool), rng);
+  std::uniform_real_distribution<double> push(0.0, 0.3 * static_cast<double>(extent));
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    const Eigen::Vector3d at = view.points[static_cast<std::size_t>(grazing[k % pool].second)].cast<double>();
+    const Eigen::Vector3d ray = at - camera.cast<double>();
+    const double length = ray.norm();
+    const Eigen::Vector3d pushed = length > 0.0 ? Eigen::Vector3d(at + push(rng) * ray / length) : at;
+    out.push_back(pushed.cast<float>());
+  }
+  return out;
+}
+
+// The view both visibility tests share: the camera, the visible subset, depth noise, flying
+// pixels and frame.
 template <typename Visible>
 Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params,
                          Visible visible_from) {
@@ -277,21 +319,22 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: depth_noise " + G(params.depth_noise) +
                                                       " is not in [0, 0.2] (a fraction of the object's extent)");
   }
+  if (!(params.flying_pixels >= 0.0f && params.flying_pixels <= 0.5f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: flying_pixels " + G(params.flying_pixels) +
+                                                      " is not in [0, 0.5] (a fraction of the visible points)");
+  }
   auto camera = CameraPosition(complete, viewpoint, params);
   if (!camera) return std::unexpected(camera.error());
   Result<std::vector<int>> visible = visible_from(*camera);
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
-  if (params.depth_noise > 0.0f) {
+  if (params.depth_noise > 0.0f || params.flying_pixels > 0.0f) {
     auto extent = EstimateObjectExtent(complete);
     if (!extent) return std::unexpected(extent.error());
     std::mt19937_64 rng(params.noise_seed);
-    std::normal_distribution<double> offset(0.0, static_cast<double>(params.depth_noise) * *extent);
-    for (Eigen::Vector3f& p : view.points) {
-      const Eigen::Vector3d ray = (p - *camera).cast<double>();
-      const double length = ray.norm();
-      if (length > 0.0) p = (p.cast<double>() + offset(rng) * ray / length).cast<float>();
-    }
+    const std::vector<Eigen::Vector3f> flying = FlyingPixels(view, *camera, params.flying_pixels, *extent, rng);
+    if (params.depth_noise > 0.0f) AddDepthNoise(view.points, *camera, params.depth_noise * *extent, rng);
+    view.points.insert(view.points.end(), flying.begin(), flying.end());
     view.normals.clear();
   }
   if (params.sensor_frame) {

@@ -104,6 +104,11 @@ v1::PipelineConfig ToProto(const PipelineParams& p) {
     c.set_soft_neighbours(p.types.neighbours);
     c.set_soft_sharpness(p.types.sharpness);
   }
+  if (p.outliers.distance_ratio != 0.0f) {
+    c.set_outlier_distance_ratio(p.outliers.distance_ratio);
+    c.set_outlier_neighbours(p.outliers.neighbours);
+    c.set_outlier_max_points(p.outliers.max_points);
+  }
   return c;
 }
 
@@ -164,7 +169,8 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   if ((p.spacing.scale != LocalScale::kObjectExtent &&
        (set(c.spacing_extent_divisions()) || set(c.spacing_resample_factor()))) ||
       (c.gsh_range() == static_cast<int>(GshDistanceRange::kDiameter) && set(c.gsh_range_extents())) ||
-      (c.soft_neighbours() <= 1 && (c.soft_neighbours() != 0 || set(c.soft_sharpness())))) {
+      (c.soft_neighbours() <= 1 && (c.soft_neighbours() != 0 || set(c.soft_sharpness()))) ||
+      (!set(c.outlier_distance_ratio()) && (c.outlier_neighbours() != 0 || c.outlier_max_points() != 0))) {
     return MakeError(ErrorCode::kDataLoss, "a pipeline parameter is set for a mode the bundle does not use");
   }
   if (p.spacing.scale == LocalScale::kObjectExtent) {
@@ -178,6 +184,12 @@ Result<PipelineParams> FromProto(const v1::PipelineConfig& c) {
   // Absent: hard assignment, as every bundle before soft assignment was made.
   p.types.neighbours = c.soft_neighbours() > 1 ? c.soft_neighbours() : 1;
   if (c.soft_neighbours() > 1) p.types.sharpness = c.soft_sharpness();
+  // Absent: no outlier stage, as every bundle before it was made.
+  p.outliers.distance_ratio = c.outlier_distance_ratio();
+  if (set(c.outlier_distance_ratio())) {
+    p.outliers.neighbours = c.outlier_neighbours();
+    p.outliers.max_points = c.outlier_max_points();
+  }
   return p;
 }
 

@@ -45,6 +45,7 @@ struct Args {
   std::uint64_t seed = 1;
   gsh::PipelineFlags pipeline;
   float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
+  float test_flying_pixels = 0.0f;  // the views tested: EvalOptions::view_params.flying_pixels
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
@@ -152,6 +153,7 @@ int EvaluateModel(const Args& args) {
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, flag_options); !ok) return Fail(ok.error().message);
   options.point_files = flag_options.point_files;
   options.view_params.depth_noise = args.test_view_noise;
+  options.view_params.flying_pixels = args.test_flying_pixels;
   options.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -317,6 +319,7 @@ int RunProtocols(const Args& args) {
   options.eval.threads = args.threads;
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, options.train); !ok) return Fail(ok.error().message);
   options.eval.view_params.depth_noise = args.test_view_noise;
+  options.eval.view_params.flying_pixels = args.test_flying_pixels;
   options.eval.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -358,6 +361,12 @@ int main(int argc, char** argv) {
                  "Gaussian of this standard deviation, a fraction of the object's extent (with --protocol: the "
                  "test views; --view-noise sets the training views')")
       ->check(CLI::Range(0.0f, 0.2f))
+      ->capture_default_str();
+  app.add_option("--test-flying-pixels", args.test_flying_pixels,
+                 "the views tested with flying pixels at their silhouette: this fraction of their point count "
+                 "added as copies of their most grazing points, each pushed back along its camera ray by up to "
+                 "0.3 object extents")
+      ->check(CLI::Range(0.0f, 0.5f))
       ->capture_default_str();
   app.add_option("--test-visibility", args.test_visibility,
                  "the views tested: hpr or mesh, as --visibility (default: --visibility's)");

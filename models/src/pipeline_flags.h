@@ -23,6 +23,7 @@ struct PipelineFlags {
   float extent_divisions = SpacingParams{}.extent_divisions;
   float fpfh_radius = FpfhParams{}.radius_factor;  // FpfhParams::radius_factor, in scales
   float fpfh_max_angle = FpfhParams{}.max_normal_angle_deg;  // FpfhParams::max_normal_angle_deg
+  float outlier_ratio = OutlierParams{}.distance_ratio;  // OutlierParams::distance_ratio
   std::string gsh_norm = "joint";    // row | joint (GshNormalization)
   std::string gsh_range = "extent";  // diameter | extent (GshDistanceRange)
   std::string gsh_distance = "surface";  // surface | euclidean (GshDistance)
@@ -69,6 +70,11 @@ inline void AddDescriptorFlags(CLI::App& app, PipelineFlags& flags) {
                  "FPFH's neighbours: only those whose normal is within this many degrees of the point's "
                  "(0 = every neighbour in the radius, PCL's FPFH and the models before)")
       ->check(CLI::Range(0.0f, 180.0f))
+      ->capture_default_str();
+  app.add_option("--outlier-ratio", flags.outlier_ratio,
+                 "sparse outliers (flying pixels, stray points) dropped first: a point whose mean distance to its 8 "
+                 "nearest is over this many times the cloud's median (0 = keep every point, the models before)")
+      ->check(CLI::Number)
       ->capture_default_str();
   app.add_option("--gsh-norm", flags.gsh_norm, "GSH values: row (each row sums to 1) or joint (the matrix sums to 1)")
       ->capture_default_str();
@@ -188,6 +194,10 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   p.spacing.extent_divisions = flags.extent_divisions;
   p.fpfh.radius_factor = flags.fpfh_radius;
   p.fpfh.max_normal_angle_deg = flags.fpfh_max_angle;
+  p.outliers.distance_ratio = flags.outlier_ratio;
+  if (Status s = ValidateParams(p.outliers); !s) {
+    return MakeError(ErrorCode::kInvalidArgument, "--outlier-ratio: " + s.error().message);
+  }
   p.gsh.range_extents = flags.range_extents;
   p.types.neighbours = flags.soft_types;
   p.types.sharpness = flags.soft_sharpness;

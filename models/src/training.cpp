@@ -91,6 +91,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   if ((view.depth_noise > 0.0f || options.view_noise > 0.0f) && models_detail::RendersViews(item, options.views)) {
     key.Add("depth noise").Add(view.depth_noise).Add(options.view_noise);  // (noiseless keys as before)
   }
+  if (view.flying_pixels > 0.0f && models_detail::RendersViews(item, options.views)) {
+    key.Add("flying pixels").Add(view.flying_pixels);  // (keys without them as before)
+  }
   if (options.mesh_visibility && item.is_mesh && options.views != ViewMode::kComplete) {
     key.Add("mesh visibility");  // (HPR keys as before)
   }

@@ -159,6 +159,7 @@ void FillModelInfo(const ModelBundle& bundle, const ServiceLimits& limits, v1::G
   params["gsh_range"] = p.gsh.range == GshDistanceRange::kDiameter ? "diameter" : "extent";
   if (p.gsh.range != GshDistanceRange::kDiameter) params["gsh_range_extents"] = Number(p.gsh.range_extents);
   params["gsh_distance"] = p.gsh.distance == GshDistance::kEuclidean ? "euclidean" : "surface";
+  params["outlier_distance_ratio"] = p.outliers.distance_ratio == 0.0f ? "off" : Number(p.outliers.distance_ratio);
   params["unknown_threshold"] = bundle.ood ? Number(bundle.ood->threshold) : "none (no OOD calibration)";
   params["normal_radius_factor"] = Number(p.normals.radius_factor);
   params["fpfh_radius_factor"] = Number(p.fpfh.radius_factor);

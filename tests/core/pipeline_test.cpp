@@ -65,7 +65,8 @@ TEST_F(PipelineTest, GshShapeAndRowSums) {
   EXPECT_GT(d.diagnostics.surface.triangles, 200);
   std::vector<std::string> stages;
   for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
-  EXPECT_EQ(stages, (std::vector<std::string>{"spacing", "budget", "index", "normals", "local_features", "triangulate",
+  EXPECT_EQ(stages, (std::vector<std::string>{"outliers",
+                                              "spacing", "budget", "index", "normals", "local_features", "triangulate",
                                               "surface_graph", "assign", "geodesics", "gsh"}));
 
   // The point-spacing scale (bundles made before) keeps every point and measures the spacing
@@ -83,7 +84,8 @@ TEST_F(PipelineTest, GshShapeAndRowSums) {
   }
   stages.clear();
   for (const auto& s : old.diagnostics.stages) stages.push_back(s.stage);
-  EXPECT_EQ(stages, (std::vector<std::string>{"budget", "index", "spacing", "normals", "local_features", "triangulate",
+  EXPECT_EQ(stages, (std::vector<std::string>{"outliers",
+                                              "budget", "index", "spacing", "normals", "local_features", "triangulate",
                                               "surface_graph", "assign", "geodesics", "gsh"}));
 }
 
@@ -143,7 +145,8 @@ TEST_F(PipelineTest, EuclideanDistancesNeedNoSurfaceAndStayInvariant) {
   EXPECT_NEAR(std::accumulate(d.values.begin(), d.values.end(), 0.0f), 1.0f, 1e-4f);
   std::vector<std::string> stages;
   for (const auto& s : d.diagnostics.stages) stages.push_back(s.stage);
-  EXPECT_EQ(stages, (std::vector<std::string>{"spacing", "budget", "index", "normals", "local_features", "assign",
+  EXPECT_EQ(stages, (std::vector<std::string>{"outliers",
+                                              "spacing", "budget", "index", "normals", "local_features", "assign",
                                               "geodesics", "gsh"}));
   EXPECT_EQ(d.diagnostics.surface.triangles, 0);
   // The range is 1.5 object extents, so the torus's pairs (at most one extent apart) leave the

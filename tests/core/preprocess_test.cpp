@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "gsh/sampling.h"
+#include "support/expect_error.h"
 #include "support/synthetic_shapes.h"
 
 namespace gsh {
@@ -295,6 +296,101 @@ TEST(RandomSubset, KeepsOrderAndNormalsAndIsDeterministic) {
   EXPECT_EQ(RandomSubset(sphere, 5000, 1).points, sphere.points);
   EXPECT_EQ(RandomSubset(sphere, 9000, 1).points, sphere.points);
   EXPECT_EQ(RandomSubset(sphere, 0, 1).size(), 0u);
+}
+
+// A surface with sparse points behind its rim, as a depth camera's flying pixels: every one of
+// them goes, and no point of the surface.
+TEST(RemoveSparseOutliers, DropsFlyingPixelsBehindASurfaceAndKeepsTheSurface) {
+  const Cloud surface = test::MakePlanePatch(3000, 1.0f, 1.0f, 7);
+  Cloud cloud = surface;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<float> along(-0.5f, 0.5f), depth(0.15f, 0.45f);
+  for (int i = 0; i < 40; ++i) {  // 1.3%, scattered over a 0.3-deep veil behind one edge
+    cloud.points.emplace_back(0.5f, along(rng), -depth(rng));
+    cloud.normals.emplace_back(0.0f, 0.0f, 1.0f);
+  }
+  auto kept = RemoveSparseOutliers(cloud);
+  ASSERT_TRUE(kept) << kept.error().message;
+  ASSERT_EQ(kept->size(), surface.size());
+  for (std::size_t i = 0; i < surface.size(); ++i) {
+    ASSERT_EQ(kept->points[i], surface.points[i]);
+    ASSERT_EQ(kept->normals[i], surface.normals[i]);
+  }
+}
+
+// Clean samplings of closed and open surfaces, uneven ones included, lose nothing or next to
+// nothing: the stage is safe to run on every cloud, training and queries alike.
+TEST(RemoveSparseOutliers, CleanSurfacesKeepTheirPoints) {
+  const std::vector<Cloud> clouds = {test::MakeSphere(2000), test::MakeCylinder(4000), test::MakeTorus(3000),
+                                     test::MakeBoxSurface(2500), test::MakeEllipsoidView(2000),
+                                     test::MakePlanePatch(500)};
+  for (const Cloud& cloud : clouds) {
+    auto kept = RemoveSparseOutliers(cloud);
+    ASSERT_TRUE(kept) << kept.error().message;
+    EXPECT_GE(kept->size(), cloud.size() - cloud.size() / 200) << cloud.size() << " points";
+  }
+}
+
+TEST(RemoveSparseOutliers, OffTinyAndCoincidentCloudsComeBackAsTheyAre) {
+  Cloud cloud = test::MakePlanePatch(400);
+  cloud.points.emplace_back(10.0f, 10.0f, 10.0f);
+  cloud.normals.emplace_back(0.0f, 0.0f, 1.0f);
+  OutlierParams off;
+  off.distance_ratio = 0.0f;
+  auto same = RemoveSparseOutliers(cloud, off);
+  ASSERT_TRUE(same);
+  EXPECT_EQ(same->size(), cloud.size());
+  auto filtered = RemoveSparseOutliers(cloud);
+  ASSERT_TRUE(filtered);
+  EXPECT_EQ(filtered->size(), cloud.size() - 1);  // the far point
+  const Cloud tiny = test::MakeLine(8);
+  auto tiny_kept = RemoveSparseOutliers(tiny);
+  ASSERT_TRUE(tiny_kept);
+  EXPECT_EQ(tiny_kept->size(), tiny.size());
+  Cloud coincident;
+  for (int i = 0; i < 100; ++i) coincident.points.emplace_back(1.0f, 2.0f, 3.0f);
+  coincident.points.emplace_back(5.0f, 2.0f, 3.0f);
+  auto coincident_kept = RemoveSparseOutliers(coincident);
+  ASSERT_TRUE(coincident_kept);
+  EXPECT_EQ(coincident_kept->size(), coincident.size());  // median 0: nothing to measure against
+}
+
+// A large cloud is first cut to a random subset: the work is bounded, the same every call.
+TEST(RemoveSparseOutliers, LargeCloudsAreBoundedAndDeterministic) {
+  const Cloud cloud = test::MakeCylinder(50000);
+  OutlierParams params;
+  params.max_points = 5000;
+  auto a = RemoveSparseOutliers(cloud, params);
+  auto b = RemoveSparseOutliers(cloud, params);
+  ASSERT_TRUE(a && b);
+  EXPECT_LE(a->size(), 5000u);
+  EXPECT_GE(a->size(), 4950u);
+  EXPECT_EQ(a->points, b->points);
+  int calls = 0;
+  const StopCheck stop = [&calls]() -> Status {
+    if (++calls == 1) return MakeError(ErrorCode::kDeadlineExceeded, "deadline");
+    return {};
+  };
+  test::ExpectError(RemoveSparseOutliers(cloud, params, stop), ErrorCode::kDeadlineExceeded);
+}
+
+TEST(RemoveSparseOutliers, RefusesBadParams) {
+  const Cloud cloud = test::MakeSphere(200);
+  for (float ratio : {-1.0f, 1.0f, 1000.0f, std::numeric_limits<float>::quiet_NaN()}) {
+    OutlierParams params;
+    params.distance_ratio = ratio;
+    test::ExpectError(RemoveSparseOutliers(cloud, params), ErrorCode::kInvalidArgument, "distance_ratio");
+  }
+  for (int k : {0, 65}) {
+    OutlierParams params;
+    params.neighbours = k;
+    test::ExpectError(RemoveSparseOutliers(cloud, params), ErrorCode::kInvalidArgument, "neighbours");
+  }
+  for (std::size_t m : {std::size_t{10}, std::size_t{1} << 21}) {
+    OutlierParams params;
+    params.max_points = m;
+    test::ExpectError(RemoveSparseOutliers(cloud, params), ErrorCode::kInvalidArgument, "max_points");
+  }
 }
 
 }  // namespace

@@ -380,6 +380,54 @@ TEST(RenderPartialView, DepthNoiseMovesPointsAlongTheirCameraRays) {
   }
 }
 
+// Flying pixels: copies of the view's most grazing points, each pushed back along its own ray by
+// at most 0.3 extents, after the view's own points (unchanged); none asked, none added.
+TEST(RenderPartialView, FlyingPixelsTrailBehindTheSilhouette) {
+  const Cloud torus = test::MakeTorus(4000);
+  const Viewpoint viewpoint{30.0f, 45.0f};
+  const Eigen::Vector3f camera = Camera(torus, viewpoint);
+  auto clean = RenderPartialView(torus, viewpoint);
+  ASSERT_TRUE(clean) << clean.error().message;
+  ViewParams params;
+  params.flying_pixels = 0.05f;
+  params.noise_seed = 3;
+  auto flying = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(flying) << flying.error().message;
+  const std::size_t n = clean->size();
+  const auto added = static_cast<std::size_t>(std::lround(0.05 * static_cast<double>(n)));
+  ASSERT_EQ(flying->size(), n + added);
+  EXPECT_TRUE(flying->normals.empty());
+  for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(flying->points[k], clean->points[k]);
+  // The grazing half of the view (|normal . ray| below its median) is where every copy starts.
+  std::vector<float> grazing(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    grazing[k] = std::abs(clean->normals[k].dot((clean->points[k] - camera).normalized()));
+  }
+  std::vector<float> sorted = grazing;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(n / 2), sorted.end());
+  const float median = sorted[n / 2];
+  const double extent = *EstimateObjectExtent(torus);
+  for (std::size_t k = n; k < flying->size(); ++k) {
+    const Eigen::Vector3f ray = flying->points[k] - camera;
+    // The visible point on the same ray, nearer the camera by at most 0.3 extents.
+    std::size_t source = n;
+    for (std::size_t j = 0; j < n && source == n; ++j) {
+      const Eigen::Vector3f to = clean->points[j] - camera;
+      if (to.normalized().cross(ray.normalized()).norm() < 1e-5f && to.norm() <= ray.norm()) source = j;
+    }
+    ASSERT_LT(source, n) << k;
+    EXPECT_LE(grazing[source], median) << k;
+    EXPECT_LE(static_cast<double>(ray.norm() - (clean->points[source] - camera).norm()), 0.3 * extent + 1e-4) << k;
+  }
+  auto again = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->points, flying->points);
+  for (float bad : {-0.01f, 0.6f, std::numeric_limits<float>::quiet_NaN()}) {
+    params.flying_pixels = bad;
+    test::ExpectError(RenderPartialView(torus, viewpoint, params), ErrorCode::kInvalidArgument, "flying_pixels");
+  }
+}
+
 TEST(RenderPaperViews, SamplesAMeshOnceAndViewsIt) {
   Mesh cube;
   for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1 ? 1.0f : 0.0f, i & 2 ? 1.0f : 0.0f, i & 4 ? 1.0f : 0.0f);

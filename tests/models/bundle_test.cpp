@@ -148,6 +148,37 @@ TEST(Bundle, TheGshsDistanceRoundTripsAndAnUnknownOneIsRefused) {
   EXPECT_NE(refused.error().message.find("out of range"), std::string::npos) << refused.error().message;
 }
 
+TEST(Bundle, TheOutlierStageRoundTripsAndAnOldBundleHasNone) {
+  ModelBundle original = SmallBundle();
+  original.pipeline.outliers = {.distance_ratio = 2.5f, .neighbours = 12, .max_points = 5000};
+  auto decoded = DecodeBundle(EncodeBundle(original));
+  ASSERT_TRUE(decoded) << decoded.error().message;
+  EXPECT_EQ(decoded->pipeline.outliers.distance_ratio, 2.5f);
+  EXPECT_EQ(decoded->pipeline.outliers.neighbours, 12);
+  EXPECT_EQ(decoded->pipeline.outliers.max_points, 5000u);
+  EXPECT_EQ(PipelineFingerprint(decoded->pipeline), PipelineFingerprint(original.pipeline));
+  // Off writes none of the three, as every bundle made before the stage: it reads as off.
+  ModelBundle off = original;
+  off.pipeline.outliers.distance_ratio = 0.0f;
+  auto plain = DecodeBundle(EncodeBundle(off));
+  ASSERT_TRUE(plain) << plain.error().message;
+  EXPECT_EQ(plain->pipeline.outliers.distance_ratio, 0.0f);
+  EXPECT_NE(PipelineFingerprint(plain->pipeline), PipelineFingerprint(original.pipeline));
+  v1::ModelBundle message;
+  ASSERT_TRUE(message.ParseFromString(EncodeBundle(off).substr(8 + 4 + 4 + 8)));  // after the header
+  EXPECT_EQ(message.pipeline().outlier_neighbours(), 0);
+  EXPECT_EQ(message.pipeline().outlier_max_points(), 0u);
+  message.mutable_pipeline()->set_outlier_neighbours(8);  // without its ratio: not a bundle we wrote
+  auto stray = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
+  ASSERT_FALSE(stray);
+  EXPECT_NE(stray.error().message.find("mode the bundle does not use"), std::string::npos) << stray.error().message;
+  message.mutable_pipeline()->set_outlier_distance_ratio(1.2f);
+  message.mutable_pipeline()->set_outlier_max_points(5000);
+  auto bad = DecodeBundle(FrameBundlePayload(message.SerializeAsString()));
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("distance_ratio"), std::string::npos) << bad.error().message;
+}
+
 TEST(Bundle, SoftAssignmentRoundTrips) {
   ModelBundle original = SmallBundle();
   original.pipeline.spacing.scale = LocalScale::kObjectExtent;

@@ -939,6 +939,15 @@ TEST(PipelineFlags, TypesBinsAndTheLocalFeatureReachTheOptions) {
       << unknown.error().message;
   EXPECT_FALSE(parse({"--types", "0"}, bad));
   EXPECT_FALSE(parse({"--bins", "x"}, bad));
+  EXPECT_EQ(defaults.pipeline.outliers.distance_ratio, 3.0f);
+  TrainOptions no_outliers;
+  ASSERT_TRUE(parse({"--outlier-ratio", "0"}, no_outliers));
+  EXPECT_EQ(no_outliers.pipeline.outliers.distance_ratio, 0.0f);
+  const Status ratio = parse({"--outlier-ratio", "1.2"}, bad);
+  ASSERT_FALSE(ratio);
+  EXPECT_NE(ratio.error().message.find("--outlier-ratio: outliers.distance_ratio 1.2 is not 0 (off) or in [1.5, 100]"),
+            std::string::npos)
+      << ratio.error().message;
 }
 
 }  // namespace

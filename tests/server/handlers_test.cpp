@@ -190,6 +190,7 @@ TEST(Handlers, ModelInfoHasParametersLimitsAndSummary) {
   EXPECT_EQ(info.parameters().at("local_feature"), "fpfh");
   EXPECT_EQ(info.parameters().at("weighted_geodesics"), "false");
   EXPECT_EQ(info.parameters().at("gsh_distance"), "surface");
+  EXPECT_EQ(info.parameters().at("outlier_distance_ratio"), "3");  // the test bundle has today's default
   EXPECT_EQ(info.parameters().at("descriptors"), "gsh,esf");
   EXPECT_EQ(info.limits().max_points(), 5000u);
   EXPECT_EQ(info.limits().point_budget(), 300u);

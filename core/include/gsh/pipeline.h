@@ -28,7 +28,8 @@ namespace gsh {
 enum class LocalFeature { kFpfh, kRsd };
 
 struct PipelineParams {
-  BudgetParams budget;                 // applied first; max_points = 0 turns it off
+  OutlierParams outliers;              // applied first; distance_ratio = 0 turns it off
+  BudgetParams budget;                 // then the point budget; max_points = 0 turns it off
   SpacingParams spacing;               // every radius below is a multiple of the spacing
   NormalParams normals;
   LocalFeature local_feature = LocalFeature::kFpfh;  // the paper's choice (Sec. V.C.1)
@@ -52,7 +53,7 @@ struct PipelineParams {
 Status ValidatePipelineParams(const PipelineParams& params);
 
 struct StageTime {
-  std::string stage;  // "budget", "spacing", "index", "normals", "local_features", "assign", "triangulate",
+  std::string stage;  // "outliers", "budget", "spacing", "index", "normals", "local_features", "assign", "triangulate",
                       // "surface_graph", "geodesics", "gsh", "bow", "vfh", "esf", "gfpfh"
   double milliseconds = 0.0;
 };

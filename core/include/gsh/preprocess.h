@@ -68,6 +68,28 @@ inline constexpr int kMaxGridPasses = 4;
 Result<Cloud> ReduceToBudget(const Cloud& cloud, const BudgetParams& params = {}, float min_distance = 0.0f,
                              const StopCheck& stop = {});
 
+// Sparse outliers: flying pixels at a depth camera's silhouettes (a pixel that mixes the
+// object's depth with the background's, left with the object by segmentation) and stray points.
+// They lie far from their neighbours compared with the object's surface, and the object-extent
+// thinning would give each of them as much weight as a patch of surface, so they go first.
+struct OutlierParams {
+  // A point is dropped when its mean distance to its `neighbours` nearest points exceeds this
+  // many times the cloud's median of that mean: a region about ratio^2 times sparser than the
+  // typical surface. 0 turns the stage off (bundles made before it); else in [1.5, 100].
+  float distance_ratio = 3.0f;
+  int neighbours = 8;  // in [1, 64]
+  // Larger clouds are first reduced to a random subset of this many points (a random subset
+  // keeps the ratios of densities; the point budget thins it afterwards): bounded work.
+  std::size_t max_points = 16384;  // in [64, 1048576]; the subset's seed is fixed
+};
+
+Status ValidateParams(const OutlierParams& params);
+
+// The cloud without its sparse outliers (normals kept with their points), in input order; the
+// cloud itself when the stage is off, the cloud has at most `neighbours` points, or its median
+// distance is 0 (mostly coincident points, which the stages after refuse). Fails on bad params.
+Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params = {}, const StopCheck& stop = {});
+
 namespace internal {
 // The random sample of an n-point cloud from which the budget stage first estimates its voxel
 // leaf: drawn from the bundle's (public) seed, so an attacker can know it. Exposed for the

@@ -103,6 +103,13 @@ struct ViewParams {
   // the same seed gives the same view. Normals are dropped from a noisy view (they no longer fit).
   float depth_noise = 0.0f;
   std::uint64_t noise_seed = 1;
+  // Flying pixels as a depth camera gives them at an object's silhouette, where a pixel mixes the
+  // object's depth with the background's and segmentation keeps it with the object: this fraction
+  // of the visible point count, in [0, 0.5], is added as copies of the view's most grazing points
+  // (normal nearly across the camera ray; any points when the cloud has no normals), each pushed
+  // away from the camera along its ray by a uniform [0, 0.3] object extents. Seeded by noise_seed;
+  // normals are dropped (the new points have none). 0 = none.
+  float flying_pixels = 0.0f;
 };
 
 // The trainer's and evaluator's views: the defaults, in the sensor frame.
