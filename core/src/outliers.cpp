@@ -1,8 +1,10 @@
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "gsh/preprocess.h"
@@ -10,7 +12,6 @@
 
 namespace gsh {
 
-constexpr std::uint64_t kSubsetSeed = 1;
 
 Status ValidateParams(const OutlierParams& params) {
   if (!(params.distance_ratio == 0.0f || (params.distance_ratio >= 1.5f && params.distance_ratio <= 100.0f))) {
@@ -28,15 +29,64 @@ Status ValidateParams(const OutlierParams& params) {
   return {};
 }
 
+namespace {
+
+// The distinct points of a cloud (exact coordinates) and, for each point, its distinct point's
+// index: the kd-tree then never meets a pile of identical points, which no split divides (a
+// million copies of one point cost a flann search its whole pile per query).
+struct Distinct {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<std::size_t> of_point;
+};
+
+Distinct DistinctPoints(const Cloud& cloud) {
+  const std::size_t n = cloud.size();
+  std::vector<std::size_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) order[i] = i;
+  const auto less = [&](std::size_t a, std::size_t b) {
+    const Eigen::Vector3f& p = cloud.points[a];
+    const Eigen::Vector3f& q = cloud.points[b];
+    return std::tie(p.x(), p.y(), p.z()) < std::tie(q.x(), q.y(), q.z());
+  };
+  std::sort(order.begin(), order.end(), less);
+  Distinct out;
+  out.of_point.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k == 0 || cloud.points[order[k]] != cloud.points[order[k - 1]]) out.points.push_back(cloud.points[order[k]]);
+    out.of_point[order[k]] = out.points.size() - 1;
+  }
+  return out;
+}
+
+// The subset's seed: a hash of every coordinate (FNV-1a over their bits), so that the subset
+// follows from the cloud itself. With a fixed (public) seed a cloud could be built around the
+// subset, every chosen point at one spot; here moving a point changes which points are chosen.
+std::uint64_t SubsetSeed(const Cloud& cloud) {
+  std::uint64_t hash = 0xcbf29ce484222325ULL;
+  for (const Eigen::Vector3f& p : cloud.points) {
+    for (int axis = 0; axis < 3; ++axis) {
+      hash ^= std::bit_cast<std::uint32_t>(p[axis]);
+      hash *= 0x100000001b3ULL;
+    }
+  }
+  return hash;
+}
+
+}  // namespace
+
 Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params, const StopCheck& stop) {
   if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
   if (params.distance_ratio == 0.0f) return cloud;
-  Cloud pool = RandomSubset(cloud, params.max_points, kSubsetSeed);
-  const std::size_t n = pool.size();
+  Cloud pool = cloud.size() > params.max_points ? RandomSubset(cloud, params.max_points, SubsetSeed(cloud)) : cloud;
+  const Distinct distinct = DistinctPoints(pool);
+  const std::size_t n = distinct.points.size();
   const auto k = static_cast<std::size_t>(params.neighbours);
   if (n <= k) return pool;
-  const internal::PclCloud::Ptr pcl_cloud = internal::ToPcl(pool);
+  Cloud as_cloud;
+  as_cloud.points = distinct.points;
+  const internal::PclCloud::Ptr pcl_cloud = internal::ToPcl(as_cloud);
   const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, false);
+  // Each distinct point's mean distance to its k nearest other distinct points.
   std::vector<float> mean_distance(n);
   pcl::Indices indices;
   std::vector<float> sqr_distances;
@@ -57,11 +107,11 @@ Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& para
   const float limit = params.distance_ratio * *middle;
   if (!(limit > 0.0f)) return pool;
   std::vector<std::size_t> kept;
-  kept.reserve(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (mean_distance[i] <= limit) kept.push_back(i);
+  kept.reserve(pool.size());
+  for (std::size_t i = 0; i < pool.size(); ++i) {
+    if (mean_distance[distinct.of_point[i]] <= limit) kept.push_back(i);
   }
-  if (kept.size() == n) return pool;
+  if (kept.size() == pool.size()) return pool;
   return SelectPoints<std::size_t>(pool, kept);
 }
 

@@ -35,6 +35,7 @@ PipelineParams BenchParams() {
   params.gsh.range = GshDistanceRange::kDiameter;
   params.types.neighbours = 1;  // hard types, as before soft assignment: the soft cost is in BM_GshPipelineExtentScale/*/3
   params.fpfh.max_normal_angle_deg = 0.0f;  // every neighbour, as PCL's FPFH
+  params.outliers.distance_ratio = 0.0f;    // no outlier stage, as the bundles of that pipeline
   return params;
 }
 
@@ -113,6 +114,18 @@ void BM_EsfPipeline(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_EsfPipeline)->Arg(2000)->Arg(10000)->Unit(benchmark::kMillisecond);
+
+// The sparse-outlier stage alone (on in both pipelines above), at the point counts of a view and
+// of its cap: a random subset, one kd-tree, an 8-NN search per point.
+void BM_SparseOutliers(benchmark::State& state) {
+  const Cloud cloud = BenchView(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    auto kept = RemoveSparseOutliers(cloud);
+    if (!kept) return state.SkipWithError(kept.error().message.c_str());
+    benchmark::DoNotOptimize(kept->points.data());
+  }
+}
+BENCHMARK(BM_SparseOutliers)->Arg(2000)->Arg(10000)->Arg(16384)->Unit(benchmark::kMillisecond);
 
 void BM_PclReferenceStages(benchmark::State& state) {
   const Cloud cloud = BenchView(static_cast<int>(state.range(0)));

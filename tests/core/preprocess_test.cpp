@@ -1,5 +1,6 @@
 #include "gsh/preprocess.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -352,7 +353,24 @@ TEST(RemoveSparseOutliers, OffTinyAndCoincidentCloudsComeBackAsTheyAre) {
   coincident.points.emplace_back(5.0f, 2.0f, 3.0f);
   auto coincident_kept = RemoveSparseOutliers(coincident);
   ASSERT_TRUE(coincident_kept);
-  EXPECT_EQ(coincident_kept->size(), coincident.size());  // median 0: nothing to measure against
+  EXPECT_EQ(coincident_kept->size(), coincident.size());  // two distinct points: nothing to measure against
+}
+
+// Copies of a point count once: a surface sampled twice over keeps every point, and a pile of
+// copies far from the surface is as sparse as one point there.
+TEST(RemoveSparseOutliers, CopiesOfAPointCountOnce) {
+  const Cloud surface = test::MakePlanePatch(1000, 1.0f, 1.0f, 5);
+  Cloud cloud = surface;
+  cloud.points.insert(cloud.points.end(), surface.points.begin(), surface.points.end());
+  cloud.normals.insert(cloud.normals.end(), surface.normals.begin(), surface.normals.end());
+  for (int i = 0; i < 500; ++i) {
+    cloud.points.emplace_back(3.0f, 3.0f, 3.0f);
+    cloud.normals.emplace_back(0.0f, 0.0f, 1.0f);
+  }
+  auto kept = RemoveSparseOutliers(cloud);
+  ASSERT_TRUE(kept) << kept.error().message;
+  EXPECT_EQ(kept->size(), 2 * surface.size());
+  for (const Eigen::Vector3f& p : kept->points) ASSERT_LT(p.norm(), 1.0f);
 }
 
 // A large cloud is first cut to a random subset: the work is bounded, the same every call.
@@ -372,6 +390,24 @@ TEST(RemoveSparseOutliers, LargeCloudsAreBoundedAndDeterministic) {
     return {};
   };
   test::ExpectError(RemoveSparseOutliers(cloud, params, stop), ErrorCode::kDeadlineExceeded);
+}
+
+// The subset follows from the cloud, not from a public seed: a cloud whose points at a fixed
+// seed's subset all sit at one spot still gives a subset of its surface.
+TEST(RemoveSparseOutliers, NoCloudCanBeBuiltAroundTheSubset) {
+  Cloud cloud = test::MakePlanePatch(5000, 1.0f, 1.0f, 9);
+  OutlierParams params;
+  params.max_points = 1000;
+  for (std::uint64_t seed : {0u, 1u, 2u}) {
+    const Cloud chosen = RandomSubset(cloud, params.max_points, seed);
+    for (Eigen::Vector3f& p : cloud.points) {
+      if (std::find(chosen.points.begin(), chosen.points.end(), p) != chosen.points.end()) p = {0.25f, 0.25f, 0.0f};
+    }
+  }
+  auto kept = RemoveSparseOutliers(cloud, params);
+  ASSERT_TRUE(kept) << kept.error().message;
+  const auto at_spot = std::count(kept->points.begin(), kept->points.end(), Eigen::Vector3f(0.25f, 0.25f, 0.0f));
+  EXPECT_GE(kept->size() - static_cast<std::size_t>(at_spot), 400u);  // about 1000 x 2/3 of the points
 }
 
 TEST(RemoveSparseOutliers, RefusesBadParams) {

@@ -1,6 +1,7 @@
 // Loads every file of ../shared/data and checks point counts and finiteness.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <iterator>
 #include <map>
 #include <set>
@@ -122,6 +123,46 @@ TEST(SharedData, EveryRealCaptureGivesEveryDescriptor) {
       for (float v : d->values) ASSERT_TRUE(std::isfinite(v)) << path.filename() << " " << DescriptorKindName(kind);
     }
   }
+}
+
+// The sparse-outlier stage at its default ratio takes flying pixels, not surface: the segmented
+// objects and scans among the real captures (uneven density, depth noise) and complete psb-dev
+// samplings keep nearly every point (every sixth mesh, to keep the suite short; the fractions are
+// printed). Whole scenes, which the service does not expect, lose their sparsest background.
+TEST(SharedData, TheOutlierStageKeepsRealCapturesAndMeshSamplingsNearlyWhole) {
+  const auto captures = SharedDataDir() / "real-captures";
+  const auto meshes = SharedDataDir() / "psb-dev";
+  GSH_REQUIRE_DATA_DIR(captures);
+  GSH_REQUIRE_DATA_DIR(meshes);
+  const OutlierParams params;
+  const auto kept_fraction = [&](const Cloud& cloud) {
+    auto kept = RemoveSparseOutliers(cloud, params);
+    EXPECT_TRUE(kept) << kept.error().message;
+    return static_cast<double>(kept ? kept->size() : 0) /
+           static_cast<double>(std::min(cloud.size(), params.max_points));
+  };
+  for (const auto& path : FilesUnder(captures)) {
+    auto cloud = LoadCloud(path);
+    ASSERT_TRUE(cloud) << cloud.error().message;
+    const double kept = kept_fraction(*cloud);
+    std::printf("%s: %.4f of %zu points kept\n", path.filename().c_str(), kept, cloud->size());
+    const std::string name = path.filename().string();
+    const bool scene = name.starts_with("milk_cartoon") || name.starts_with("table_scene") || name == "colored_cloud.pcd";
+    EXPECT_GE(kept, scene ? 0.9 : 0.995) << path;
+  }
+  std::vector<double> fractions;
+  const auto files = FilesUnder(meshes);
+  for (std::size_t i = 0; i < files.size(); i += 6) {
+    auto mesh = LoadMesh(files[i]);
+    ASSERT_TRUE(mesh) << mesh.error().message;
+    auto cloud = SampleSurface(*mesh, {.num_points = 8000, .seed = 1});
+    ASSERT_TRUE(cloud) << cloud.error().message;
+    fractions.push_back(kept_fraction(*cloud));
+    EXPECT_GE(fractions.back(), 0.995) << files[i];
+  }
+  std::sort(fractions.begin(), fractions.end());
+  std::printf("psb-dev samplings: %zu meshes, kept fraction min %.4f median %.4f\n", fractions.size(), fractions.front(),
+              fractions[fractions.size() / 2]);
 }
 
 }  // namespace

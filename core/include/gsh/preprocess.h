@@ -79,15 +79,18 @@ struct OutlierParams {
   float distance_ratio = 3.0f;
   int neighbours = 8;  // in [1, 64]
   // Larger clouds are first reduced to a random subset of this many points (a random subset
-  // keeps the ratios of densities; the point budget thins it afterwards): bounded work.
-  std::size_t max_points = 16384;  // in [64, 1048576]; the subset's seed is fixed
+  // keeps the ratios of densities; the point budget thins it afterwards): bounded work. The
+  // subset is seeded by a hash of the cloud's coordinates: the same cloud gives the same subset,
+  // and no cloud can be built around it.
+  std::size_t max_points = 16384;  // in [64, 1048576]
 };
 
 Status ValidateParams(const OutlierParams& params);
 
 // The cloud without its sparse outliers (normals kept with their points), in input order; the
-// cloud itself when the stage is off, the cloud has at most `neighbours` points, or its median
-// distance is 0 (mostly coincident points, which the stages after refuse). Fails on bad params.
+// cloud itself when the stage is off or it has at most `neighbours` distinct points (which the
+// stages after refuse). Exact copies of a point count as one point: the distances are between
+// distinct points, and a copy shares its point's verdict. Fails on bad params.
 Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params = {}, const StopCheck& stop = {});
 
 namespace internal {
