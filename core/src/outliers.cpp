@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "gsh/preprocess.h"
+#include <flann/flann.hpp>
+
 #include "pcl_convert.h"
 
 namespace gsh {
@@ -72,6 +74,41 @@ std::uint64_t SubsetSeed(const Cloud& cloud) {
   return hash;
 }
 
+// Each point's mean distance to its k nearest other points: one kd-tree, batched searches of
+// kStopEvery queries into preallocated rows (a query-by-query search allocates per query).
+Status MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::size_t k, const StopCheck& stop,
+                              std::vector<float>& mean_distance) {
+  static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float));
+  const std::size_t n = points.size();
+  // flann reads the rows and does not write them.
+  float* data = const_cast<float*>(points.front().data());
+  flann::Index<flann::L2_Simple<float>> index(flann::Matrix<float>(data, n, 3), flann::KDTreeSingleIndexParams(15));
+  index.buildIndex();
+  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED, 0.0f, false);
+  search.cores = 1;
+  constexpr std::size_t kStopEvery = 4096;
+  const std::size_t row = k + 1;  // the query itself comes back among its nearest (at distance 0)
+  std::vector<std::size_t> indices(std::min(n, kStopEvery) * row);
+  std::vector<float> sqr_distances(indices.size());
+  mean_distance.resize(n);
+  for (std::size_t begin = 0; begin < n; begin += kStopEvery) {
+    if (stop && begin > 0) {
+      if (auto ok = stop(); !ok) return ok;
+    }
+    const std::size_t count = std::min(kStopEvery, n - begin);
+    flann::Matrix<float> queries(data + 3 * begin, count, 3);
+    flann::Matrix<std::size_t> found(indices.data(), count, row);
+    flann::Matrix<float> distances(sqr_distances.data(), count, row);
+    index.knnSearch(queries, found, distances, row, search);
+    for (std::size_t q = 0; q < count; ++q) {
+      double sum = 0.0;
+      for (std::size_t j = 0; j < row; ++j) sum += std::sqrt(static_cast<double>(distances[q][j]));
+      mean_distance[begin + q] = static_cast<float>(sum / static_cast<double>(k));
+    }
+  }
+  return {};
+}
+
 }  // namespace
 
 Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params, const StopCheck& stop) {
@@ -82,24 +119,9 @@ Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& para
   const std::size_t n = distinct.points.size();
   const auto k = static_cast<std::size_t>(params.neighbours);
   if (n <= k) return pool;
-  Cloud as_cloud;
-  as_cloud.points = distinct.points;
-  const internal::PclCloud::Ptr pcl_cloud = internal::ToPcl(as_cloud);
-  const internal::PclTree::Ptr tree = internal::MakeTree(pcl_cloud, false);
-  // Each distinct point's mean distance to its k nearest other distinct points.
-  std::vector<float> mean_distance(n);
-  pcl::Indices indices;
-  std::vector<float> sqr_distances;
-  constexpr std::size_t kStopEvery = 4096;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (stop && i % kStopEvery == kStopEvery - 1) {
-      if (auto ok = stop(); !ok) return std::unexpected(ok.error());
-    }
-    // k + 1: the query itself comes back among its nearest points (at distance 0).
-    tree->nearestKSearch(static_cast<int>(i), static_cast<int>(k + 1), indices, sqr_distances);
-    double sum = 0.0;
-    for (float d : sqr_distances) sum += std::sqrt(static_cast<double>(d));
-    mean_distance[i] = static_cast<float>(sum / static_cast<double>(k));
+  std::vector<float> mean_distance;
+  if (auto ok = MeanNeighbourDistances(distinct.points, k, stop, mean_distance); !ok) {
+    return std::unexpected(ok.error());
   }
   std::vector<float> sorted = mean_distance;
   const auto middle = sorted.begin() + static_cast<std::ptrdiff_t>(n / 2);

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <iterator>
 #include <map>
+#include <numeric>
 #include <set>
 #include <string>
 #include <vector>
@@ -150,7 +151,7 @@ TEST(SharedData, TheOutlierStageKeepsRealCapturesAndMeshSamplingsNearlyWhole) {
     const bool scene = name.starts_with("milk_cartoon") || name.starts_with("table_scene") || name == "colored_cloud.pcd";
     EXPECT_GE(kept, scene ? 0.9 : 0.995) << path;
   }
-  std::vector<double> fractions;
+  std::vector<double> fractions, view_fractions;
   const auto files = FilesUnder(meshes);
   for (std::size_t i = 0; i < files.size(); i += 6) {
     auto mesh = LoadMesh(files[i]);
@@ -159,7 +160,14 @@ TEST(SharedData, TheOutlierStageKeepsRealCapturesAndMeshSamplingsNearlyWhole) {
     ASSERT_TRUE(cloud) << cloud.error().message;
     fractions.push_back(kept_fraction(*cloud));
     EXPECT_GE(fractions.back(), 0.995) << files[i];
+    auto views = RenderPaperViews(*cloud, SensorFrameViews());
+    ASSERT_TRUE(views) << views.error().message;
+    for (const Cloud& view : *views) view_fractions.push_back(kept_fraction(view));
   }
+  std::sort(view_fractions.begin(), view_fractions.end());
+  std::printf("their paper views: %zu, kept fraction min %.4f p10 %.4f median %.4f mean %.4f\n", view_fractions.size(),
+              view_fractions.front(), view_fractions[view_fractions.size() / 10], view_fractions[view_fractions.size() / 2],
+              std::accumulate(view_fractions.begin(), view_fractions.end(), 0.0) / static_cast<double>(view_fractions.size()));
   std::sort(fractions.begin(), fractions.end());
   std::printf("psb-dev samplings: %zu meshes, kept fraction min %.4f median %.4f\n", fractions.size(), fractions.front(),
               fractions[fractions.size() / 2]);
