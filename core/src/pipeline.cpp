@@ -76,6 +76,16 @@ struct Prepared {
   std::optional<internal::SearchSpace> search;    // over `cloud` (with its normals), when asked for
 };
 
+// Sparse outliers go before anything measures the object: the extent and the thinning would give
+// each of them the weight of a patch of surface. `filtered` stays empty when the stage is off.
+Status DropOutliers(const Cloud& cloud, const OutlierParams& params, StageRunner& run, std::optional<Cloud>& filtered) {
+  if (params.distance_ratio == 0.0f) return {};
+  auto kept = run.Run("outliers", [&] { return RemoveSparseOutliers(cloud, params, run.stop()); });
+  if (!kept) return std::unexpected(kept.error());
+  filtered = std::move(*kept);
+  return {};
+}
+
 Result<Prepared> Prepare(const Cloud& input_cloud, const PipelineParams& params, bool normals, StageRunner& run,
                          PipelineDiagnostics& diag) {
   // Parameters once per request (the bundle loader has checked them too); the stages below do
@@ -84,14 +94,8 @@ Result<Prepared> Prepare(const Cloud& input_cloud, const PipelineParams& params,
   const auto input = CheckInputCloud(input_cloud);
   if (!input) return std::unexpected(input.error());
   diag.points_in = input_cloud.size();
-  // Sparse outliers before anything measures the object: the extent and the thinning would
-  // give each of them the weight of a patch of surface.
   std::optional<Cloud> filtered;
-  if (params.outliers.distance_ratio > 0.0f) {
-    auto kept = run.Run("outliers", [&] { return RemoveSparseOutliers(input_cloud, params.outliers, run.stop()); });
-    if (!kept) return std::unexpected(kept.error());
-    filtered = std::move(*kept);
-  }
+  if (auto ok = DropOutliers(input_cloud, params.outliers, run, filtered); !ok) return std::unexpected(ok.error());
   const Cloud& cloud = filtered ? *filtered : input_cloud;
   // kObjectExtent: the scale comes from the whole cloud, and the budget thins it to that scale,
   // so every descriptor sees the same density whatever the sensor or sampling gave.
