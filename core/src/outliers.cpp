@@ -7,13 +7,12 @@
 #include <tuple>
 #include <vector>
 
-#include "gsh/preprocess.h"
 #include <flann/flann.hpp>
 
+#include "gsh/preprocess.h"
 #include "pcl_convert.h"
 
 namespace gsh {
-
 
 Status ValidateParams(const OutlierParams& params) {
   if (!(params.distance_ratio == 0.0f || (params.distance_ratio >= 1.5f && params.distance_ratio <= 100.0f))) {
