@@ -75,8 +75,8 @@ std::uint64_t SubsetSeed(const Cloud& cloud) {
 
 // Each point's mean distance to its k nearest other points: one kd-tree, batched searches of
 // kStopEvery queries into preallocated rows (a query-by-query search allocates per query).
-Status MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::size_t k, const StopCheck& stop,
-                              std::vector<float>& mean_distance) {
+Result<std::vector<float>> MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::size_t k,
+                                                  const StopCheck& stop) {
   static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float));
   const std::size_t n = points.size();
   // flann reads the rows and does not write them.
@@ -89,10 +89,10 @@ Status MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::s
   const std::size_t row = k + 1;  // the query itself comes back among its nearest (at distance 0)
   std::vector<std::size_t> indices(std::min(n, kStopEvery) * row);
   std::vector<float> sqr_distances(indices.size());
-  mean_distance.resize(n);
+  std::vector<float> mean_distance(n);
   for (std::size_t begin = 0; begin < n; begin += kStopEvery) {
     if (stop && begin > 0) {
-      if (auto ok = stop(); !ok) return ok;
+      if (auto ok = stop(); !ok) return std::unexpected(ok.error());
     }
     const std::size_t count = std::min(kStopEvery, n - begin);
     flann::Matrix<float> queries(data + 3 * begin, count, 3);
@@ -105,7 +105,7 @@ Status MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::s
       mean_distance[begin + q] = static_cast<float>(sum / static_cast<double>(k));
     }
   }
-  return {};
+  return mean_distance;
 }
 
 }  // namespace
@@ -118,11 +118,9 @@ Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& para
   const std::size_t n = distinct.points.size();
   const auto k = static_cast<std::size_t>(params.neighbours);
   if (n <= k) return pool;
-  std::vector<float> mean_distance;
-  if (auto ok = MeanNeighbourDistances(distinct.points, k, stop, mean_distance); !ok) {
-    return std::unexpected(ok.error());
-  }
-  std::vector<float> sorted = mean_distance;
+  const Result<std::vector<float>> mean_distance = MeanNeighbourDistances(distinct.points, k, stop);
+  if (!mean_distance) return std::unexpected(mean_distance.error());
+  std::vector<float> sorted = *mean_distance;
   const auto middle = sorted.begin() + static_cast<std::ptrdiff_t>(n / 2);
   std::nth_element(sorted.begin(), middle, sorted.end());
   const float limit = params.distance_ratio * *middle;
@@ -130,7 +128,7 @@ Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& para
   std::vector<std::size_t> kept;
   kept.reserve(pool.size());
   for (std::size_t i = 0; i < pool.size(); ++i) {
-    if (mean_distance[distinct.of_point[i]] <= limit) kept.push_back(i);
+    if ((*mean_distance)[distinct.of_point[i]] <= limit) kept.push_back(i);
   }
   if (kept.size() == pool.size()) return pool;
   return SelectPoints<std::size_t>(pool, kept);

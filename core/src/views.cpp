@@ -301,7 +301,7 @@ std::vector<Eigen::Vector3f> FlyingPixels(const Cloud& view, const Eigen::Vector
   std::vector<Eigen::Vector3f> out;
   out.reserve(count);
   for (std::size_t k = 0; k < count; ++k) {
-    const Eigen::Vector3d at = view.points[static_cast<std::size_t>(grazing[k % pool].second)].cast<double>();
+    const Eigen::Vector3d at = view.points[static_cast<std::size_t>(grazing[k].second)].cast<double>();  // k < pool
     const Eigen::Vector3d ray = at - camera.cast<double>();
     const double length = ray.norm();
     const Eigen::Vector3d pushed = length > 0.0 ? Eigen::Vector3d(at + push(rng) * ray / length) : at;
