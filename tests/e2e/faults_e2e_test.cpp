@@ -158,6 +158,16 @@ TEST(FaultsE2e, AnAgedConnectionIsClosedAndTheNextCallReconnects) {
   EXPECT_EQ(server.Terminate(), 0) << server.Log();
 }
 
+// Under AddressSanitizer a process's peak memory also holds freed blocks kept in quarantine
+// (256 MiB by default), redzones and shadow memory: the quota's saving drowns in them (a CI run
+// measured +1051 MiB with the quota against +953 without, where a release build shows +480 against
+// +1000), so the sanitizer build checks the refusals only.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kPeakMemoryIsMeaningful = false;
+#else
+constexpr bool kPeakMemoryIsMeaningful = true;
+#endif
+
 // The peak resident memory of a process, in MiB (VmHWM of /proc/<pid>/status); -1 if unreadable.
 double PeakMib(pid_t pid) {
   std::ifstream status("/proc/" + std::to_string(pid) + "/status");
@@ -217,7 +227,11 @@ TEST(FaultsE2e, ManyLargeMessagesUnderAMemoryQuotaAreRefusedAndTheServerStaysUp)
             << " MiB; quota 256 MiB " << quota.exhausted << " refused, peak +" << quota.growth_mib << " MiB\n";
   EXPECT_EQ(open.exhausted, 0);
   EXPECT_GT(quota.exhausted, 0) << "no call was refused: the quota did not act";
-  EXPECT_LT(quota.growth_mib, open.growth_mib);
+  if (kPeakMemoryIsMeaningful) {
+    EXPECT_LT(quota.growth_mib, open.growth_mib);
+  } else {
+    std::cerr << "peak memory not compared: under AddressSanitizer it counts the quarantine and redzones\n";
+  }
 }
 
 // The most calls the server held at once (its in-flight gauge, polled) while `kCalls` slow calls
