@@ -3,8 +3,6 @@
 # libraries, whose own dependencies the dynamic linker resolves.
 find_path(GSH_PCL_INCLUDE_DIR pcl/point_types.h PATH_SUFFIXES pcl-1.14 pcl-1.13 pcl-1.12 REQUIRED)
 find_path(GSH_FLANN_INCLUDE_DIR flann/flann.hpp REQUIRED)
-# flann's headers (used directly by core/src/outliers.cpp) call LZ4 (libflann-dev depends on liblz4-dev).
-find_library(GSH_LZ4_LIBRARY lz4 REQUIRED)
 
 function(gsh_pcl_target name)
   add_library(${name} INTERFACE IMPORTED GLOBAL)
@@ -16,7 +14,7 @@ function(gsh_pcl_target name)
   set_target_properties(${name} PROPERTIES
     INTERFACE_INCLUDE_DIRECTORIES "${GSH_PCL_INCLUDE_DIR};${GSH_FLANN_INCLUDE_DIR}"
     INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${GSH_PCL_INCLUDE_DIR};${GSH_FLANN_INCLUDE_DIR}"
-    INTERFACE_LINK_LIBRARIES "${libs};${GSH_LZ4_LIBRARY};Eigen3::Eigen")
+    INTERFACE_LINK_LIBRARIES "${libs};Eigen3::Eigen")
 endfunction()
 
 gsh_pcl_target(gsh::pcl_core common octree search kdtree sample_consensus features surface filters)

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstddef>
@@ -6,8 +7,6 @@
 #include <string>
 #include <tuple>
 #include <vector>
-
-#include <flann/flann.hpp>
 
 #include "gsh/preprocess.h"
 #include "pcl_convert.h"
@@ -34,7 +33,7 @@ namespace {
 
 // The distinct points of a cloud (exact coordinates) and, for each point, its distinct point's
 // index: the kd-tree then never meets a pile of identical points, which no split divides (a
-// million copies of one point cost a flann search its whole pile per query).
+// million copies of one point would cost every query the whole pile).
 struct Distinct {
   std::vector<Eigen::Vector3f> points;
   std::vector<std::size_t> of_point;
@@ -73,42 +72,141 @@ std::uint64_t SubsetSeed(const Cloud& cloud) {
   return hash;
 }
 
-// Each point's mean distance to its k nearest other points: one kd-tree, batched searches of
-// kStopEvery queries into preallocated rows (a query-by-query search allocates per query).
+// An exact k-nearest-neighbour search: a balanced kd-tree built by median splits over a copy of
+// the points in tree order, queried with a sorted row of the best so far on the stack, so that a
+// query allocates nothing (flann's allocated per query: 12,000 allocations for a 10,000-point cloud).
+// Median splits keep the depth at log2(n / kLeaf) whatever the points' layout.
+class KnnTree {
+ public:
+  static constexpr std::size_t kMaxRow = 65;  // OutlierParams::neighbours (at most 64) + the query itself
+
+  explicit KnnTree(const std::vector<Eigen::Vector3f>& points) : order_(points.size()) {
+    for (std::size_t i = 0; i < order_.size(); ++i) order_[i] = i;
+    Build(points, 0, order_.size());
+    ordered_.reserve(order_.size());
+    for (std::size_t i : order_) ordered_.push_back(points[i]);
+  }
+
+  std::size_t size() const { return ordered_.size(); }
+  // The points in tree order (neighbours in space are near in memory) and their input indices.
+  const Eigen::Vector3f& point(std::size_t i) const { return ordered_[i]; }
+  std::size_t input_index(std::size_t i) const { return order_[i]; }
+
+  // The squared distances of the `row` points nearest to q (a point of the tree among them, at
+  // 0), ascending, into out[0, row). Squared distances are summed over x, y, z in that order, in
+  // float, as flann's L2_Simple does.
+  void Nearest(const Eigen::Vector3f& q, std::size_t row, float* out) const {
+    std::array<float, kMaxRow> best;  // the best `row` so far, ascending
+    std::size_t found = 0;
+    // Nodes still to visit (far sides) with their bound: bottom to top at increasing depths, so
+    // at most the depth, log2(n / kLeaf) + 1 <= 18 for OutlierParams::max_points' 2^20.
+    std::array<std::size_t, 64> pending;
+    std::array<float, 64> bound;
+    std::size_t top = 0;
+    pending[top] = 0;
+    bound[top++] = 0.0f;
+    while (top > 0) {
+      --top;
+      if (found == row && bound[top] >= best[row - 1]) continue;
+      std::size_t node = pending[top];
+      while (nodes_[node].axis >= 0) {  // down to a leaf, the far sides pushed
+        const Node& split = nodes_[node];
+        const float delta = q[split.axis] - split.value;
+        const std::size_t near = delta <= 0.0f ? node + 1 : split.right;
+        const std::size_t far = delta <= 0.0f ? split.right : node + 1;
+        pending[top] = far;
+        bound[top++] = delta * delta;
+        node = near;
+      }
+      for (std::size_t i = nodes_[node].begin; i < nodes_[node].end; ++i) {
+        const float dx = q.x() - ordered_[i].x();
+        const float dy = q.y() - ordered_[i].y();
+        const float dz = q.z() - ordered_[i].z();
+        float d = 0.0f;
+        d += dx * dx;
+        d += dy * dy;
+        d += dz * dz;
+        if (found == row && d >= best[row - 1]) continue;
+        std::size_t at = found < row ? found++ : row - 1;  // insertion into the sorted row
+        for (; at > 0 && best[at - 1] > d; --at) best[at] = best[at - 1];
+        best[at] = d;
+      }
+    }
+    std::copy_n(best.begin(), found, out);
+  }
+
+ private:
+  static constexpr std::size_t kLeaf = 8;
+  // A split node's left child follows it; `right` is the other. A leaf has axis -1 and holds
+  // ordered_[begin, end).
+  struct Node {
+    int axis = -1;
+    float value = 0.0f;
+    std::size_t right = 0;
+    std::size_t begin = 0;
+    std::size_t end = 0;
+  };
+
+  void Build(const std::vector<Eigen::Vector3f>& points, std::size_t begin, std::size_t end) {
+    const std::size_t self = nodes_.size();
+    nodes_.push_back({.begin = begin, .end = end});
+    if (end - begin <= kLeaf) return;
+    Eigen::Vector3f lo = points[order_[begin]];
+    Eigen::Vector3f hi = lo;
+    for (std::size_t i = begin + 1; i < end; ++i) {
+      lo = lo.cwiseMin(points[order_[i]]);
+      hi = hi.cwiseMax(points[order_[i]]);
+    }
+    int axis = 0;
+    (hi - lo).maxCoeff(&axis);
+    const std::size_t middle = begin + (end - begin) / 2;
+    const auto first = order_.begin();
+    std::nth_element(first + static_cast<std::ptrdiff_t>(begin), first + static_cast<std::ptrdiff_t>(middle),
+                     first + static_cast<std::ptrdiff_t>(end),
+                     [&](std::size_t a, std::size_t b) { return points[a][axis] < points[b][axis]; });
+    // Left holds [begin, middle) (coordinates <= value), right [middle, end) (>= value).
+    const float value = points[order_[middle]][axis];
+    Build(points, begin, middle);
+    const std::size_t right = nodes_.size();
+    Build(points, middle, end);
+    nodes_[self].axis = axis;
+    nodes_[self].value = value;
+    nodes_[self].right = right;
+  }
+
+  std::vector<std::size_t> order_;
+  std::vector<Eigen::Vector3f> ordered_;
+  std::vector<Node> nodes_;
+};
+
+}  // namespace
+
+namespace internal {
+
 Result<std::vector<float>> MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::size_t k,
                                                   const StopCheck& stop) {
-  static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float));
+  if (k + 1 > KnnTree::kMaxRow) {
+    return MakeError(ErrorCode::kInvalidArgument, "neighbours " + std::to_string(k) + " is over 64");
+  }
   const std::size_t n = points.size();
-  // flann reads the rows and does not write them.
-  float* data = const_cast<float*>(points.front().data());
-  flann::Index<flann::L2_Simple<float>> index(flann::Matrix<float>(data, n, 3), flann::KDTreeSingleIndexParams(15));
-  index.buildIndex();
-  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED, 0.0f, false);
-  search.cores = 1;
+  const std::size_t row = std::min(k + 1, n);  // the query itself comes back among its nearest (at distance 0)
+  const KnnTree tree(points);
   constexpr std::size_t kStopEvery = 4096;
-  const std::size_t row = k + 1;  // the query itself comes back among its nearest (at distance 0)
-  std::vector<std::size_t> indices(std::min(n, kStopEvery) * row);
-  std::vector<float> sqr_distances(indices.size());
+  std::array<float, KnnTree::kMaxRow> sqr_distances;
   std::vector<float> mean_distance(n);
-  for (std::size_t begin = 0; begin < n; begin += kStopEvery) {
-    if (stop && begin > 0) {
+  for (std::size_t q = 0; q < n; ++q) {
+    if (stop && q > 0 && q % kStopEvery == 0) {
       if (auto ok = stop(); !ok) return std::unexpected(ok.error());
     }
-    const std::size_t count = std::min(kStopEvery, n - begin);
-    flann::Matrix<float> queries(data + 3 * begin, count, 3);
-    flann::Matrix<std::size_t> found(indices.data(), count, row);
-    flann::Matrix<float> distances(sqr_distances.data(), count, row);
-    index.knnSearch(queries, found, distances, row, search);
-    for (std::size_t q = 0; q < count; ++q) {
-      double sum = 0.0;
-      for (std::size_t j = 0; j < row; ++j) sum += std::sqrt(static_cast<double>(distances[q][j]));
-      mean_distance[begin + q] = static_cast<float>(sum / static_cast<double>(k));
-    }
+    tree.Nearest(tree.point(q), row, sqr_distances.data());  // in tree order: the leaves visited stay in cache
+    double sum = 0.0;
+    for (std::size_t j = 0; j < row; ++j) sum += std::sqrt(static_cast<double>(sqr_distances[j]));
+    mean_distance[tree.input_index(q)] = static_cast<float>(sum / static_cast<double>(k));
   }
   return mean_distance;
 }
 
-}  // namespace
+}  // namespace internal
 
 Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params, const StopCheck& stop) {
   if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
@@ -118,7 +216,7 @@ Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& para
   const std::size_t n = distinct.points.size();
   const auto k = static_cast<std::size_t>(params.neighbours);
   if (n <= k) return pool;
-  const Result<std::vector<float>> mean_distance = MeanNeighbourDistances(distinct.points, k, stop);
+  const Result<std::vector<float>> mean_distance = internal::MeanNeighbourDistances(distinct.points, k, stop);
   if (!mean_distance) return std::unexpected(mean_distance.error());
   std::vector<float> sorted = *mean_distance;
   const auto middle = sorted.begin() + static_cast<std::ptrdiff_t>(n / 2);

@@ -410,6 +410,48 @@ TEST(RemoveSparseOutliers, NoCloudCanBeBuiltAroundTheSubset) {
   EXPECT_GE(kept->size() - static_cast<std::size_t>(at_spot), 400u);  // about 1000 x 2/3 of the points
 }
 
+// The kd-tree's neighbour distances are exact: equal, to the bit, to a brute-force search that
+// sums the same squared distances in the same order, on layouts that stress a kd-tree (a lattice
+// full of equal distances and split values, clumps far apart, a thin line) and for every k.
+TEST(RemoveSparseOutliers, NeighbourDistancesMatchABruteForceSearch) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+  std::vector<std::vector<Eigen::Vector3f>> layouts(3);
+  for (int i = 0; i < 1500; ++i) layouts[0].emplace_back(unit(rng), unit(rng), unit(rng));
+  for (int x = 0; x < 12; ++x) {
+    for (int y = 0; y < 12; ++y) {
+      for (int z = 0; z < 8; ++z) layouts[1].emplace_back(0.1f * static_cast<float>(x), 0.1f * static_cast<float>(y), 0.1f * static_cast<float>(z));
+    }
+  }
+  for (int i = 0; i < 900; ++i) {
+    const float far = i % 3 == 0 ? 50.0f : 0.0f;
+    layouts[2].emplace_back(far + 0.01f * unit(rng), 0.01f * unit(rng), i < 300 ? 0.002f * static_cast<float>(i) : 0.0f);
+  }
+  for (const auto& points : layouts) {
+    for (std::size_t k : {1u, 8u, 64u}) {
+      auto tree = internal::MeanNeighbourDistances(points, k);
+      ASSERT_TRUE(tree) << tree.error().message;
+      ASSERT_EQ(tree->size(), points.size());
+      for (std::size_t q = 0; q < points.size(); ++q) {
+        std::vector<float> d;
+        for (const Eigen::Vector3f& p : points) {
+          const Eigen::Vector3f diff = points[q] - p;
+          float s = 0.0f;
+          s += diff.x() * diff.x();
+          s += diff.y() * diff.y();
+          s += diff.z() * diff.z();
+          d.push_back(s);
+        }
+        std::sort(d.begin(), d.end());
+        double sum = 0.0;
+        for (std::size_t j = 0; j <= k; ++j) sum += std::sqrt(static_cast<double>(d[j]));
+        ASSERT_EQ((*tree)[q], static_cast<float>(sum / static_cast<double>(k))) << "point " << q << ", k " << k;
+      }
+    }
+  }
+  test::ExpectError(internal::MeanNeighbourDistances(layouts[0], 65), ErrorCode::kInvalidArgument, "over 64");
+}
+
 TEST(RemoveSparseOutliers, RefusesBadParams) {
   const Cloud cloud = test::MakeSphere(200);
   for (float ratio : {-1.0f, 1.0f, 1000.0f, std::numeric_limits<float>::quiet_NaN()}) {

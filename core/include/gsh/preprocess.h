@@ -99,6 +99,11 @@ namespace internal {
 // adversarial benchmark and tests, which build clouds around it.
 std::size_t BudgetProbeSize(std::size_t n, std::size_t target);
 std::vector<std::size_t> BudgetProbe(std::size_t n, const BudgetParams& params);
+
+// Each of `points`' mean distance to its k (at most 64) nearest others, exactly (a kd-tree);
+// the points must be distinct and more than k. Exposed for the brute-force test.
+Result<std::vector<float>> MeanNeighbourDistances(const std::vector<Eigen::Vector3f>& points, std::size_t k,
+                                                  const StopCheck& stop = {});
 }  // namespace internal
 
 }  // namespace gsh
