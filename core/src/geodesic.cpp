@@ -799,6 +799,8 @@ Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, 
 // Soft type weights: per source, the weight of each type among the later vertices at each
 // distance column, then one outer product with the source's own weights per column.
 
+namespace {
+
 // Checks the graph as for hard labels (with each vertex's nearest type) and the weights.
 Status ValidateSoftInputs(std::string_view where, const SurfaceGraph& graph, const TypeWeights& weights,
                           int max_vertices) {
@@ -957,6 +959,8 @@ std::uint64_t SoftTotal(int num_vertices) {
   return n * (n - 1) / 2 * kSoftPairWeight;
 }
 
+}  // namespace
+
 Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, const TypeWeights& weights,
                                                  const GeodesicParams& params) {
   constexpr std::string_view kWhere = "CountPairHopDistances";
@@ -965,6 +969,8 @@ Result<PairDistanceCounts> CountPairHopDistances(const SurfaceGraph& graph, cons
   SoftHopSearch(graph, weights, table);
   return TableToCounts(table, weights.num_types, graph.num_vertices(), kSoftPairWeight);
 }
+
+namespace {
 
 // A soft table binned at num_bins as a histogram, checked to hold every one of the n(n-1)/2
 // pairs exactly once.
@@ -984,6 +990,8 @@ Result<PairDistanceHistogram> SoftHistogram(std::string_view where, const SoftTa
     return MakeError(ErrorCode::kInternal, Describe(where, "did not weigh every vertex pair exactly once"));
   return out;
 }
+
+}  // namespace
 
 Result<PairDistanceHistogram> HistogramPairDistances(const SurfaceGraph& graph, const TypeWeights& weights,
                                                      const WeightedGeodesicParams& params) {

@@ -414,6 +414,8 @@ std::string FrameBundlePayload(std::string_view payload) {
   return out;
 }
 
+namespace {
+
 // The header (magic, version, CRC-32, length) checked; the payload it frames.
 Result<std::string_view> FramedPayload(std::string_view bytes, const std::string& where) {
   const auto data_loss = [&](const std::string& what) { return MakeError(ErrorCode::kDataLoss, where + ": " + what); };
@@ -441,6 +443,8 @@ Result<std::string_view> FramedPayload(std::string_view bytes, const std::string
   if (Crc32(payload) != crc) return data_loss("corrupted (checksum mismatch)");
   return payload;
 }
+
+}  // namespace
 
 Result<ModelBundle> DecodeBundle(std::string_view bytes, std::string_view source) {
   const std::string where = "model bundle '" + std::string(source) + "'";
