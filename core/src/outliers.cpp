@@ -211,6 +211,12 @@ Result<std::vector<float>> MeanNeighbourDistances(const std::vector<Eigen::Vecto
 Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params, const StopCheck& stop) {
   if (auto ok = ValidateParams(params); !ok) return std::unexpected(ok.error());
   if (params.distance_ratio == 0.0f) return cloud;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {  // a NaN would break the sorts below
+    if (!cloud.points[i].allFinite()) {
+      return MakeError(ErrorCode::kInvalidArgument, "RemoveSparseOutliers: point " + std::to_string(i) +
+                                                        " has a non-finite coordinate (NaN or Inf)");
+    }
+  }
   Cloud pool = cloud.size() > params.max_points ? RandomSubset(cloud, params.max_points, SubsetSeed(cloud)) : cloud;
   const Distinct distinct = DistinctPoints(pool);
   const std::size_t n = distinct.points.size();

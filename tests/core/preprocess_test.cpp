@@ -420,7 +420,9 @@ TEST(RemoveSparseOutliers, NeighbourDistancesMatchABruteForceSearch) {
   for (int i = 0; i < 1500; ++i) layouts[0].emplace_back(unit(rng), unit(rng), unit(rng));
   for (int x = 0; x < 12; ++x) {
     for (int y = 0; y < 12; ++y) {
-      for (int z = 0; z < 8; ++z) layouts[1].emplace_back(0.1f * static_cast<float>(x), 0.1f * static_cast<float>(y), 0.1f * static_cast<float>(z));
+      for (int z = 0; z < 8; ++z) {
+        layouts[1].emplace_back(0.1f * static_cast<float>(x), 0.1f * static_cast<float>(y), 0.1f * static_cast<float>(z));
+      }
     }
   }
   for (int i = 0; i < 900; ++i) {
@@ -468,6 +470,21 @@ TEST(RemoveSparseOutliers, RefusesBadParams) {
     OutlierParams params;
     params.max_points = m;
     test::ExpectError(RemoveSparseOutliers(cloud, params), ErrorCode::kInvalidArgument, "max_points");
+  }
+}
+
+// A non-finite coordinate is refused by name (the sorts inside would be undefined on a NaN);
+// with the stage off the cloud passes through untouched, as every other cloud does.
+TEST(RemoveSparseOutliers, RefusesNonFiniteCoordinates) {
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    Cloud cloud = test::MakeSphere(200);
+    cloud.points[17].y() = bad;
+    test::ExpectError(RemoveSparseOutliers(cloud), ErrorCode::kInvalidArgument, "point 17 has a non-finite");
+    OutlierParams off;
+    off.distance_ratio = 0.0f;
+    auto same = RemoveSparseOutliers(cloud, off);
+    ASSERT_TRUE(same);
+    EXPECT_EQ(same->size(), cloud.size());
   }
 }
 

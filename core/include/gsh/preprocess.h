@@ -90,7 +90,8 @@ Status ValidateParams(const OutlierParams& params);
 // The cloud without its sparse outliers (normals kept with their points), in input order; the
 // cloud itself when the stage is off or it has at most `neighbours` distinct points (which the
 // stages after refuse). Exact copies of a point count as one point: the distances are between
-// distinct points, and a copy shares its point's verdict. Fails on bad params.
+// distinct points, and a copy shares its point's verdict. Fails on bad params and, when on,
+// on a non-finite coordinate (kInvalidArgument).
 Result<Cloud> RemoveSparseOutliers(const Cloud& cloud, const OutlierParams& params = {}, const StopCheck& stop = {});
 
 namespace internal {
