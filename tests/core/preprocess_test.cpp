@@ -421,13 +421,15 @@ TEST(RemoveSparseOutliers, NeighbourDistancesMatchABruteForceSearch) {
   for (int x = 0; x < 12; ++x) {
     for (int y = 0; y < 12; ++y) {
       for (int z = 0; z < 8; ++z) {
-        layouts[1].emplace_back(0.1f * static_cast<float>(x), 0.1f * static_cast<float>(y), 0.1f * static_cast<float>(z));
+        layouts[1].emplace_back(0.1f * static_cast<float>(x), 0.1f * static_cast<float>(y),
+                                0.1f * static_cast<float>(z));
       }
     }
   }
   for (int i = 0; i < 900; ++i) {
     const float far = i % 3 == 0 ? 50.0f : 0.0f;
-    layouts[2].emplace_back(far + 0.01f * unit(rng), 0.01f * unit(rng), i < 300 ? 0.002f * static_cast<float>(i) : 0.0f);
+    const float line = i < 300 ? 0.002f * static_cast<float>(i) : 0.0f;
+    layouts[2].emplace_back(far + 0.01f * unit(rng), 0.01f * unit(rng), line);
   }
   for (const auto& points : layouts) {
     for (std::size_t k : {1u, 8u, 64u}) {
