@@ -87,7 +87,6 @@ class KnnTree {
     for (std::size_t i : order_) ordered_.push_back(points[i]);
   }
 
-  std::size_t size() const { return ordered_.size(); }
   // The points in tree order (neighbours in space are near in memory) and their input indices.
   const Eigen::Vector3f& point(std::size_t i) const { return ordered_[i]; }
   std::size_t input_index(std::size_t i) const { return order_[i]; }
