@@ -46,6 +46,7 @@ struct Args {
   gsh::PipelineFlags pipeline;
   float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
   float test_flying_pixels = 0.0f;  // the views tested: EvalOptions::view_params.flying_pixels
+  float test_view_distance = gsh::ViewParams{}.distance_factor;  // EvalOptions::view_params.distance_factor
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
@@ -154,6 +155,7 @@ int EvaluateModel(const Args& args) {
   options.point_files = flag_options.point_files;
   options.view_params.depth_noise = args.test_view_noise;
   options.view_params.flying_pixels = args.test_flying_pixels;
+  options.view_params.distance_factor = args.test_view_distance;
   options.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -320,6 +322,7 @@ int RunProtocols(const Args& args) {
   if (auto ok = gsh::ApplyPipelineFlags(args.pipeline, options.train); !ok) return Fail(ok.error().message);
   options.eval.view_params.depth_noise = args.test_view_noise;
   options.eval.view_params.flying_pixels = args.test_flying_pixels;
+  options.eval.view_params.distance_factor = args.test_view_distance;
   options.eval.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -367,6 +370,12 @@ int main(int argc, char** argv) {
                  "added as copies of their most grazing points, each pushed back along its camera ray by up to "
                  "0.3 object extents")
       ->check(CLI::Range(0.0f, 0.5f))
+      ->capture_default_str();
+  app.add_option("--test-view-distance", args.test_view_distance,
+                 "the views tested from cameras this many bounding radii from the object's centre (a nearer "
+                 "camera sees less of it; with --protocol: the test views; --view-distance sets the training "
+                 "views')")
+      ->check(CLI::Range(1.25f, 100.0f))
       ->capture_default_str();
   app.add_option("--test-visibility", args.test_visibility,
                  "the views tested: hpr or mesh, as --visibility (default: --visibility's)");

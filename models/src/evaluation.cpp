@@ -750,9 +750,11 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
   test_sampling.view_params.flying_pixels = options.eval.view_params.flying_pixels;
+  test_sampling.view_params.distance_factor = options.eval.view_params.distance_factor;
   test_sampling.view_elevations = options.eval.view_elevations;
   test_sampling.mesh_visibility = options.eval.mesh_visibility;
-  const bool same_views = test_sampling.mesh_visibility == sampling.mesh_visibility;
+  const bool same_views = test_sampling.mesh_visibility == sampling.mesh_visibility &&
+                          test_sampling.view_params.distance_factor == sampling.view_params.distance_factor;
   if (same_views && sampling.view_noise == 0.0f &&
       test_sampling.view_params.depth_noise == sampling.view_params.depth_noise &&
       test_sampling.view_params.flying_pixels == sampling.view_params.flying_pixels &&

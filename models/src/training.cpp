@@ -22,6 +22,7 @@
 #include "gsh/io.h"
 #include "gsh/names.h"
 #include "gsh/preprocess.h"
+#include "gsh/text.h"
 
 namespace gsh {
 namespace {
@@ -885,6 +886,7 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
     notes["viewpoints"] = list;
   }
   notes["view_elevations"] = ViewElevationsText(options.view_elevations);
+  notes["view_distance"] = FormatNumber("%g", options.view_params.distance_factor) + " bounding radii";
   notes["view_visibility"] = options.mesh_visibility ? "mesh (depth buffer of a mesh's triangles; HPR for point files)"
                                                      : "hpr";
 }

@@ -124,6 +124,19 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   EXPECT_NE(twice.exit_code, 0);
   EXPECT_NE(twice.output.find("view elevation 0 given twice"), std::string::npos) << twice.output;
 
+  // Views from nearer cameras: the same count of views, each seeing less; a camera inside the object's
+  // bounding sphere refused.
+  const CommandRun near = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                                  Path("test").string() + " --views partial --test-view-distance 2 --out " +
+                                  Path("near-report").string());
+  ASSERT_EQ(near.exit_code, 0) << near.output;
+  const std::string near_csv = Read(Path("near-report") / "predictions.csv");
+  EXPECT_EQ(std::count(near_csv.begin(), near_csv.end(), '\n'), 1 + 9 * 8) << near_csv;
+  const CommandRun inside = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                                    Path("test").string() + " --views partial --test-view-distance 1");
+  EXPECT_NE(inside.exit_code, 0);
+  EXPECT_NE(inside.output.find("--test-view-distance"), std::string::npos) << inside.output;
+
   // The same command again reads the codebook and every sample's descriptor from the cache.
   const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
                             Path("again.gshm").string() + " --descriptor gsh,esf --views complete --points 600" +

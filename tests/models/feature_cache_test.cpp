@@ -3,6 +3,8 @@
 #include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -146,76 +148,61 @@ TrainOptions CachedViewOptions(const fs::path& dir) {
   return options;
 }
 
-// Noisy views (TrainOptions::view_noise) are other samples than clean ones: a cache filled by a
-// clean training must not serve a noisy one.
-TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
+// A view setting that makes other samples: a cache filled by a training before `change` must not
+// serve the one after it (no hits, another model), and serves that one entirely the next time. The
+// note `note` (when given) names the setting before and after.
+struct ViewSettingCase {
+  unsigned seed;
+  std::function<void(TrainOptions&)> change;
+  std::string note, before, after;  // after: a prefix of the note's value
+};
+
+void ExpectViewSettingIsPartOfTheKey(const ViewSettingCase& c) {
   SilenceLibsvmOutput();
   TempDir data, cache_dir;
-  WriteDataset(data.path(), 3, 43);
+  WriteDataset(data.path(), 3, c.seed);
   Result<Dataset> dataset = ScanDataset(data.path());
   ASSERT_TRUE(dataset) << dataset.error().message;
   TrainOptions options = CachedViewOptions(cache_dir.path());
-  CacheStats clean_stats, noisy_stats, again_stats;
-  Result<ModelBundle> clean = TrainModel(*dataset, options, {}, &clean_stats);
-  ASSERT_TRUE(clean) << clean.error().message;
-  options.view_noise = 0.02f;
-  Result<ModelBundle> noisy = TrainModel(*dataset, options, {}, &noisy_stats);
-  ASSERT_TRUE(noisy) << noisy.error().message;
-  EXPECT_EQ(noisy_stats.hits, 0u);
-  EXPECT_NE(noisy->svm.support_vectors, clean->svm.support_vectors);
+  CacheStats first_stats, changed_stats, again_stats;
+  Result<ModelBundle> first = TrainModel(*dataset, options, {}, &first_stats);
+  ASSERT_TRUE(first) << first.error().message;
+  if (!c.note.empty()) EXPECT_EQ(first->summary.notes.at(c.note), c.before);
+  c.change(options);
+  Result<ModelBundle> changed = TrainModel(*dataset, options, {}, &changed_stats);
+  ASSERT_TRUE(changed) << changed.error().message;
+  if (!c.note.empty()) EXPECT_EQ(changed->summary.notes.at(c.note).rfind(c.after, 0), 0u);
+  EXPECT_EQ(changed_stats.hits, 0u);
+  EXPECT_NE(changed->svm.support_vectors, first->svm.support_vectors);
   Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
   ASSERT_TRUE(again) << again.error().message;
   EXPECT_EQ(again_stats.misses, 0u);
-  EXPECT_EQ(again->svm.support_vectors, noisy->svm.support_vectors);
+  EXPECT_EQ(again->svm.support_vectors, changed->svm.support_vectors);
+}
+
+// Noisy views (TrainOptions::view_noise) are other samples than clean ones.
+TEST(FeatureCacheTest, TheViewsDepthNoiseIsPartOfTheKey) {
+  ExpectViewSettingIsPartOfTheKey({43, [](TrainOptions& o) { o.view_noise = 0.02f; }, "", "", ""});
 }
 
 // Views from other elevations (TrainOptions::view_elevations) are other samples: view 0 of
-// {0, 30} is not view 0 of the paper's {30, 60}, so the cache must not serve one for the other.
+// {0, 30} is not view 0 of the paper's {30, 60}.
 TEST(FeatureCacheTest, TheViewElevationsArePartOfTheKey) {
-  SilenceLibsvmOutput();
-  TempDir data, cache_dir;
-  WriteDataset(data.path(), 3, 47);
-  Result<Dataset> dataset = ScanDataset(data.path());
-  ASSERT_TRUE(dataset) << dataset.error().message;
-  TrainOptions options = CachedViewOptions(cache_dir.path());
-  CacheStats paper_stats, level_stats, again_stats;
-  Result<ModelBundle> paper = TrainModel(*dataset, options, {}, &paper_stats);
-  ASSERT_TRUE(paper) << paper.error().message;
-  EXPECT_EQ(paper->summary.notes.at("view_elevations"), "30,60");
-  options.view_elevations = {0.0f, 30.0f};
-  Result<ModelBundle> level = TrainModel(*dataset, options, {}, &level_stats);
-  ASSERT_TRUE(level) << level.error().message;
-  EXPECT_EQ(level->summary.notes.at("view_elevations"), "0,30");
-  EXPECT_EQ(level_stats.hits, 0u);
-  EXPECT_NE(level->svm.support_vectors, paper->svm.support_vectors);
-  Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
-  ASSERT_TRUE(again) << again.error().message;
-  EXPECT_EQ(again_stats.misses, 0u);
-  EXPECT_EQ(again->svm.support_vectors, level->svm.support_vectors);
+  ExpectViewSettingIsPartOfTheKey(
+      {47, [](TrainOptions& o) { o.view_elevations = {0.0f, 30.0f}; }, "view_elevations", "30,60", "0,30"});
+}
+
+// Views from nearer cameras (ViewParams::distance_factor) are other samples: a camera at 2 bounding
+// radii sees less of the object than one at 5.
+TEST(FeatureCacheTest, TheViewDistanceIsPartOfTheKey) {
+  ExpectViewSettingIsPartOfTheKey({59, [](TrainOptions& o) { o.view_params.distance_factor = 2.0f; },
+                                   "view_distance", "5 bounding radii", "2 bounding radii"});
 }
 
 // Views by the mesh's depth buffer (TrainOptions::mesh_visibility) are other samples than HPR's.
 TEST(FeatureCacheTest, TheViewsVisibilityIsPartOfTheKey) {
-  SilenceLibsvmOutput();
-  TempDir data, cache_dir;
-  WriteDataset(data.path(), 3, 53);
-  Result<Dataset> dataset = ScanDataset(data.path());
-  ASSERT_TRUE(dataset) << dataset.error().message;
-  TrainOptions options = CachedViewOptions(cache_dir.path());
-  CacheStats hpr_stats, mesh_stats, again_stats;
-  Result<ModelBundle> hpr = TrainModel(*dataset, options, {}, &hpr_stats);
-  ASSERT_TRUE(hpr) << hpr.error().message;
-  EXPECT_EQ(hpr->summary.notes.at("view_visibility"), "hpr");
-  options.mesh_visibility = true;
-  Result<ModelBundle> mesh = TrainModel(*dataset, options, {}, &mesh_stats);
-  ASSERT_TRUE(mesh) << mesh.error().message;
-  EXPECT_EQ(mesh->summary.notes.at("view_visibility").rfind("mesh", 0), 0u);
-  EXPECT_EQ(mesh_stats.hits, 0u);
-  EXPECT_NE(mesh->svm.support_vectors, hpr->svm.support_vectors);
-  Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
-  ASSERT_TRUE(again) << again.error().message;
-  EXPECT_EQ(again_stats.misses, 0u);
-  EXPECT_EQ(again->svm.support_vectors, mesh->svm.support_vectors);
+  ExpectViewSettingIsPartOfTheKey({53, [](TrainOptions& o) { o.mesh_visibility = true; }, "view_visibility", "hpr",
+                                   "mesh"});
 }
 
 // Complete clouds of 600 points and a small SVM grid, with the cache in dir.
