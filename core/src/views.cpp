@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <memory>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <string>
 #include <string_view>
@@ -310,8 +311,28 @@ std::vector<Eigen::Vector3f> FlyingPixels(const Cloud& view, const Eigen::Vector
   return out;
 }
 
-// The view both visibility tests share: the camera, the visible subset, depth noise, flying
-// pixels and frame.
+// ViewParams::holes: balls of `radius` around random points, until at least `fraction` of the
+// view is gone. Each ball removes its centre at least, so the loop ends; every ball is one pass
+// over the points left.
+void CutHoles(Cloud& view, float fraction, float radius, std::mt19937_64& rng) {
+  const auto wanted =
+      static_cast<std::size_t>(std::ceil(static_cast<double>(fraction) * static_cast<double>(view.size())));
+  if (wanted == 0) return;
+  std::vector<int> left(view.size());
+  std::iota(left.begin(), left.end(), 0);
+  const float squared = radius * radius;
+  while (view.size() - left.size() < wanted) {
+    std::uniform_int_distribution<std::size_t> pick(0, left.size() - 1);
+    const Eigen::Vector3f centre = view.points[static_cast<std::size_t>(left[pick(rng)])];
+    std::erase_if(left, [&](int i) {
+      return (view.points[static_cast<std::size_t>(i)] - centre).squaredNorm() <= squared;
+    });
+  }
+  view = SelectPoints<int>(view, left);
+}
+
+// The view both visibility tests share: the camera, the visible subset, holes, depth noise,
+// flying pixels and frame.
 template <typename Visible>
 Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params,
                          Visible visible_from) {
@@ -323,19 +344,27 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: flying_pixels " + G(params.flying_pixels) +
                                                       " is not in [0, 0.5] (a fraction of the visible points)");
   }
+  if (!(params.holes >= 0.0f && params.holes <= 0.5f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: holes " + G(params.holes) +
+                                                      " is not in [0, 0.5] (a fraction of the visible points)");
+  }
   auto camera = CameraPosition(complete, viewpoint, params);
   if (!camera) return std::unexpected(camera.error());
   Result<std::vector<int>> visible = visible_from(*camera);
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
-  if (params.depth_noise > 0.0f || params.flying_pixels > 0.0f) {
+  if (params.holes > 0.0f || params.depth_noise > 0.0f || params.flying_pixels > 0.0f) {
     auto extent = EstimateObjectExtent(complete);
     if (!extent) return std::unexpected(extent.error());
+    if (params.holes > 0.0f) {  // a generator of its own, so that views without holes keep their noise
+      std::mt19937_64 hole_rng(params.noise_seed ^ 0x6a09e667f3bcc909ULL);
+      CutHoles(view, params.holes, kViewHoleRadius * *extent, hole_rng);
+    }
     std::mt19937_64 rng(params.noise_seed);
     const std::vector<Eigen::Vector3f> flying = FlyingPixels(view, *camera, params.flying_pixels, *extent, rng);
     if (params.depth_noise > 0.0f) AddDepthNoise(view.points, *camera, params.depth_noise * *extent, rng);
     view.points.insert(view.points.end(), flying.begin(), flying.end());
-    view.normals.clear();
+    if (params.depth_noise > 0.0f || params.flying_pixels > 0.0f) view.normals.clear();  // holes keep them
   }
   if (params.sensor_frame) {
     for (Eigen::Vector3f& p : view.points) p -= *camera;

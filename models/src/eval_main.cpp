@@ -46,7 +46,8 @@ struct Args {
   gsh::PipelineFlags pipeline;
   float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
   float test_flying_pixels = 0.0f;  // the views tested: EvalOptions::view_params.flying_pixels
-  float test_view_distance = gsh::ViewParams{}.distance_factor;  // EvalOptions::view_params.distance_factor
+  float test_view_distance = gsh::ViewParams{}.distance_factor;
+  float test_view_holes = 0.0f;  // the views tested: EvalOptions::view_params.holes  // EvalOptions::view_params.distance_factor
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
@@ -156,6 +157,7 @@ int EvaluateModel(const Args& args) {
   options.view_params.depth_noise = args.test_view_noise;
   options.view_params.flying_pixels = args.test_flying_pixels;
   options.view_params.distance_factor = args.test_view_distance;
+  options.view_params.holes = args.test_view_holes;
   options.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -323,6 +325,7 @@ int RunProtocols(const Args& args) {
   options.eval.view_params.depth_noise = args.test_view_noise;
   options.eval.view_params.flying_pixels = args.test_flying_pixels;
   options.eval.view_params.distance_factor = args.test_view_distance;
+  options.eval.view_params.holes = args.test_view_holes;
   options.eval.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -369,6 +372,12 @@ int main(int argc, char** argv) {
                  "the views tested with flying pixels at their silhouette: this fraction of their point count "
                  "added as copies of their most grazing points, each pushed back along its camera ray by up to "
                  "0.3 object extents")
+      ->check(CLI::Range(0.0f, 0.5f))
+      ->capture_default_str();
+  app.add_option("--test-view-holes", args.test_view_holes,
+                 "the views tested with holes where a depth camera returns nothing: balls of 0.1 object extents "
+                 "cut out until this fraction of each view's points is gone (with --protocol: the test views; "
+                 "--view-holes sets the training views')")
       ->check(CLI::Range(0.0f, 0.5f))
       ->capture_default_str();
   app.add_option("--test-view-distance", args.test_view_distance,

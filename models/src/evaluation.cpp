@@ -747,7 +747,9 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   };
   out.prepared = prepare_all(sampling);
   TrainOptions test_sampling = sampling;
-  test_sampling.view_noise = 0.0f;  // the test views' noise is fixed, not drawn
+  test_sampling.view_noise = 0.0f;  // the test views' noise and holes are fixed, not drawn
+  test_sampling.view_holes = 0.0f;
+  test_sampling.view_params.holes = options.eval.view_params.holes;
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
   test_sampling.view_params.flying_pixels = options.eval.view_params.flying_pixels;
   test_sampling.view_params.distance_factor = options.eval.view_params.distance_factor;
@@ -755,13 +757,15 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   test_sampling.mesh_visibility = options.eval.mesh_visibility;
   const bool same_views = test_sampling.mesh_visibility == sampling.mesh_visibility &&
                           test_sampling.view_params.distance_factor == sampling.view_params.distance_factor;
-  if (same_views && sampling.view_noise == 0.0f &&
+  const bool whole = sampling.view_holes == 0.0f && sampling.view_params.holes == 0.0f &&
+                     test_sampling.view_params.holes == 0.0f;
+  if (same_views && whole && sampling.view_noise == 0.0f &&
       test_sampling.view_params.depth_noise == sampling.view_params.depth_noise &&
       test_sampling.view_params.flying_pixels == sampling.view_params.flying_pixels &&
       test_sampling.view_elevations == sampling.view_elevations) {
     return out;  // the test views are training slots
   }
-  const bool clean = same_views && sampling.view_noise == 0.0f && sampling.view_params.depth_noise == 0.0f &&
+  const bool clean = same_views && whole && sampling.view_noise == 0.0f && sampling.view_params.depth_noise == 0.0f &&
                      test_sampling.view_params.depth_noise == 0.0f && test_sampling.view_params.flying_pixels == 0.0f;
   out.prepared_apart = clean ? ShareCleanViews(out.prepared, sampling, test_sampling, prepare_all)
                              : prepare_all(test_sampling);

@@ -35,6 +35,7 @@ struct PipelineFlags {
   bool select_weights_on_views = false;  // TrainOptions::select_weights_on_views
   std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
   float view_noise = TrainOptions{}.view_noise;  // TrainOptions::view_noise
+  float view_holes = TrainOptions{}.view_holes;  // TrainOptions::view_holes
   float view_distance = ViewParams{}.distance_factor;  // TrainOptions::view_params.distance_factor
   std::string visibility = "hpr";    // hpr | mesh (TrainOptions::mesh_visibility)
   std::vector<float> view_elevations = TrainOptions{}.view_elevations;  // TrainOptions::view_elevations
@@ -114,6 +115,11 @@ inline void AddTrainingFlags(CLI::App& app, PipelineFlags& flags) {
                  "whose standard deviation, a fraction of the object's extent, is drawn per view in [0, this] "
                  "(0 = clean views)")
       ->check(CLI::Range(0.0f, 0.2f))
+      ->capture_default_str();
+  app.add_option("--view-holes", flags.view_holes,
+                 "training views with holes where a depth camera returns nothing: balls of 0.1 object extents "
+                 "cut out until a fraction drawn per view in [0, this] of the view's points is gone (0 = whole views)")
+      ->check(CLI::Range(0.0f, 0.5f))
       ->capture_default_str();
   app.add_option("--view-distance", flags.view_distance,
                  "the training views' cameras this many bounding radii from the object's centre (a nearer camera "
@@ -212,6 +218,7 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   options.select_weights_on_views = flags.select_weights_on_views;
   options.view_noise = flags.view_noise;
   options.view_params.distance_factor = flags.view_distance;
+  options.view_holes = flags.view_holes;
   options.view_elevations = flags.view_elevations;
   if (Status s = ValidateViewElevations(options.view_elevations); !s) {
     return MakeError(ErrorCode::kInvalidArgument, "--view-elevations: " + s.error().message);

@@ -92,6 +92,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   if ((view.depth_noise > 0.0f || options.view_noise > 0.0f) && models_detail::RendersViews(item, options.views)) {
     key.Add("depth noise").Add(view.depth_noise).Add(options.view_noise);  // (noiseless keys as before)
   }
+  if ((view.holes > 0.0f || options.view_holes > 0.0f) && models_detail::RendersViews(item, options.views)) {
+    key.Add("holes").Add(view.holes).Add(options.view_holes);  // (keys without them as before)
+  }
   if (view.flying_pixels > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("flying pixels").Add(view.flying_pixels);  // (keys without them as before)
   }
@@ -308,6 +311,9 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return s;
   if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
   if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
+  if (!(options.view_holes >= 0.0f && options.view_holes <= 0.5f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "view_holes must be in [0, 0.5] (a fraction of a view's points)");
+  }
   if (!(options.view_noise >= 0.0f && options.view_noise <= 0.2f)) {
     return MakeError(ErrorCode::kInvalidArgument, "view_noise must be in [0, 0.2] (a fraction of the object's extent)");
   }
@@ -377,11 +383,16 @@ std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options)
   return 1;
 }
 
-ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t slot, float max_noise) {
+ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t slot, float max_noise,
+                       float max_holes) {
   params.noise_seed = object_seed * 64 + static_cast<std::uint64_t>(slot) + 1;
   if (max_noise > 0.0f) {
     std::mt19937_64 rng(params.noise_seed ^ 0x9e3779b97f4a7c15ULL);
     params.depth_noise = std::uniform_real_distribution<float>(0.0f, max_noise)(rng);
+  }
+  if (max_holes > 0.0f) {  // a generator of its own, so that the noise drawn stays as without holes
+    std::mt19937_64 rng(params.noise_seed ^ 0xbb67ae8584caa73bULL);
+    params.holes = std::uniform_real_distribution<float>(0.0f, max_holes)(rng);
   }
   return params;
 }
@@ -401,7 +412,7 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     if (options.views != ViewMode::kPartial) slots[next++].cloud = object.cloud;
     if (options.views == ViewMode::kComplete) return slots;
     for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
-      const ViewParams view_params = NoiseSeeded(object.view_params, seed, next, options.view_noise);
+      const ViewParams view_params = NoiseSeeded(object.view_params, seed, next, options.view_noise, options.view_holes);
       slots[next++].cloud = RenderObjectView(object, viewpoint, view_params, options.mesh_visibility);
     }
     return slots;
@@ -418,7 +429,7 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
   const DenseObject dense{SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1}),
                           options.view_params, std::move(*mesh)};
   for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
-    const ViewParams view_params = NoiseSeeded(options.view_params, seed, next, options.view_noise);
+    const ViewParams view_params = NoiseSeeded(options.view_params, seed, next, options.view_noise, options.view_holes);
     slots[next++].cloud = RenderObjectView(dense, viewpoint, view_params, options.mesh_visibility);
   }
   return slots;
@@ -887,6 +898,7 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
   }
   notes["view_elevations"] = ViewElevationsText(options.view_elevations);
   notes["view_distance"] = FormatNumber("%g", options.view_params.distance_factor) + " bounding radii";
+  if (options.view_holes > 0.0f) notes["view_holes"] = "up to " + FormatNumber("%g", options.view_holes);
   notes["view_visibility"] = options.mesh_visibility ? "mesh (depth buffer of a mesh's triangles; HPR for point files)"
                                                      : "hpr";
 }

@@ -4,9 +4,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstddef>
+#include <initializer_list>
 #include <limits>
 #include <numbers>
 #include <set>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -335,6 +337,26 @@ TEST(RenderPartialView, InTheSensorFrameTheCameraIsTheOrigin) {
   }
 }
 
+// A seeded view setting: the same seed gives the same view, the next seed another one.
+void ExpectSeeded(const Cloud& complete, const Viewpoint& viewpoint, ViewParams params, const Cloud& seen) {
+  auto again = RenderPartialView(complete, viewpoint, params);
+  ASSERT_TRUE(again) << again.error().message;
+  EXPECT_EQ(again->points, seen.points);
+  ++params.noise_seed;
+  auto other = RenderPartialView(complete, viewpoint, params);
+  ASSERT_TRUE(other) << other.error().message;
+  EXPECT_NE(other->points, seen.points);
+}
+
+// Values of one ViewParams field refused by name.
+void ExpectRefused(const Cloud& complete, const Viewpoint& viewpoint, ViewParams params, float ViewParams::*field,
+                   std::initializer_list<float> bad_values, const std::string& name) {
+  for (float bad : bad_values) {
+    params.*field = bad;
+    test::ExpectError(RenderPartialView(complete, viewpoint, params), ErrorCode::kInvalidArgument, name);
+  }
+}
+
 // Depth noise as a depth camera adds it: each visible point moves along its own camera ray, by
 // offsets whose spread is depth_noise object extents; the same seed gives the same view.
 TEST(RenderPartialView, DepthNoiseMovesPointsAlongTheirCameraRays) {
@@ -367,17 +389,9 @@ TEST(RenderPartialView, DepthNoiseMovesPointsAlongTheirCameraRays) {
   EXPECT_EQ(moved, clean->size());
   EXPECT_NEAR(sum / n, 0.0, 0.002 * extent);  // unbiased
   EXPECT_NEAR(std::sqrt(sum_sq / n), 0.01 * extent, 0.001 * extent);
-  auto again = RenderPartialView(torus, viewpoint, noisy_params);
-  ASSERT_TRUE(again);
-  EXPECT_EQ(again->points, noisy->points);
-  noisy_params.noise_seed = 8;
-  auto other = RenderPartialView(torus, viewpoint, noisy_params);
-  ASSERT_TRUE(other);
-  EXPECT_NE(other->points, noisy->points);
-  for (float bad : {-0.01f, 0.3f, std::numeric_limits<float>::quiet_NaN()}) {
-    noisy_params.depth_noise = bad;
-    test::ExpectError(RenderPartialView(torus, viewpoint, noisy_params), ErrorCode::kInvalidArgument, "depth_noise");
-  }
+  ExpectSeeded(torus, viewpoint, noisy_params, *noisy);
+  ExpectRefused(torus, viewpoint, noisy_params, &ViewParams::depth_noise,
+                {-0.01f, 0.3f, std::numeric_limits<float>::quiet_NaN()}, "depth_noise");
 }
 
 // Flying pixels: copies of the view's most grazing points, each pushed back along its own ray by
@@ -419,13 +433,57 @@ TEST(RenderPartialView, FlyingPixelsTrailBehindTheSilhouette) {
     EXPECT_LE(grazing[source], median) << k;
     EXPECT_LE(static_cast<double>(ray.norm() - (clean->points[source] - camera).norm()), 0.3 * extent + 1e-4) << k;
   }
-  auto again = RenderPartialView(torus, viewpoint, params);
-  ASSERT_TRUE(again);
-  EXPECT_EQ(again->points, flying->points);
-  for (float bad : {-0.01f, 0.6f, std::numeric_limits<float>::quiet_NaN()}) {
-    params.flying_pixels = bad;
-    test::ExpectError(RenderPartialView(torus, viewpoint, params), ErrorCode::kInvalidArgument, "flying_pixels");
+  ExpectSeeded(torus, viewpoint, params, *flying);
+  ExpectRefused(torus, viewpoint, params, &ViewParams::flying_pixels,
+                {-0.01f, 0.6f, std::numeric_limits<float>::quiet_NaN()}, "flying_pixels");
+}
+
+// Holes: a subset of the view's own points (normals kept), at least the fraction asked and at most
+// one ball more, and what is gone lies in a few balls of kViewHoleRadius extents: every removed
+// point has a removed neighbour within that radius, and the kept points are untouched.
+TEST(RenderPartialView, HolesCutBallsOutOfTheView) {
+  const Cloud torus = test::MakeTorus(4000);
+  const Viewpoint viewpoint{30.0f, 45.0f};
+  auto whole = RenderPartialView(torus, viewpoint);
+  ASSERT_TRUE(whole) << whole.error().message;
+  ViewParams params;
+  params.holes = 0.2f;
+  params.noise_seed = 5;
+  auto holed = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(holed) << holed.error().message;
+  const std::size_t n = whole->size();
+  ASSERT_EQ(holed->normals.size(), holed->size());
+  EXPECT_LE(holed->size(), n - static_cast<std::size_t>(std::ceil(0.2 * static_cast<double>(n))));
+  EXPECT_GE(holed->size(), static_cast<std::size_t>(0.6 * static_cast<double>(n)));
+  const float radius = kViewHoleRadius * *EstimateObjectExtent(torus);
+  std::vector<char> kept(n, 0);
+  std::size_t next = 0;
+  for (std::size_t k = 0; k < n && next < holed->size(); ++k) {  // a subset in order
+    if (whole->points[k] == holed->points[next] && whole->normals[k] == holed->normals[next]) {
+      kept[k] = 1;
+      ++next;
+    }
   }
+  ASSERT_EQ(next, holed->size()) << "the kept points are the view's own, in order";
+  std::size_t removed = 0, clustered = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (kept[k]) continue;
+    ++removed;
+    for (std::size_t j = 0; j < n; ++j) {
+      if (j != k && !kept[j] && (whole->points[j] - whole->points[k]).norm() <= 2.0f * radius) {
+        ++clustered;
+        break;
+      }
+    }
+  }
+  EXPECT_GE(static_cast<double>(clustered), 0.98 * static_cast<double>(removed)) << "holes, not scattered points";
+  ExpectSeeded(torus, viewpoint, params, *holed);
+  params.holes = 0.0f;
+  auto none = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->points, whole->points);
+  ExpectRefused(torus, viewpoint, params, &ViewParams::holes, {-0.01f, 0.6f, std::numeric_limits<float>::quiet_NaN()},
+                "holes");
 }
 
 TEST(RenderPaperViews, SamplesAMeshOnceAndViewsIt) {

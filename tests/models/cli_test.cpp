@@ -124,8 +124,8 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   EXPECT_NE(twice.exit_code, 0);
   EXPECT_NE(twice.output.find("view elevation 0 given twice"), std::string::npos) << twice.output;
 
-  // Views from nearer cameras: the same count of views, each seeing less; a camera inside the object's
-  // bounding sphere refused.
+  // Views from nearer cameras, and views with holes: the same count of views, each with fewer points;
+  // a camera inside the object's bounding sphere, and holes of more than half a view, refused.
   const CommandRun near = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
                                   Path("test").string() + " --views partial --test-view-distance 2 --out " +
                                   Path("near-report").string());
@@ -136,6 +136,16 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
                                     Path("test").string() + " --views partial --test-view-distance 1");
   EXPECT_NE(inside.exit_code, 0);
   EXPECT_NE(inside.output.find("--test-view-distance"), std::string::npos) << inside.output;
+  const CommandRun holed = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                                   Path("test").string() + " --views partial --test-view-holes 0.3 --out " +
+                                   Path("holes-report").string());
+  ASSERT_EQ(holed.exit_code, 0) << holed.output;
+  const std::string holes_csv = Read(Path("holes-report") / "predictions.csv");
+  EXPECT_EQ(std::count(holes_csv.begin(), holes_csv.end(), '\n'), 1 + 9 * 8) << holes_csv;
+  const CommandRun too_holed = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
+                                       Path("test").string() + " --views partial --test-view-holes 0.6");
+  EXPECT_NE(too_holed.exit_code, 0);
+  EXPECT_NE(too_holed.output.find("--test-view-holes"), std::string::npos) << too_holed.output;
 
   // The same command again reads the codebook and every sample's descriptor from the cache.
   const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +

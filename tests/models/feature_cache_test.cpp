@@ -167,11 +167,15 @@ void ExpectViewSettingIsPartOfTheKey(const ViewSettingCase& c) {
   CacheStats first_stats, changed_stats, again_stats;
   Result<ModelBundle> first = TrainModel(*dataset, options, {}, &first_stats);
   ASSERT_TRUE(first) << first.error().message;
-  if (!c.note.empty()) EXPECT_EQ(first->summary.notes.at(c.note), c.before);
+  if (!c.note.empty()) {
+    EXPECT_EQ(first->summary.notes.at(c.note), c.before);
+  }
   c.change(options);
   Result<ModelBundle> changed = TrainModel(*dataset, options, {}, &changed_stats);
   ASSERT_TRUE(changed) << changed.error().message;
-  if (!c.note.empty()) EXPECT_EQ(changed->summary.notes.at(c.note).rfind(c.after, 0), 0u);
+  if (!c.note.empty()) {
+    EXPECT_EQ(changed->summary.notes.at(c.note).rfind(c.after, 0), 0u);
+  }
   EXPECT_EQ(changed_stats.hits, 0u);
   EXPECT_NE(changed->svm.support_vectors, first->svm.support_vectors);
   Result<ModelBundle> again = TrainModel(*dataset, options, {}, &again_stats);
@@ -197,6 +201,11 @@ TEST(FeatureCacheTest, TheViewElevationsArePartOfTheKey) {
 TEST(FeatureCacheTest, TheViewDistanceIsPartOfTheKey) {
   ExpectViewSettingIsPartOfTheKey({59, [](TrainOptions& o) { o.view_params.distance_factor = 2.0f; },
                                    "view_distance", "5 bounding radii", "2 bounding radii"});
+}
+
+// Views with holes (TrainOptions::view_holes) are other samples than whole ones.
+TEST(FeatureCacheTest, TheViewsHolesArePartOfTheKey) {
+  ExpectViewSettingIsPartOfTheKey({61, [](TrainOptions& o) { o.view_holes = 0.3f; }, "", "", ""});
 }
 
 // Views by the mesh's depth buffer (TrainOptions::mesh_visibility) are other samples than HPR's.

@@ -110,7 +110,16 @@ struct ViewParams {
   // away from the camera along its ray by a uniform [0, 0.3] object extents. Seeded by noise_seed;
   // normals are dropped (the new points have none). 0 = none.
   float flying_pixels = 0.0f;
+  // Holes as a depth camera leaves them where a surface returns no depth (dark, shiny or
+  // transparent patches): at least this fraction of the visible points, in [0, 0.5], removed in
+  // balls of kViewHoleRadius object extents, each centred on a point drawn at random from those
+  // left, until the fraction is reached. Seeded by noise_seed; 0 = none.
+  float holes = 0.0f;
 };
+
+// The radius of one of ViewParams::holes' balls, in object extents (1 cm on a 10 cm object: larger
+// than the pipeline's point spacing of 1/12 extent, so a hole survives its thinning).
+inline constexpr float kViewHoleRadius = 0.1f;
 
 // The trainer's and evaluator's views: the defaults, in the sensor frame.
 inline ViewParams SensorFrameViews() {

@@ -72,6 +72,9 @@ struct TrainOptions {
   // (ViewParams::depth_noise, a fraction of the object's extent) drawn uniformly in [0, this],
   // seeded per view, so that clean and noisy views are both trained on; 0 = clean views only.
   float view_noise = 0.0f;
+  // Training views with holes where a depth camera returns nothing (ViewParams::holes): each
+  // view's hole fraction drawn uniformly in [0, this], seeded per view; 0 = whole views only.
+  float view_holes = 0.0f;
   // A mesh's views as a depth camera sees the mesh (MeshVisibility: a depth buffer of its
   // triangles) instead of by HPR on its sampled points, which misses about a fifth of the visible
   // points and keeps some hidden ones (README, "Viewpoints"). Point files always use HPR.
