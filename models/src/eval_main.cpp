@@ -46,8 +46,8 @@ struct Args {
   gsh::PipelineFlags pipeline;
   float test_view_noise = 0.0f;  // the views tested: EvalOptions::view_params.depth_noise
   float test_flying_pixels = 0.0f;  // the views tested: EvalOptions::view_params.flying_pixels
-  float test_view_distance = gsh::ViewParams{}.distance_factor;
-  float test_view_holes = 0.0f;  // the views tested: EvalOptions::view_params.holes  // EvalOptions::view_params.distance_factor
+  float test_view_distance = gsh::ViewParams{}.distance_factor;  // EvalOptions::view_params.distance_factor
+  float test_view_holes = 0.0f;  // the views tested: EvalOptions::view_params.holes
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };

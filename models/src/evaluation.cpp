@@ -765,8 +765,9 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
       test_sampling.view_elevations == sampling.view_elevations) {
     return out;  // the test views are training slots
   }
-  const bool clean = same_views && whole && sampling.view_noise == 0.0f && sampling.view_params.depth_noise == 0.0f &&
-                     test_sampling.view_params.depth_noise == 0.0f && test_sampling.view_params.flying_pixels == 0.0f;
+  const bool clean = same_views && whole && sampling.view_noise == 0.0f &&
+                     sampling.view_params.depth_noise == 0.0f && test_sampling.view_params.depth_noise == 0.0f &&
+                     test_sampling.view_params.flying_pixels == 0.0f;
   out.prepared_apart = clean ? ShareCleanViews(out.prepared, sampling, test_sampling, prepare_all)
                              : prepare_all(test_sampling);
   return out;

@@ -118,7 +118,8 @@ inline void AddTrainingFlags(CLI::App& app, PipelineFlags& flags) {
       ->capture_default_str();
   app.add_option("--view-holes", flags.view_holes,
                  "training views with holes where a depth camera returns nothing: balls of 0.1 object extents "
-                 "cut out until a fraction drawn per view in [0, this] of the view's points is gone (0 = whole views)")
+                 "cut out until a fraction drawn per view in [0, this] of the view's points is gone "
+                 "(0 = whole views)")
       ->check(CLI::Range(0.0f, 0.5f))
       ->capture_default_str();
   app.add_option("--view-distance", flags.view_distance,

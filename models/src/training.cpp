@@ -412,7 +412,8 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     if (options.views != ViewMode::kPartial) slots[next++].cloud = object.cloud;
     if (options.views == ViewMode::kComplete) return slots;
     for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
-      const ViewParams view_params = NoiseSeeded(object.view_params, seed, next, options.view_noise, options.view_holes);
+      const ViewParams view_params =
+          NoiseSeeded(object.view_params, seed, next, options.view_noise, options.view_holes);
       slots[next++].cloud = RenderObjectView(object, viewpoint, view_params, options.mesh_visibility);
     }
     return slots;
@@ -429,7 +430,8 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
   const DenseObject dense{SampleSurface(*mesh, {.num_points = kDenseViewSamples, .seed = seed + 1}),
                           options.view_params, std::move(*mesh)};
   for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
-    const ViewParams view_params = NoiseSeeded(options.view_params, seed, next, options.view_noise, options.view_holes);
+    const ViewParams view_params =
+        NoiseSeeded(options.view_params, seed, next, options.view_noise, options.view_holes);
     slots[next++].cloud = RenderObjectView(dense, viewpoint, view_params, options.mesh_visibility);
   }
   return slots;
