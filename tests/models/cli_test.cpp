@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 
 #include <sys/wait.h>
 
@@ -124,28 +125,28 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   EXPECT_NE(twice.exit_code, 0);
   EXPECT_NE(twice.output.find("view elevation 0 given twice"), std::string::npos) << twice.output;
 
-  // Views from nearer cameras, and views with holes: the same count of views, each with fewer points;
-  // a camera inside the object's bounding sphere, and holes of more than half a view, refused.
-  const CommandRun near = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
-                                  Path("test").string() + " --views partial --test-view-distance 2 --out " +
-                                  Path("near-report").string());
-  ASSERT_EQ(near.exit_code, 0) << near.output;
-  const std::string near_csv = Read(Path("near-report") / "predictions.csv");
-  EXPECT_EQ(std::count(near_csv.begin(), near_csv.end(), '\n'), 1 + 9 * 8) << near_csv;
-  const CommandRun inside = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
-                                    Path("test").string() + " --views partial --test-view-distance 1");
-  EXPECT_NE(inside.exit_code, 0);
-  EXPECT_NE(inside.output.find("--test-view-distance"), std::string::npos) << inside.output;
-  const CommandRun holed = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
-                                   Path("test").string() + " --views partial --test-view-holes 0.3 --out " +
-                                   Path("holes-report").string());
-  ASSERT_EQ(holed.exit_code, 0) << holed.output;
-  const std::string holes_csv = Read(Path("holes-report") / "predictions.csv");
-  EXPECT_EQ(std::count(holes_csv.begin(), holes_csv.end(), '\n'), 1 + 9 * 8) << holes_csv;
-  const CommandRun too_holed = Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " +
-                                       Path("test").string() + " --views partial --test-view-holes 0.6");
-  EXPECT_NE(too_holed.exit_code, 0);
-  EXPECT_NE(too_holed.output.find("--test-view-holes"), std::string::npos) << too_holed.output;
+  // Views from nearer cameras, and views with holes: the same count of views, each with fewer points,
+  // so other scores than the paper's views get; a camera inside the object's bounding sphere, and
+  // holes of more than half a view, refused by name.
+  const auto partial = [&](const std::string& flags, const std::string& out) {
+    return Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " + Path("test").string() +
+                   " --views partial " + flags + (out.empty() ? "" : " --out " + Path(out).string()));
+  };
+  const CommandRun whole = partial("", "whole-report");
+  ASSERT_EQ(whole.exit_code, 0) << whole.output;
+  const std::string whole_csv = Read(Path("whole-report") / "predictions.csv");
+  for (const auto& [flag, refused] : {std::pair<std::string, std::string>{"--test-view-distance 2", "1"},
+                                      std::pair<std::string, std::string>{"--test-view-holes 0.3", "0.6"}}) {
+    const std::string name = flag.substr(0, flag.find(' '));
+    const CommandRun run = partial(flag, "report" + name);
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+    const std::string seen = Read(Path("report" + name) / "predictions.csv");
+    EXPECT_EQ(std::count(seen.begin(), seen.end(), '\n'), 1 + 9 * 8) << seen;
+    EXPECT_NE(seen, whole_csv) << name << " left the views as they were";
+    const CommandRun bad = partial(name + " " + refused, "");
+    EXPECT_NE(bad.exit_code, 0) << name;
+    EXPECT_NE(bad.output.find(name), std::string::npos) << bad.output;
+  }
 
   // The same command again reads the codebook and every sample's descriptor from the cache.
   const CommandRun again = Execute(std::string(GSH_TRAIN_BINARY) + " --data " + Path("train").string() + " --out " +
