@@ -3,6 +3,13 @@
 set(GSH_SANITIZE "" CACHE STRING "Sanitizer build: '' (none), 'address' (address+undefined) or 'thread'")
 set_property(CACHE GSH_SANITIZE PROPERTY STRINGS "" address thread)
 
+# Sanitizer builds keep line tables only (-g1, after the build type's -g): enough for a report's
+# file:line, and it halves the objects (pipeline.cpp under ASan: 18 MB with -g, 8 MB with -g1), so
+# that the three builds of a CI run fit a small disk.
+if(NOT GSH_SANITIZE STREQUAL "")
+  add_compile_options(-g1)
+endif()
+
 if(GSH_SANITIZE STREQUAL "address")
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -9,7 +9,8 @@
 # kernel matrix"): on psb-dev ahead of libsvm's one-vs-one in (a), (c) and (d), level in (b), with
 # fewer false `unknown`s on known classes. Its training views come from cameras level with the
 # object as well as the paper's 30 and 60 degrees above it (--view-elevations; README "Viewpoints").
-# Each view is the samples a depth camera sees of the mesh (gsh-train's --visibility mesh).
+# Each view is the samples a depth camera sees of the mesh (gsh-train's --visibility mesh), with
+# holes where a camera returns nothing (gsh-train's --view-holes 0.3; README "Holes").
 # Usage: bash models/train_default.sh [extra gsh-train flags]   (after `make build`)
 set -euo pipefail
 cd "$(dirname "$0")/.."

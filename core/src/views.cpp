@@ -311,25 +311,45 @@ std::vector<Eigen::Vector3f> FlyingPixels(const Cloud& view, const Eigen::Vector
   return out;
 }
 
-// ViewParams::holes: balls of `radius` around random points, until at least `fraction` of the
-// view is gone. Each ball removes its centre at least, so the loop ends; every ball is one pass
-// over the points left.
-void CutHoles(Cloud& view, float fraction, float radius, std::mt19937_64& rng) {
-  const auto wanted =
-      static_cast<std::size_t>(std::ceil(static_cast<double>(fraction) * static_cast<double>(view.size())));
-  if (wanted == 0) return;
+}  // namespace
+
+Cloud CutHoles(const Cloud& view, float fraction, float radius, std::uint64_t seed) {
+  const double n = static_cast<double>(view.size());
+  const auto wanted = static_cast<std::size_t>(std::ceil(static_cast<double>(fraction) * n));
+  if (wanted == 0) return view;
+  const auto least = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil((1.0 - fraction) * n / 2.0)));
+  std::mt19937_64 rng(seed);
   std::vector<int> left(view.size());
   std::iota(left.begin(), left.end(), 0);
+  std::vector<char> passed(view.size(), 0);  // centres whose ball would cut too much
+  std::size_t centres = left.size();         // points left that are not passed over
   const float squared = radius * radius;
-  while (view.size() - left.size() < wanted) {
+  while (view.size() - left.size() < wanted && centres > 0) {
     std::uniform_int_distribution<std::size_t> pick(0, left.size() - 1);
-    const Eigen::Vector3f centre = view.points[static_cast<std::size_t>(left[pick(rng)])];
-    std::erase_if(left, [&](int i) {
+    const auto c = static_cast<std::size_t>(left[pick(rng)]);
+    if (passed[c]) continue;
+    const Eigen::Vector3f centre = view.points[c];
+    const auto inside = [&](int i) {
       return (view.points[static_cast<std::size_t>(i)] - centre).squaredNorm() <= squared;
-    });
+    };
+    std::size_t cut = 0, cut_centres = 0;
+    for (int i : left) {
+      if (!inside(i)) continue;
+      ++cut;
+      cut_centres += passed[static_cast<std::size_t>(i)] ? 0 : 1;
+    }
+    if (left.size() - cut < least) {
+      passed[c] = 1;
+      --centres;
+      continue;
+    }
+    std::erase_if(left, inside);
+    centres -= cut_centres;
   }
-  view = SelectPoints<int>(view, left);
+  return SelectPoints<int>(view, left);
 }
+
+namespace {
 
 // The view both visibility tests share: the camera, the visible subset, holes, depth noise,
 // flying pixels and frame.
@@ -357,8 +377,7 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     auto extent = EstimateObjectExtent(complete);
     if (!extent) return std::unexpected(extent.error());
     if (params.holes > 0.0f) {  // a generator of its own, so that views without holes keep their noise
-      std::mt19937_64 hole_rng(params.noise_seed ^ 0x6a09e667f3bcc909ULL);
-      CutHoles(view, params.holes, kViewHoleRadius * *extent, hole_rng);
+      view = CutHoles(view, params.holes, kViewHoleRadius * *extent, params.noise_seed ^ 0x6a09e667f3bcc909ULL);
     }
     std::mt19937_64 rng(params.noise_seed);
     const std::vector<Eigen::Vector3f> flying = FlyingPixels(view, *camera, params.flying_pixels, *extent, rng);

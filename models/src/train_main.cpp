@@ -131,6 +131,10 @@ void AddFlags(CLI::App& app, Args& a, gsh::TrainOptions& options) {
   // approximation from the samples (README "Viewpoints": HPR misses 19% of the visible points).
   // The protocols keep the paper's HPR.
   a.pipeline_flags.visibility = "mesh";
+  // And with holes: up to 30% of each view cut out in balls, as a depth camera loses dark, shiny
+  // or transparent patches (README "Holes": views with 20% holes +2.4 / +3.0 points on two sets of
+  // splits, whole views level). The protocols keep whole views.
+  a.pipeline_flags.view_holes = 0.3f;
   gsh::AddPipelineFlags(app, a.pipeline_flags);
 }
 

@@ -93,7 +93,8 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
     key.Add("depth noise").Add(view.depth_noise).Add(options.view_noise);  // (noiseless keys as before)
   }
   if ((view.holes > 0.0f || options.view_holes > 0.0f) && models_detail::RendersViews(item, options.views)) {
-    key.Add("holes").Add(view.holes).Add(options.view_holes);  // (keys without them as before)
+    // (keys without them as before; /2: CutHoles passes over a ball that would take most of a view)
+    key.Add("holes/2").Add(view.holes).Add(options.view_holes);
   }
   if (view.flying_pixels > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("flying pixels").Add(view.flying_pixels);  // (keys without them as before)

@@ -486,6 +486,26 @@ TEST(RenderPartialView, HolesCutBallsOutOfTheView) {
                 "holes");
 }
 
+// A view smaller than one hole (a thin part seen end-on) is not emptied: a ball that would leave
+// fewer than half of what the fraction keeps is passed over, and the cut stops short.
+TEST(CutHoles, PassesOverABallThatWouldTakeMostOfTheView) {
+  Cloud view;
+  for (int i = 0; i < 90; ++i) {  // a cluster well inside one ball
+    view.points.emplace_back(0.001f * static_cast<float>(i % 10), 0.001f * static_cast<float>(i / 10), 0.0f);
+  }
+  for (int i = 0; i < 10; ++i) view.points.emplace_back(1.0f + static_cast<float>(i), 5.0f, 0.0f);  // lone points
+  const Cloud holed = CutHoles(view, 0.25f, 0.1f, 7);
+  ASSERT_EQ(holed.size(), 90u) << "the lone points are cut, the cluster kept";
+  for (std::size_t k = 0; k < holed.size(); ++k) EXPECT_EQ(holed.points[k], view.points[k]);
+  Cloud one;
+  one.points.emplace_back(0.0f, 0.0f, 0.0f);
+  EXPECT_EQ(CutHoles(one, 0.5f, 0.1f, 7).size(), 1u);
+  EXPECT_EQ(CutHoles(view, 0.0f, 0.1f, 7).points, view.points);
+  const Cloud spread = CutHoles(view, 0.0625f, 0.1f, 7);  // 7 of the lone points are enough (6.25 asked)
+  EXPECT_EQ(spread.size(), 93u);
+  EXPECT_EQ(CutHoles(view, 0.0625f, 0.1f, 7).points, spread.points) << "seeded";
+}
+
 TEST(RenderPaperViews, SamplesAMeshOnceAndViewsIt) {
   Mesh cube;
   for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1 ? 1.0f : 0.0f, i & 2 ? 1.0f : 0.0f, i & 4 ? 1.0f : 0.0f);

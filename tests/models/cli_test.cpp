@@ -168,6 +168,10 @@ TEST_F(CliTest, TwoShardProcessesThenTheFitGiveTheOneProcessBundle) {
   const std::string shard_cache = "GSH_CACHE_DIR=" + Path("shard_cache").string() + " ";
   const CommandRun single = Execute("cd " + Path("single").string() + " && " + single_cache + train + " --out model.gshm");
   ASSERT_EQ(single.exit_code, 0) << single.output;
+  Result<ModelBundle> made = ReadBundle(Path("single") / "model.gshm");
+  ASSERT_TRUE(made) << made.error().message;
+  // gsh-train's views have holes by default (README "Holes"), as a depth camera's.
+  EXPECT_EQ(made->summary.notes["view_holes"], "up to 0.3") << "gsh-train's default --view-holes";
 
   for (const char* stage : {"local-features", "descriptors"}) {
     const std::string shard = shard_cache + train + " --shard-stage " + stage + " --shard ";

@@ -19,6 +19,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
@@ -120,6 +121,14 @@ struct ViewParams {
 // The radius of one of ViewParams::holes' balls, in object extents (1 cm on a 10 cm object: larger
 // than the pipeline's point spacing of 1/12 extent, so a hole survives its thinning).
 inline constexpr float kViewHoleRadius = 0.1f;
+
+// ViewParams::holes on a view: balls of `radius` around points drawn at random (seeded) from those
+// left, until at least `fraction` of the points is gone, the kept points in their order. A ball
+// that would leave fewer than half of what the fraction keeps (and at least one point) is passed
+// over and its centre not drawn again, so a view smaller than one ball keeps its points; the cut
+// then stops short of the fraction once no centre is left. Each ball is one pass over the points
+// left, a passed-over one a second: O(n) per ball.
+Cloud CutHoles(const Cloud& view, float fraction, float radius, std::uint64_t seed);
 
 // The trainer's and evaluator's views: the defaults, in the sensor frame.
 inline ViewParams SensorFrameViews() {
