@@ -11,7 +11,8 @@
 #   bash scripts/ood_experiment.sh [DATA] [DESCRIPTOR]   # defaults ../shared/data/psb-dev, gsh,esf (as the default model)
 #
 # Environment: BIN (build/release/models), OUT (a temporary directory), THRESHOLD (the bundle's
-# --unknown-threshold, 0.95), TRAIN_FLAGS (more gsh-train flags, e.g. "--svm exact"), HALVES
+# --unknown-threshold, 0.95), TRAIN_FLAGS (more gsh-train flags, e.g. "--svm exact"), TEST_FLAGS
+# (more gsh-eval flags for the views tested, e.g. "--test-view-holes 0.2"), HALVES
 # ("even odd"; "even" alone is the measurement of before), VISIBILITY (how a mesh's views are
 # made, for training and test alike: mesh, gsh-train's default, or hpr, the README's figures).
 set -euo pipefail
@@ -56,7 +57,7 @@ for half in $HALVES; do
     "$BIN/gsh-train" --data "$dir/train" --out "$dir/model.gshm" --descriptor "$DESCRIPTOR" --no-cache \
         --unknown-threshold "$THRESHOLD" --visibility "$VISIBILITY" ${TRAIN_FLAGS:-} > "$dir/train.log" 2>&1
     "$BIN/gsh-eval" --model "$dir/model.gshm" --data "$dir/test" --views partial --test-visibility "$VISIBILITY" \
-        > "$dir/eval.log" 2>&1
+        ${TEST_FLAGS:-} > "$dir/eval.log" 2>&1
     known=$(grep '^ood .*threshold' "$dir/eval.log" | sed 's/.*known classes flagged unknown //')
     unknown=$(grep '^ood .*unknown classes flagged' "$dir/eval.log" | sed 's/.*unknown classes flagged unknown //')
     auc=$(grep '^ood .*ROC area' "$dir/eval.log" | awk '{print $NF}')

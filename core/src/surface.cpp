@@ -275,6 +275,12 @@ Result<Triangulation> internal::TriangulateOn(const Cloud& with_normals, float s
     if (v.size() != 3 || std::any_of(v.begin(), v.end(), [&](auto i) { return i < 0 || i >= num_kept; })) {
       return MakeError(ErrorCode::kInternal, std::string(kStage) + ": PCL returned a malformed triangle");
     }
+    // GP3 now and then closes a triangle on a vertex it already holds (a view with holes showed it);
+    // such a triangle has no area: left out, and counted.
+    if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) {
+      ++out.degenerate_triangles;
+      continue;
+    }
     out.triangles.push_back({kept[v[0]], kept[v[1]], kept[v[2]]});
   }
   return out;

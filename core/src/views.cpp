@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <numeric>
@@ -311,6 +312,44 @@ std::vector<Eigen::Vector3f> FlyingPixels(const Cloud& view, const Eigen::Vector
   return out;
 }
 
+// ViewParams::support_plane's points for a view: candidates drawn around random base points,
+// kept when they lie outside the footprint and in sight of the camera; at most 50 draws a point.
+std::vector<Eigen::Vector3f> SupportPlane(const Cloud& complete, const Cloud& view, const Eigen::Vector3f& camera,
+                                          const ViewParams& params, float extent, std::mt19937_64& rng) {
+  const Eigen::Vector3f up = params.up.normalized();
+  float floor = std::numeric_limits<float>::infinity();
+  for (const Eigen::Vector3f& p : complete.points) floor = std::min(floor, p.dot(up));
+  const auto count = static_cast<std::size_t>(std::ceil(params.support_plane * static_cast<double>(view.size())));
+  if (count == 0 || !(camera.dot(up) > floor + 0.05f * extent)) return {};
+  std::vector<Eigen::Vector3f> base;  // on the plane
+  for (const Eigen::Vector3f& p : complete.points) {
+    if (p.dot(up) <= floor + 0.05f * extent) base.push_back(p - (p.dot(up) - floor) * up);
+  }
+  const Eigen::Vector3f side = up.unitOrthogonal(), across = up.cross(side);
+  std::uniform_int_distribution<std::size_t> pick(0, base.size() - 1);
+  std::uniform_real_distribution<float> angle(0.0f, 2.0f * std::numbers::pi_v<float>), reach(0.0f, kSupportPlaneReach);
+  const float footprint = 0.03f * extent, sight = 0.02f * extent;
+  const auto hidden = [&](const Eigen::Vector3f& q) {
+    const Eigen::Vector3f ray = camera - q;
+    const float length = ray.norm();
+    for (const Eigen::Vector3f& p : view.points) {
+      const float t = (p - q).dot(ray) / length;
+      if (t > 2.0f * sight && t < length && (p - q).squaredNorm() - t * t < sight * sight) return true;
+    }
+    return false;
+  };
+  std::vector<Eigen::Vector3f> out;
+  for (std::size_t draw = 0; draw < 50 * count && out.size() < count; ++draw) {
+    const float a = angle(rng), r = reach(rng) * extent;
+    const Eigen::Vector3f q = base[pick(rng)] + r * (std::cos(a) * side + std::sin(a) * across);
+    const bool under = std::ranges::any_of(base, [&](const Eigen::Vector3f& b) {
+      return (b - q).squaredNorm() < footprint * footprint;
+    });
+    if (!under && !hidden(q)) out.push_back(q);
+  }
+  return out;
+}
+
 }  // namespace
 
 Cloud CutHoles(const Cloud& view, float fraction, float radius, std::uint64_t seed) {
@@ -368,14 +407,24 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: holes " + G(params.holes) +
                                                       " is not in [0, 0.5] (a fraction of the visible points)");
   }
+  if (!(params.support_plane >= 0.0f && params.support_plane <= 0.5f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: support_plane " + G(params.support_plane) +
+                                                      " is not in [0, 0.5] (a fraction of the visible points)");
+  }
   auto camera = CameraPosition(complete, viewpoint, params);
   if (!camera) return std::unexpected(camera.error());
   Result<std::vector<int>> visible = visible_from(*camera);
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
-  if (params.holes > 0.0f || params.depth_noise > 0.0f || params.flying_pixels > 0.0f) {
+  if (params.holes > 0.0f || params.depth_noise > 0.0f || params.flying_pixels > 0.0f || params.support_plane > 0.0f) {
     auto extent = EstimateObjectExtent(complete);
     if (!extent) return std::unexpected(extent.error());
+    if (params.support_plane > 0.0f) {  // a generator of its own, so that views without keep their noise and holes
+      std::mt19937_64 plane_rng(params.noise_seed ^ 0x3c6ef372fe94f82bULL);
+      const std::vector<Eigen::Vector3f> plane = SupportPlane(complete, view, *camera, params, *extent, plane_rng);
+      view.points.insert(view.points.end(), plane.begin(), plane.end());
+      if (!view.normals.empty()) view.normals.resize(view.points.size(), params.up.normalized());
+    }
     if (params.holes > 0.0f) {  // a generator of its own, so that views without holes keep their noise
       view = CutHoles(view, params.holes, kViewHoleRadius * *extent, params.noise_seed ^ 0x6a09e667f3bcc909ULL);
     }

@@ -48,6 +48,7 @@ struct Args {
   float test_flying_pixels = 0.0f;  // the views tested: EvalOptions::view_params.flying_pixels
   float test_view_distance = gsh::ViewParams{}.distance_factor;  // EvalOptions::view_params.distance_factor
   float test_view_holes = 0.0f;  // the views tested: EvalOptions::view_params.holes
+  float test_support_plane = 0.0f;  // the views tested: EvalOptions::view_params.support_plane
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
@@ -158,6 +159,7 @@ int EvaluateModel(const Args& args) {
   options.view_params.flying_pixels = args.test_flying_pixels;
   options.view_params.distance_factor = args.test_view_distance;
   options.view_params.holes = args.test_view_holes;
+  options.view_params.support_plane = args.test_support_plane;
   options.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -326,6 +328,7 @@ int RunProtocols(const Args& args) {
   options.eval.view_params.flying_pixels = args.test_flying_pixels;
   options.eval.view_params.distance_factor = args.test_view_distance;
   options.eval.view_params.holes = args.test_view_holes;
+  options.eval.view_params.support_plane = args.test_support_plane;
   options.eval.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -378,6 +381,12 @@ int main(int argc, char** argv) {
                  "the views tested with holes where a depth camera returns nothing: balls of 0.1 object extents "
                  "cut out until this fraction of each view's points is gone (with --protocol: the test views; "
                  "--view-holes sets the training views')")
+      ->check(CLI::Range(0.0f, 0.5f))
+      ->capture_default_str();
+  app.add_option("--test-support-plane", args.test_support_plane,
+                 "the views tested with what a segmentation leaves of the table under the object: this fraction "
+                 "of each view's point count added as points of the plane under its lowest point, within 0.15 "
+                 "object extents of its base and in sight of the camera (test views only)")
       ->check(CLI::Range(0.0f, 0.5f))
       ->capture_default_str();
   app.add_option("--test-view-distance", args.test_view_distance,

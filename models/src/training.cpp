@@ -96,6 +96,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
     // (keys without them as before; /2: CutHoles passes over a ball that would take most of a view)
     key.Add("holes/2").Add(view.holes).Add(options.view_holes);
   }
+  if (view.support_plane > 0.0f && models_detail::RendersViews(item, options.views)) {
+    key.Add("support plane").Add(view.support_plane);  // (keys without it as before)
+  }
   if (view.flying_pixels > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("flying pixels").Add(view.flying_pixels);  // (keys without them as before)
   }

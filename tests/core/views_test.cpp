@@ -486,6 +486,54 @@ TEST(RenderPartialView, HolesCutBallsOutOfTheView) {
                 "holes");
 }
 
+// What a segmentation leaves of the table: points of the plane under the object, near its base,
+// outside its footprint and in sight of the camera, after the view's own points.
+TEST(RenderPartialView, SupportPlaneAddsTablePointsAroundTheBase) {
+  const Cloud torus = test::MakeTorus(4000);  // lying flat: its base is the ring at z = -0.3
+  const Viewpoint viewpoint{30.0f, 45.0f};
+  auto whole = RenderPartialView(torus, viewpoint);
+  ASSERT_TRUE(whole) << whole.error().message;
+  ViewParams params;
+  params.support_plane = 0.1f;
+  params.noise_seed = 3;
+  auto seen = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(seen) << seen.error().message;
+  const std::size_t n = whole->size();
+  ASSERT_GT(seen->size(), n + n / 20) << "most of the points asked are placed";
+  ASSERT_LE(seen->size(), n + static_cast<std::size_t>(std::ceil(0.1 * static_cast<double>(n))));
+  ASSERT_EQ(seen->normals.size(), seen->size());
+  const float extent = *EstimateObjectExtent(torus);
+  const Eigen::Vector3f camera = Camera(torus, viewpoint);
+  for (std::size_t k = 0; k < seen->size(); ++k) {
+    if (k < n) {
+      ASSERT_EQ(seen->points[k], whole->points[k]) << "the view's own points first, unchanged";
+      continue;
+    }
+    const Eigen::Vector3f& q = seen->points[k];
+    EXPECT_NEAR(q.z(), -0.3f, 1e-3f) << "on the plane under the object";
+    EXPECT_EQ(seen->normals[k], Eigen::Vector3f::UnitZ());
+    float nearest_base = std::numeric_limits<float>::infinity();
+    for (const Eigen::Vector3f& p : torus.points) {
+      if (p.z() < -0.3f + 0.05f * extent) nearest_base = std::min(nearest_base, (p - q).norm());
+    }
+    EXPECT_GE(nearest_base, 0.02f * extent) << "outside the footprint";
+    EXPECT_LE(nearest_base, (kSupportPlaneReach + 0.01f) * extent) << "near the base";
+    EXPECT_LT((q - camera).dot(Eigen::Vector3f::UnitZ()), 0.0f);
+  }
+  ExpectSeeded(torus, viewpoint, params, *seen);
+  auto below = RenderPartialView(torus, Viewpoint{-30.0f, 45.0f}, params);
+  ASSERT_TRUE(below) << below.error().message;
+  auto below_whole = RenderPartialView(torus, Viewpoint{-30.0f, 45.0f});
+  ASSERT_TRUE(below_whole);
+  EXPECT_EQ(below->points, below_whole->points) << "a camera below the table does not see it";
+  params.support_plane = 0.0f;
+  auto none = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->points, whole->points);
+  ExpectRefused(torus, viewpoint, params, &ViewParams::support_plane,
+                {-0.01f, 0.6f, std::numeric_limits<float>::quiet_NaN()}, "support_plane");
+}
+
 // A view smaller than one hole (a thin part seen end-on) is not emptied: a ball that would leave
 // fewer than half of what the fraction keeps is passed over, and the cut stops short.
 TEST(CutHoles, PassesOverABallThatWouldTakeMostOfTheView) {

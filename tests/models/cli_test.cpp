@@ -125,9 +125,9 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   EXPECT_NE(twice.exit_code, 0);
   EXPECT_NE(twice.output.find("view elevation 0 given twice"), std::string::npos) << twice.output;
 
-  // Views from nearer cameras, and views with holes: the same count of views, each with fewer points,
-  // so other scores than the paper's views get; a camera inside the object's bounding sphere, and
-  // holes of more than half a view, refused by name.
+  // Views from nearer cameras, views with holes and views with the table under the object: the same
+  // count of views, each with other points, so other scores than the paper's views get; a camera
+  // inside the object's bounding sphere, and holes or table of more than half a view, refused by name.
   const auto partial = [&](const std::string& flags, const std::string& out) {
     return Execute(std::string(GSH_EVAL_BINARY) + " --model " + model.string() + " --data " + Path("test").string() +
                    " --views partial " + flags + (out.empty() ? "" : " --out " + Path(out).string()));
@@ -136,7 +136,8 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   ASSERT_EQ(whole.exit_code, 0) << whole.output;
   const std::string whole_csv = Read(Path("whole-report") / "predictions.csv");
   for (const auto& [flag, refused] : {std::pair<std::string, std::string>{"--test-view-distance 2", "1"},
-                                      std::pair<std::string, std::string>{"--test-view-holes 0.3", "0.6"}}) {
+                                      std::pair<std::string, std::string>{"--test-view-holes 0.3", "0.6"},
+                                      std::pair<std::string, std::string>{"--test-support-plane 0.3", "0.6"}}) {
     const std::string name = flag.substr(0, flag.find(' '));
     const CommandRun run = partial(flag, "report" + name);
     ASSERT_EQ(run.exit_code, 0) << run.output;

@@ -208,6 +208,12 @@ TEST(FeatureCacheTest, TheViewsHolesArePartOfTheKey) {
   ExpectViewSettingIsPartOfTheKey({61, [](TrainOptions& o) { o.view_holes = 0.3f; }, "", "", ""});
 }
 
+// Views with table points under the object (ViewParams::support_plane, gsh-eval's
+// --test-support-plane) are other samples than views without.
+TEST(FeatureCacheTest, TheViewsSupportPlaneIsPartOfTheKey) {
+  ExpectViewSettingIsPartOfTheKey({67, [](TrainOptions& o) { o.view_params.support_plane = 0.1f; }, "", "", ""});
+}
+
 // Views by the mesh's depth buffer (TrainOptions::mesh_visibility) are other samples than HPR's.
 TEST(FeatureCacheTest, TheViewsVisibilityIsPartOfTheKey) {
   ExpectViewSettingIsPartOfTheKey({53, [](TrainOptions& o) { o.mesh_visibility = true; }, "view_visibility", "hpr",

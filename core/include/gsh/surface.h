@@ -27,6 +27,7 @@ struct SurfaceParams {
 struct Triangulation {
   std::vector<std::array<int, 3>> triangles;  // indices into the input cloud
   int duplicate_points = 0;                   // points equal to an earlier point: left out of GP3, in no triangle
+  int degenerate_triangles = 0;               // GP3's triangles with a repeated vertex: left out
 };
 
 // pcl::GreedyProjectionTriangulation on the cloud's points and normals. GP3 assumes a point's

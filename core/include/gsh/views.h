@@ -116,7 +116,18 @@ struct ViewParams {
   // balls of kViewHoleRadius object extents, each centred on a point drawn at random from those
   // left, until the fraction is reached. Seeded by noise_seed; 0 = none.
   float holes = 0.0f;
+  // What a segmentation leaves of the table an object stands on: this fraction of the visible
+  // point count, in [0, 0.5], added as points of the plane orthogonal to `up` through the
+  // complete cloud's lowest point, each within kSupportPlaneReach object extents of a point of the
+  // object's base (its points within 0.05 extents of that plane), outside the base's footprint
+  // (no point of the base within 0.03 extents), and not hidden from the camera by the view's own
+  // points (none within 0.02 extents of the ray). None when the camera is not above the plane.
+  // Seeded by noise_seed; a view with normals gives the new points `up`. 0 = none.
+  float support_plane = 0.0f;
 };
+
+// How far from the object's base ViewParams::support_plane's points reach, in object extents.
+inline constexpr float kSupportPlaneReach = 0.15f;
 
 // The radius of one of ViewParams::holes' balls, in object extents (1 cm on a 10 cm object: larger
 // than the pipeline's point spacing of 1/12 extent, so a hole survives its thinning).
