@@ -390,8 +390,8 @@ Cloud CutHoles(const Cloud& view, float fraction, float radius, std::uint64_t se
 
 namespace {
 
-// The view both visibility tests share: the camera, the visible subset, holes, depth noise,
-// flying pixels and frame.
+// The view both visibility tests share: the camera, the visible subset, the table under it,
+// holes, flying pixels, depth noise and frame.
 template <typename Visible>
 Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, const ViewParams& params,
                          Visible visible_from) {

@@ -516,9 +516,17 @@ TEST(RenderPartialView, SupportPlaneAddsTablePointsAroundTheBase) {
     for (const Eigen::Vector3f& p : torus.points) {
       if (p.z() < -0.3f + 0.05f * extent) nearest_base = std::min(nearest_base, (p - q).norm());
     }
-    EXPECT_GE(nearest_base, 0.02f * extent) << "outside the footprint";
+    EXPECT_GE(nearest_base, 0.03f * extent) << "outside the footprint";
     EXPECT_LE(nearest_base, (kSupportPlaneReach + 0.01f) * extent) << "near the base";
-    EXPECT_LT((q - camera).dot(Eigen::Vector3f::UnitZ()), 0.0f);
+    // In sight: no point of the view near the segment from q to the camera (past q's own surroundings).
+    const Eigen::Vector3f ray = (camera - q).normalized();
+    for (std::size_t j = 0; j < n; ++j) {
+      const Eigen::Vector3f d = seen->points[j] - q;
+      const float t = d.dot(ray);
+      if (t > 0.04f * extent && t < (camera - q).norm()) {
+        ASSERT_GE((d - t * ray).norm(), 0.0199f * extent) << "table point " << k << " is hidden by view point " << j;
+      }
+    }
   }
   ExpectSeeded(torus, viewpoint, params, *seen);
   auto below = RenderPartialView(torus, Viewpoint{-30.0f, 45.0f}, params);
