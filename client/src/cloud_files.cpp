@@ -1,5 +1,7 @@
 #include "gsh/client/cloud_files.h"
 
+#include <algorithm>
+#include <cmath>
 #include <utility>
 
 #include "gsh/io.h"
@@ -20,10 +22,18 @@ Result<PreparedCloud> PrepareCloud(const std::filesystem::path& path, const Prep
       !Eigen::Vector3f(options.viewpoint[0], options.viewpoint[1], options.viewpoint[2]).allFinite()) {
     return MakeError(ErrorCode::kInvalidArgument, "--viewpoint is not finite");
   }
+  if (!options.support_plane.empty() && options.support_plane.size() != 5) {
+    return MakeError(ErrorCode::kInvalidArgument, "--support-plane takes a b c d distance, not " +
+                                                      std::to_string(options.support_plane.size()) + " values");
+  }
+  if (!std::ranges::all_of(options.support_plane, [](float v) { return std::isfinite(v); })) {
+    return MakeError(ErrorCode::kInvalidArgument, "--support-plane is not finite");
+  }
   auto cloud = LoadCloud(path, load);
   if (!cloud) return std::unexpected(cloud.error());
   PreparedCloud out;
   out.viewpoint = options.viewpoint;
+  out.support_plane = options.support_plane;
   out.points_loaded = cloud->size();
   if (options.max_points == 0 || cloud->size() <= options.max_points) {
     out.cloud = std::move(*cloud);
@@ -67,8 +77,10 @@ v1::ComputeDescriptorRequest MakeDescriptorRequest(const Cloud& cloud, v1::Descr
 
 namespace {
 
+// The file's frame as the server needs it: where the sensor was, and the table's plane.
 void AddViewpoint(const PreparedCloud& prepared, v1::Cloud* cloud) {
   for (float v : prepared.viewpoint) cloud->add_viewpoint(v);
+  for (float v : prepared.support_plane) cloud->add_support_plane(v);
 }
 
 }  // namespace

@@ -39,6 +39,10 @@ void AddPrepareOptions(CLI::App& command, PrepareOptions& p) {
       ->capture_default_str();
   command.add_option("--viewpoint", p.viewpoint, "X Y Z: the sensor's position in the file's frame (VFH; default the origin)")
       ->expected(3);
+  command.add_option("--support-plane", p.support_plane,
+                     "A B C D DISTANCE: the plane the object stands on (a x + b y + c z + d = 0 in the file's frame), "
+                     "as a segmentation found it; the server drops the points within DISTANCE of it and beyond it")
+      ->expected(5);
 }
 
 }  // namespace

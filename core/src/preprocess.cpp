@@ -8,6 +8,8 @@
 #include <random>
 #include <string>
 
+#include "gsh/text.h"
+
 namespace gsh {
 namespace {
 
@@ -267,6 +269,38 @@ Cloud Centre(const Cloud& cloud) {
   Cloud out = cloud;
   for (auto& p : out.points) p -= centroid;
   return out;
+}
+
+Result<Cloud> RemoveSupportPlane(const Cloud& cloud, const SupportPlane& plane, const Eigen::Vector3f& sensor) {
+  const auto refuse = [](const std::string& what) {
+    return MakeError(ErrorCode::kInvalidArgument, "support_plane: " + what);
+  };
+  const double length = plane.normal.cast<double>().norm();
+  if (!plane.normal.allFinite() || !(length > 0.0) || !std::isfinite(length)) {
+    return refuse("the normal (a, b, c) must be finite and non-zero");
+  }
+  if (!std::isfinite(plane.offset)) return refuse("the offset d is not finite");
+  if (!std::isfinite(plane.distance) || plane.distance < 0.0f) {
+    return refuse("the distance " + FormatNumber("%g", plane.distance) + " is not finite and >= 0");
+  }
+  const Eigen::Vector3d unit = plane.normal.cast<double>() / length;
+  const double offset = static_cast<double>(plane.offset) / length;
+  const double side = unit.dot(sensor.cast<double>()) + offset;  // the sensor's signed distance
+  if (!(std::abs(side) > plane.distance)) {
+    return refuse("the sensor lies within the distance of the plane (" + FormatNumber("%g", side) +
+                  "), so it has no side to keep");
+  }
+  const double sign = side > 0.0 ? 1.0 : -1.0;
+  std::vector<std::size_t> keep;
+  keep.reserve(cloud.size());
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (sign * (unit.dot(cloud.points[i].cast<double>()) + offset) > plane.distance) keep.push_back(i);
+  }
+  if (keep.empty()) {
+    return refuse("none of the " + std::to_string(cloud.size()) +
+                  " points lies more than the distance from the plane on the sensor's side");
+  }
+  return SelectPoints<std::size_t>(cloud, keep);
 }
 
 Cloud RandomSubset(const Cloud& cloud, std::size_t max_points, std::uint64_t seed) {

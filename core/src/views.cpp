@@ -312,13 +312,28 @@ std::vector<Eigen::Vector3f> FlyingPixels(const Cloud& view, const Eigen::Vector
   return out;
 }
 
+// The plane orthogonal to `up` through the complete cloud's lowest point: the table under it.
+SupportPlane TablePlane(const Cloud& complete, const Eigen::Vector3f& up, float distance) {
+  float floor = std::numeric_limits<float>::infinity();
+  for (const Eigen::Vector3f& p : complete.points) floor = std::min(floor, p.dot(up));
+  return {.normal = up, .offset = -floor, .distance = distance};
+}
+
+// ViewParams::support_plane_removal: the table's plane removed as a client that knows it would.
+Result<Cloud> RemoveTable(const Cloud& complete, const Cloud& view, const Eigen::Vector3f& camera,
+                          const ViewParams& params) {
+  auto extent = EstimateObjectExtent(complete);
+  if (!extent) return std::unexpected(extent.error());
+  return RemoveSupportPlane(view, TablePlane(complete, params.up.normalized(), params.support_plane_removal * *extent),
+                            camera);
+}
+
 // ViewParams::support_plane's points for a view: candidates drawn around random base points,
 // kept when they lie outside the footprint and in sight of the camera; at most 50 draws a point.
 std::vector<Eigen::Vector3f> SupportPlane(const Cloud& complete, const Cloud& view, const Eigen::Vector3f& camera,
                                           const ViewParams& params, float extent, std::mt19937_64& rng) {
   const Eigen::Vector3f up = params.up.normalized();
-  float floor = std::numeric_limits<float>::infinity();
-  for (const Eigen::Vector3f& p : complete.points) floor = std::min(floor, p.dot(up));
+  const float floor = -TablePlane(complete, up, 0.0f).offset;
   const auto count = static_cast<std::size_t>(std::ceil(params.support_plane * static_cast<double>(view.size())));
   if (count == 0 || !(camera.dot(up) > floor + 0.05f * extent)) return {};
   std::vector<Eigen::Vector3f> base;  // on the plane
@@ -411,6 +426,11 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: support_plane " + G(params.support_plane) +
                                                       " is not in [0, 0.5] (a fraction of the visible points)");
   }
+  if (!(params.support_plane_removal >= 0.0f && params.support_plane_removal <= 0.2f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: support_plane_removal " +
+                                                      G(params.support_plane_removal) +
+                                                      " is not in [0, 0.2] (object extents)");
+  }
   auto camera = CameraPosition(complete, viewpoint, params);
   if (!camera) return std::unexpected(camera.error());
   Result<std::vector<int>> visible = visible_from(*camera);
@@ -433,6 +453,11 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     if (params.depth_noise > 0.0f) AddDepthNoise(view.points, *camera, params.depth_noise * *extent, rng);
     view.points.insert(view.points.end(), flying.begin(), flying.end());
     if (params.depth_noise > 0.0f || params.flying_pixels > 0.0f) view.normals.clear();  // holes keep them
+  }
+  if (params.support_plane_removal > 0.0f) {
+    auto removed = RemoveTable(complete, view, *camera, params);
+    if (!removed) return std::unexpected(removed.error());
+    view = std::move(*removed);
   }
   if (params.sensor_frame) {
     for (Eigen::Vector3f& p : view.points) p -= *camera;

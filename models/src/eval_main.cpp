@@ -49,6 +49,7 @@ struct Args {
   float test_view_distance = gsh::ViewParams{}.distance_factor;  // EvalOptions::view_params.distance_factor
   float test_view_holes = 0.0f;  // the views tested: EvalOptions::view_params.holes
   float test_support_plane = 0.0f;  // the views tested: EvalOptions::view_params.support_plane
+  float test_support_plane_removal = 0.0f;  // EvalOptions::view_params.support_plane_removal
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
@@ -160,6 +161,7 @@ int EvaluateModel(const Args& args) {
   options.view_params.distance_factor = args.test_view_distance;
   options.view_params.holes = args.test_view_holes;
   options.view_params.support_plane = args.test_support_plane;
+  options.view_params.support_plane_removal = args.test_support_plane_removal;
   options.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -329,6 +331,7 @@ int RunProtocols(const Args& args) {
   options.eval.view_params.distance_factor = args.test_view_distance;
   options.eval.view_params.holes = args.test_view_holes;
   options.eval.view_params.support_plane = args.test_support_plane;
+  options.eval.view_params.support_plane_removal = args.test_support_plane_removal;
   options.eval.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -345,26 +348,8 @@ int RunProtocols(const Args& args) {
   return WriteProtocolReports(*reports, args);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  gsh::SilenceLibsvmOutput();
-  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
-  CLI::App app{"Evaluate a GSH model bundle on DIR, or run the paper's protocols (a, b, c) and (d) on splits of DIR."};
-  Args args;
-  app.add_option("--model", args.model, "model bundle (.gshm) to evaluate");
-  app.add_option("--data", args.data, "data directory, one folder per class")->required();
-  app.add_option("--views", args.views, "with --model: complete|partial (4 views per --test-view-elevations, 8 by default)")->capture_default_str();
-  app.add_option("--protocol", args.protocol, "a|b|c|d or a list (a,b,c,d): train and test on 50:50 instance splits of DIR");
-  app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone; a+b = one model on both (e.g. gsh,esf,gsh+esf)")
-      ->capture_default_str();
-  app.add_option("--repeats", args.repeats, "with --protocol: splits, each with its own seed")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 100));
-  app.add_option("--seed", args.seed, "with --protocol: seed of the first split")->capture_default_str();
-  app.add_option("--out", args.out, "report directory to write");
-  app.add_option("--threads", args.threads, "worker threads (0 = all cores)")->capture_default_str();
-  gsh::AddPipelineFlags(app, args.pipeline);
+// What the views tested are made like (with --model --views partial, and the protocols' test views).
+void AddTestViewOptions(CLI::App& app, Args& args) {
   app.add_option("--test-view-noise", args.test_view_noise,
                  "the views tested as a depth camera gives them: each point moved along its camera ray by a "
                  "Gaussian of this standard deviation, a fraction of the object's extent (with --protocol: the "
@@ -389,6 +374,12 @@ int main(int argc, char** argv) {
                  "object extents of its base and in sight of the camera (test views only)")
       ->check(CLI::Range(0.0f, 0.5f))
       ->capture_default_str();
+  app.add_option("--test-support-plane-removal", args.test_support_plane_removal,
+                 "the views tested with the table's plane removed as a client that knows it would (Cloud."
+                 "support_plane): the points within this many object extents of it and beyond it, last "
+                 "(test views only; 0 = not)")
+      ->check(CLI::Range(0.0f, 0.2f))
+      ->capture_default_str();
   app.add_option("--test-view-distance", args.test_view_distance,
                  "the views tested from cameras this many bounding radii from the object's centre (a nearer "
                  "camera sees less of it; with --protocol: the test views; --view-distance sets the training "
@@ -400,6 +391,29 @@ int main(int argc, char** argv) {
   gsh::AddViewElevationsOption(app, "--test-view-elevations", args.test_view_elevations,
                                "the views tested (with --model --views partial, and the protocols' test views): "
                                "4 cameras at each of these elevations, as --view-elevations");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gsh::SilenceLibsvmOutput();
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // GP3 warns per sparse point
+  CLI::App app{"Evaluate a GSH model bundle on DIR, or run the paper's protocols (a, b, c) and (d) on splits of DIR."};
+  Args args;
+  app.add_option("--model", args.model, "model bundle (.gshm) to evaluate");
+  app.add_option("--data", args.data, "data directory, one folder per class")->required();
+  app.add_option("--views", args.views, "with --model: complete|partial (4 views per --test-view-elevations, 8 by default)")->capture_default_str();
+  app.add_option("--protocol", args.protocol, "a|b|c|d or a list (a,b,c,d): train and test on 50:50 instance splits of DIR");
+  app.add_option("--descriptors", args.descriptors, "with --protocol: comma list, each evaluated alone; a+b = one model on both (e.g. gsh,esf,gsh+esf)")
+      ->capture_default_str();
+  app.add_option("--repeats", args.repeats, "with --protocol: splits, each with its own seed")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  app.add_option("--seed", args.seed, "with --protocol: seed of the first split")->capture_default_str();
+  app.add_option("--out", args.out, "report directory to write");
+  app.add_option("--threads", args.threads, "worker threads (0 = all cores)")->capture_default_str();
+  gsh::AddPipelineFlags(app, args.pipeline);
+  AddTestViewOptions(app, args);
   CLI11_PARSE(app, argc, argv);
   if (args.model.empty() == args.protocol.empty()) return Fail("give exactly one of --model and --protocol");
   return args.model.empty() ? RunProtocols(args) : EvaluateModel(args);

@@ -99,6 +99,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   if (view.support_plane > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("support plane").Add(view.support_plane);  // (keys without it as before)
   }
+  if (view.support_plane_removal > 0.0f && models_detail::RendersViews(item, options.views)) {
+    key.Add("support plane removed").Add(view.support_plane_removal);  // (keys without it as before)
+  }
   if (view.flying_pixels > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("flying pixels").Add(view.flying_pixels);  // (keys without them as before)
   }

@@ -3,6 +3,8 @@
 #include <array>
 #include <cmath>
 
+#include "gsh/preprocess.h"
+
 namespace gsh::rpc {
 namespace {
 
@@ -68,13 +70,20 @@ Result<Cloud> CloudFromProto(const v1::Cloud& cloud, std::size_t max_points) {
     return MakeError(ErrorCode::kInvalidArgument, "cloud.viewpoint has " + std::to_string(cloud.viewpoint_size()) +
                                                       " values; it must be empty (the origin) or x y z");
   }
+  if (cloud.support_plane_size() != 0 && cloud.support_plane_size() != 5) {
+    return MakeError(ErrorCode::kInvalidArgument, "cloud.support_plane has " +
+                                                      std::to_string(cloud.support_plane_size()) +
+                                                      " values; it must be empty or a b c d distance");
+  }
   if (Status s = CheckFinite(cloud.xyz(), "xyz"); !s) return std::unexpected(s.error());
   if (Status s = CheckFinite(cloud.normals(), "normals"); !s) return std::unexpected(s.error());
   if (Status s = CheckFinite(cloud.viewpoint(), "viewpoint"); !s) return std::unexpected(s.error());
   Cloud out;
   out.points = Unpack(cloud.xyz());
+  if (normals != 0) out.normals = Unpack(cloud.normals());
+  Eigen::Vector3f viewpoint = Eigen::Vector3f::Zero();
   if (cloud.viewpoint_size() == 3) {  // into the sensor frame, where VFH's viewpoint is the origin
-    const Eigen::Vector3f viewpoint(cloud.viewpoint(0), cloud.viewpoint(1), cloud.viewpoint(2));
+    viewpoint = {cloud.viewpoint(0), cloud.viewpoint(1), cloud.viewpoint(2)};
     for (Eigen::Vector3f& p : out.points) {
       p -= viewpoint;
       if (!p.allFinite()) {
@@ -82,8 +91,15 @@ Result<Cloud> CloudFromProto(const v1::Cloud& cloud, std::size_t max_points) {
       }
     }
   }
-  if (normals != 0) out.normals = Unpack(cloud.normals());
-  return out;
+  if (cloud.support_plane_size() == 0) return out;
+  const auto& plane = cloud.support_plane();
+  // The plane moved with the points: n . (x + viewpoint) + d = n . x + (d + n . viewpoint).
+  const SupportPlane support{.normal = {plane[0], plane[1], plane[2]},
+                             .offset = plane[3] + Eigen::Vector3f(plane[0], plane[1], plane[2]).dot(viewpoint),
+                             .distance = plane[4]};
+  auto kept = RemoveSupportPlane(out, support);
+  if (!kept) return MakeError(ErrorCode::kInvalidArgument, "cloud." + kept.error().message);
+  return kept;
 }
 
 v1::DescriptorKind KindToProto(DescriptorKind kind) {

@@ -57,6 +57,67 @@ TEST(Centre, MovesCentroidToOrigin) {
   EXPECT_TRUE(Centre(Cloud{}).empty());
 }
 
+// A can standing on a table (z = -1) with a ring of the table around it and a few points under the
+// table, seen from a sensor above: the given plane takes the ring and what lies beyond it.
+TEST(RemoveSupportPlane, DropsThePlaneAndWhatLiesBeyondIt) {
+  const Cloud can = test::MakeCylinder(2000);  // radius 0.5, z in [-1, 1]
+  Cloud table;
+  for (int i = 0; i < 600; ++i) {
+    const double angle = 0.01 * i, r = 0.6 + 0.4 * ((i * 37) % 100) / 100.0;
+    test::AddPoint(table, Eigen::Vector3d(r * std::cos(angle), r * std::sin(angle), -1.0 + 0.004 * ((i % 5) - 2)),
+                   Eigen::Vector3d::UnitZ());
+  }
+  for (int i = 0; i < 20; ++i) test::AddPoint(table, Eigen::Vector3d(0.7, 0.01 * i, -1.3), Eigen::Vector3d::UnitZ());
+  const Cloud scene = test::Concatenated(can, table);
+  const Eigen::Vector3f sensor(3.0f, 0.0f, 4.0f);
+  // 2 z + 2 = 0: z = -1, the normal not of unit length; distance 0.02.
+  const SupportPlane plane{.normal = {0.0f, 0.0f, 2.0f}, .offset = 2.0f, .distance = 0.02f};
+  auto kept = RemoveSupportPlane(scene, plane, sensor);
+  ASSERT_TRUE(kept) << kept.error().message;
+  std::size_t can_kept = 0;
+  for (std::size_t i = 0; i < kept->size(); ++i) {
+    EXPECT_GT(kept->points[i].z(), -0.98f) << "nothing within 0.02 of the table or under it";
+    can_kept += std::abs(std::hypot(kept->points[i].x(), kept->points[i].y()) - 0.5f) < 1e-3f ||
+                        kept->points[i].z() > 0.999f
+                    ? 1
+                    : 0;
+  }
+  EXPECT_EQ(can_kept, kept->size()) << "every point kept is the can's";
+  const auto off_the_table = static_cast<std::size_t>(
+      std::ranges::count_if(can.points, [](const Eigen::Vector3f& p) { return p.z() > -0.98f; }));
+  EXPECT_EQ(kept->size(), off_the_table) << "the can loses only its points at the table (its bottom, unseen)";
+  ASSERT_TRUE(kept->HasNormals());
+  // The same plane written the other way round, and the sensor on the other side, which keeps
+  // what lies under the table instead.
+  auto flipped = RemoveSupportPlane(scene, {.normal = {0.0f, 0.0f, -1.0f}, .offset = -1.0f, .distance = 0.02f}, sensor);
+  ASSERT_TRUE(flipped);
+  EXPECT_EQ(flipped->points, kept->points);
+  auto below = RemoveSupportPlane(scene, plane, Eigen::Vector3f(0.0f, 0.0f, -5.0f));
+  ASSERT_TRUE(below);
+  EXPECT_EQ(below->size(), 20u) << "seen from under the table, only the points under it are left";
+}
+
+TEST(RemoveSupportPlane, RefusesABadPlaneAndASensorOnIt) {
+  const Cloud can = test::MakeCylinder(200);
+  const Eigen::Vector3f above(0.0f, 0.0f, 5.0f);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const std::pair<SupportPlane, const char*> bad[] = {
+      {{.normal = {0.0f, 0.0f, 0.0f}, .offset = 1.0f, .distance = 0.01f}, "finite and non-zero"},
+      {{.normal = {0.0f, nan, 1.0f}, .offset = 1.0f, .distance = 0.01f}, "finite and non-zero"},
+      {{.normal = {0.0f, 0.0f, 1.0f}, .offset = inf, .distance = 0.01f}, "offset d is not finite"},
+      {{.normal = {0.0f, 0.0f, 1.0f}, .offset = 1.0f, .distance = -0.01f}, "distance -0.01"},
+      {{.normal = {0.0f, 0.0f, 1.0f}, .offset = 1.0f, .distance = nan}, "is not finite and >= 0"},
+      {{.normal = {0.0f, 0.0f, 1.0f}, .offset = -4.99f, .distance = 0.02f}, "sensor lies within the distance"},
+      {{.normal = {0.0f, 0.0f, 1.0f}, .offset = -2.0f, .distance = 0.02f}, "none of the 200 points"},
+  };
+  for (const auto& [plane, message] : bad) {
+    test::ExpectError(RemoveSupportPlane(can, plane, above), ErrorCode::kInvalidArgument, message);
+  }
+  auto nothing = RemoveSupportPlane(can, {.normal = {0.0f, 0.0f, 1.0f}, .offset = 3.0f, .distance = 0.0f}, above);
+  ASSERT_TRUE(nothing);
+  EXPECT_EQ(nothing->points, can.points) << "a plane under everything takes nothing";
+}
+
 TEST(ReduceToBudget, SmallCloudsUnchangedAndBudgetZeroMeansOff) {
   const Cloud cloud = RandomCloud(50, 4);
   EXPECT_EQ(ReduceToBudget(cloud, {.max_points = 100})->points, cloud.points);

@@ -542,6 +542,34 @@ TEST(RenderPartialView, SupportPlaneAddsTablePointsAroundTheBase) {
                 {-0.01f, 0.6f, std::numeric_limits<float>::quiet_NaN()}, "support_plane");
 }
 
+// The table removed again as a client that knows its plane would: the table's points go, with the
+// view's own points within the distance of the plane, and nothing else; in the sensor frame too.
+TEST(RenderPartialView, SupportPlaneRemovalTakesTheTableBack) {
+  const Cloud torus = test::MakeTorus(4000);  // its base on z = -0.3
+  const Viewpoint viewpoint{30.0f, 45.0f};
+  const float extent = *EstimateObjectExtent(torus);
+  for (const bool sensor_frame : {false, true}) {
+    ViewParams params;
+    params.sensor_frame = sensor_frame;
+    auto whole = RenderPartialView(torus, viewpoint, params);
+    params.support_plane = 0.25f;
+    params.support_plane_removal = 0.02f;
+    auto removed = RenderPartialView(torus, viewpoint, params);
+    ASSERT_TRUE(whole && removed) << (removed ? "" : removed.error().message);
+    const Eigen::Vector3f shift = sensor_frame ? Camera(torus, viewpoint) : Eigen::Vector3f::Zero();
+    std::vector<Eigen::Vector3f> expected;
+    for (const Eigen::Vector3f& p : whole->points) {
+      if ((p + shift).z() > -0.3f + 0.02f * extent) expected.push_back(p);
+    }
+    ASSERT_LT(expected.size(), whole->size()) << "the torus has points at its base";
+    EXPECT_EQ(removed->points, expected) << (sensor_frame ? "sensor frame" : "object frame");
+  }
+  ViewParams params;
+  params.support_plane = 0.25f;
+  ExpectRefused(torus, viewpoint, params, &ViewParams::support_plane_removal,
+                {-0.01f, 0.3f, std::numeric_limits<float>::quiet_NaN()}, "support_plane_removal");
+}
+
 // A view smaller than one hole (a thin part seen end-on) is not emptied: a ball that would leave
 // fewer than half of what the fraction keeps is passed over, and the cut stops short.
 TEST(CutHoles, PassesOverABallThatWouldTakeMostOfTheView) {

@@ -140,6 +140,29 @@ TEST(PrepareCloud, ViewpointIsSentBesideTheCloudAndTheServerMovesIt) {
   EXPECT_NE(bad.error().message.find("not finite"), std::string::npos) << bad.error().message;
 }
 
+// The support plane travels as Cloud.support_plane beside the cloud, as the file has it.
+TEST(PrepareCloud, SupportPlaneIsSentBesideTheCloud) {
+  e2e::TempDir dir;
+  WriteSphere(dir / "s.xyz", 200, false);
+  PrepareOptions options;
+  options.support_plane = {0.0f, 0.0f, 1.0f, 2.0f, 0.01f};
+  auto prepared = PrepareCloud(dir / "s.xyz", options);
+  ASSERT_TRUE(prepared) << prepared.error().message;
+  const v1::ClassifyCloudRequest request = MakeClassifyRequest(*prepared, 3);
+  ASSERT_EQ(request.cloud().support_plane_size(), 5);
+  EXPECT_EQ(request.cloud().support_plane(3), 2.0f);
+  EXPECT_EQ(MakeDescriptorRequest(*prepared, v1::DESCRIPTOR_KIND_ESF).cloud().support_plane_size(), 5);
+  options.support_plane = {0.0f, 0.0f, 1.0f, 2.0f};
+  auto bad = PrepareCloud(dir / "s.xyz", options);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("--support-plane takes a b c d distance"), std::string::npos)
+      << bad.error().message;
+  options.support_plane = {0.0f, 0.0f, 1.0f, std::numeric_limits<float>::quiet_NaN(), 0.01f};
+  bad = PrepareCloud(dir / "s.xyz", options);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("--support-plane is not finite"), std::string::npos) << bad.error().message;
+}
+
 TEST(Kinds, ParseAndName) {
   for (const char* name : {"gsh", "bow", "vfh", "esf", "gfpfh"}) {
     auto kind = ParseKind(name);

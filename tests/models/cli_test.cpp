@@ -135,9 +135,10 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   const CommandRun whole = partial("", "whole-report");
   ASSERT_EQ(whole.exit_code, 0) << whole.output;
   const std::string whole_csv = Read(Path("whole-report") / "predictions.csv");
-  for (const auto& [flag, refused] : {std::pair<std::string, std::string>{"--test-view-distance 2", "1"},
-                                      std::pair<std::string, std::string>{"--test-view-holes 0.3", "0.6"},
-                                      std::pair<std::string, std::string>{"--test-support-plane 0.3", "0.6"}}) {
+  using Flag = std::pair<std::string, std::string>;
+  for (const auto& [flag, refused] : {Flag{"--test-view-distance 2", "1"}, Flag{"--test-view-holes 0.3", "0.6"},
+                                      Flag{"--test-support-plane 0.3", "0.6"},
+                                      Flag{"--test-support-plane-removal 0.05", "0.3"}}) {
     const std::string name = flag.substr(0, flag.find(' '));
     const CommandRun run = partial(flag, "report" + name);
     ASSERT_EQ(run.exit_code, 0) << run.output;

@@ -86,21 +86,24 @@ TEST(Handlers, CodebookKindsOnAModelWithoutCodebookListWhatItCanCompute) {
   EXPECT_EQ(*ResolveDescriptorKind(no_codebook, v1::DESCRIPTOR_KIND_UNSPECIFIED), DescriptorKind::kEsf);
 }
 
+// A ComputeDescriptor request's values, through the handlers' own prepare and run steps.
+Result<std::vector<float>> Describe(const ModelBundle& bundle, const v1::Cloud& cloud, v1::DescriptorKind kind) {
+  v1::ComputeDescriptorRequest request;
+  *request.mutable_cloud() = cloud;
+  request.set_kind(kind);
+  auto job = PrepareDescribe(bundle, request, 1000);
+  if (!job) return std::unexpected(job.error());
+  v1::ComputeDescriptorResponse response;
+  if (Status s = RunDescribe(bundle, *job, {}, &response); !s) return std::unexpected(s.error());
+  return std::vector<float>(response.values().begin(), response.values().end());
+}
+
 // Cloud.viewpoint: the server works in the sensor frame, so VFH of (cloud, viewpoint) is VFH of
 // cloud - viewpoint (VFH's own viewpoint is the origin).
 TEST(Handlers, ViewpointPutsTheCloudInTheSensorFrame) {
   const auto bundle = test::TestBundle();
   const Cloud sphere = test::QuerySphere();
-  const auto describe = [&](const v1::Cloud& cloud) -> Result<std::vector<float>> {
-    v1::ComputeDescriptorRequest request;
-    *request.mutable_cloud() = cloud;
-    request.set_kind(v1::DESCRIPTOR_KIND_VFH);
-    auto job = PrepareDescribe(*bundle, request, 1000);
-    if (!job) return std::unexpected(job.error());
-    v1::ComputeDescriptorResponse response;
-    if (Status s = RunDescribe(*bundle, *job, {}, &response); !s) return std::unexpected(s.error());
-    return std::vector<float>(response.values().begin(), response.values().end());
-  };
+  const auto describe = [&](const v1::Cloud& cloud) { return Describe(*bundle, cloud, v1::DESCRIPTOR_KIND_VFH); };
   const Eigen::Vector3f sensor(0.5f, -2.0f, 9.0f);
   v1::Cloud with_viewpoint = test::ToProto(sphere);
   with_viewpoint.mutable_viewpoint()->Add(sensor.data(), sensor.data() + 3);
@@ -131,6 +134,49 @@ TEST(Handlers, ViewpointPutsTheCloudInTheSensorFrame) {
     }
     cloud.mutable_viewpoint()->Add(values.begin(), values.end());
     auto r = describe(cloud);
+    ASSERT_FALSE(r) << message;
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidArgument) << r.error().message;
+    EXPECT_NE(r.error().message.find(message), std::string::npos) << r.error().message;
+  }
+}
+
+// Cloud.support_plane: the server drops the table's plane (in the cloud's frame, moved with the
+// viewpoint) and what lies beyond it, so a cloud with a rim of table describes as the object alone.
+TEST(Handlers, SupportPlaneDropsTheTableBeforeAnything) {
+  const auto bundle = test::TestBundle();
+  const Cloud sphere = test::QuerySphere();
+  float lowest = std::numeric_limits<float>::infinity();
+  for (const Eigen::Vector3f& p : sphere.points) lowest = std::min(lowest, p.z());
+  Cloud table = sphere;  // the sphere resting on z = lowest - 0.01, with a ring of table around it
+  for (int i = 0; i < 400; ++i) {
+    const float angle = 0.0157f * static_cast<float>(i), r = 1.2f + 0.002f * static_cast<float>(i % 100);
+    table.points.emplace_back(r * std::cos(angle), r * std::sin(angle), lowest - 0.01f);
+  }
+  const Eigen::Vector3f sensor(0.5f, -2.0f, 9.0f);
+  const auto describe = [&](const Cloud& cloud, std::vector<float> plane) {
+    v1::Cloud message = test::ToProto(cloud);
+    message.mutable_viewpoint()->Add(sensor.data(), sensor.data() + 3);
+    message.mutable_support_plane()->Add(plane.begin(), plane.end());
+    return Describe(*bundle, message, v1::DESCRIPTOR_KIND_ESF);
+  };
+  // -2 z + 2 (lowest - 0.01) = 0 in the cloud's frame; everything within 0.005 of it or beneath goes.
+  const std::vector<float> plane = {0.0f, 0.0f, -2.0f, 2.0f * (lowest - 0.01f), 0.005f};
+  auto with_table = describe(table, plane);
+  auto alone = describe(sphere, {});
+  auto unfiltered = describe(table, {});
+  ASSERT_TRUE(with_table && alone && unfiltered) << (with_table ? "" : with_table.error().message);
+  EXPECT_EQ(*with_table, *alone);
+  EXPECT_NE(*unfiltered, *alone) << "the table changes the descriptor when it stays";
+
+  const std::pair<std::vector<float>, std::string> bad[] = {
+      {{0.0f, 0.0f, 1.0f, 0.0f}, "cloud.support_plane has 4 values; it must be empty or a b c d distance"},
+      {{0.0f, 0.0f, 0.0f, 1.0f, 0.01f}, "cloud.support_plane: the normal (a, b, c) must be finite and non-zero"},
+      {{0.0f, 0.0f, 1.0f, -9.0f, 0.01f}, "the sensor lies within the distance of the plane"},
+      {{0.0f, 0.0f, 1.0f, 0.0f, std::numeric_limits<float>::infinity()}, "distance inf is not finite"},
+      {{0.0f, 0.0f, 1.0f, -5.0f, 1.0f}, "none of the"},  // between the sensor and the sphere
+  };
+  for (const auto& [values, message] : bad) {
+    auto r = describe(sphere, values);
     ASSERT_FALSE(r) << message;
     EXPECT_EQ(r.error().code, ErrorCode::kInvalidArgument) << r.error().message;
     EXPECT_NE(r.error().message.find(message), std::string::npos) << r.error().message;

@@ -32,6 +32,25 @@ Cloud SelectPoints(const Cloud& cloud, std::span<const Index> indices) {
   return out;
 }
 
+// The plane an object stands on, as a client's segmentation found it (PCL's tabletop pipelines
+// give its coefficients): normal . x + offset = 0, the normal non-zero and not necessarily of unit
+// length, and the distance (in the cloud's units) within which a point is the table's.
+struct SupportPlane {
+  Eigen::Vector3f normal = Eigen::Vector3f::Zero();
+  float offset = 0.0f;
+  float distance = 0.0f;
+};
+
+// The cloud without its support plane, in input order and with normals kept. The points within
+// `distance` of the plane go, and so do those beyond it, on the side away from `sensor`: a rim of
+// table left by a segmentation costs the default recipe 10 points at a tenth of the view (README
+// "The table under the object"). From the geometry alone a rim cannot be told from an object's
+// own flat faces, so the plane comes from the caller. Fails with kInvalidArgument, and a message
+// naming the problem, on these: a zero or non-finite normal; a non-finite offset; a negative or
+// non-finite distance; a sensor within `distance` of the plane (no side to keep); or no point left.
+Result<Cloud> RemoveSupportPlane(const Cloud& cloud, const SupportPlane& plane,
+                                 const Eigen::Vector3f& sensor = Eigen::Vector3f::Zero());
+
 // A uniform random subset of max_points of the cloud's points (normals kept), in input order;
 // the cloud itself when it has no more. The same on every platform for a given seed.
 Cloud RandomSubset(const Cloud& cloud, std::size_t max_points, std::uint64_t seed);

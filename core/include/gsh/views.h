@@ -124,6 +124,10 @@ struct ViewParams {
   // points (none within 0.02 extents of the ray). None when the camera is not above the plane.
   // Seeded by noise_seed; a view with normals gives the new points `up`. 0 = none.
   float support_plane = 0.0f;
+  // The table removed again as a client whose segmentation knows its plane would remove it
+  // (RemoveSupportPlane with that plane: the points within this many object extents of it, and
+  // those beyond it), last, after noise; in [0, 0.2], 0 = not.
+  float support_plane_removal = 0.0f;
 };
 
 // How far from the object's base ViewParams::support_plane's points reach, in object extents.

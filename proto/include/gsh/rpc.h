@@ -21,9 +21,11 @@ void CloudToProto(const Cloud& cloud, v1::Cloud* out);
 
 // Unpacks and validates a request cloud: xyz length a multiple of 3, at most max_points points
 // (checked before anything is allocated), normals empty or as long as xyz, viewpoint empty or
-// x y z, every value finite. A given viewpoint is subtracted from the points, so the cloud comes
-// back in the sensor frame (what VFH assumes). kInvalidArgument with a message naming the
-// problem (and the first bad index) otherwise.
+// x y z, support_plane empty or a b c d distance, every value finite. A given viewpoint is
+// subtracted from the points, so the cloud comes back in the sensor frame (what VFH assumes); a
+// given support plane is moved with them and its points dropped (RemoveSupportPlane, sensor at
+// the origin). kInvalidArgument with a message naming the problem (and the first bad index)
+// otherwise.
 Result<Cloud> CloudFromProto(const v1::Cloud& cloud, std::size_t max_points);
 
 v1::DescriptorKind KindToProto(DescriptorKind kind);

@@ -28,11 +28,15 @@ struct PrepareOptions {
   // Sent as Cloud.viewpoint with the cloud as it is; the server moves the cloud into the sensor
   // frame, which only VFH notices (see Cloud.viewpoint in gsh.proto).
   std::vector<float> viewpoint;
+  // The plane the object stands on, a b c d distance in the file's frame, or empty. Sent as
+  // Cloud.support_plane; the server drops the plane's points and those beyond it.
+  std::vector<float> support_plane;
 };
 
 struct PreparedCloud {
   Cloud cloud;                    // in the file's frame
   std::vector<float> viewpoint;   // PrepareOptions::viewpoint, checked: empty or x y z, finite
+  std::vector<float> support_plane;  // PrepareOptions::support_plane, checked: empty or 5 finite values
   std::size_t points_loaded = 0;  // finite points read (or sampled) before any reduction
   bool reduced = false;           // the cloud was above max_points and was reduced to fit
 };
