@@ -166,6 +166,22 @@ class ClassifierTest(unittest.TestCase):
         self.assertEqual((esf.kind, esf.rows, esf.cols), (gsh_pb2.DESCRIPTOR_KIND_ESF, 1, 640))
         self.assertAlmostEqual(sum(esf.values), 1.0, delta=1e-3)
 
+    def test_support_plane_drops_the_table(self):
+        # The sphere resting above z = -1.01 with a ring of table around it, seen from above; the
+        # table's plane sent with the cloud takes the ring, so the descriptor is the sphere's alone.
+        sphere = sphere_xyz(1200)
+        ring = []
+        for i in range(400):
+            r, phi = 1.2 + 0.001 * i, 0.0157 * i
+            ring += [r * math.cos(phi), r * math.sin(phi), -1.01]
+        def esf(xyz, plane):
+            cloud = gsh_pb2.Cloud(xyz=xyz, viewpoint=[0.0, 0.0, 5.0], support_plane=plane)
+            request = gsh_pb2.ComputeDescriptorRequest(cloud=cloud, kind=gsh_pb2.DESCRIPTOR_KIND_ESF)
+            return list(self.stub.ComputeDescriptor(request, timeout=120).values)
+        alone = esf(sphere, [])
+        self.assertEqual(esf(sphere + ring, [0.0, 0.0, 1.0, 1.01, 0.005]), alone)
+        self.assertNotEqual(esf(sphere + ring, []), alone)
+
     def test_stream_in_order(self):
         requests = [gsh_pb2.ClassifyCloudRequest(cloud=gsh_pb2.Cloud(xyz=sphere_xyz(300 + 100 * i)),
                                                  top_k=1, client_tag="t%d" % i) for i in range(4)]
@@ -181,6 +197,10 @@ class ClassifierTest(unittest.TestCase):
             ("Inf", gsh_pb2.Cloud(xyz=[float("inf")] + good[1:]), ["xyz[0]", "not finite"]),
             ("normals mismatch", gsh_pb2.Cloud(xyz=good, normals=[0.0, 0.0, 1.0] * 10), ["normals", "30"]),
             ("too many points", gsh_pb2.Cloud(xyz=sphere_xyz(5001)), ["5001", "5000"]),
+            ("support plane of 4 values", gsh_pb2.Cloud(xyz=good, support_plane=[0.0, 0.0, 1.0, 0.0]),
+             ["support_plane has 4 values"]),
+            ("support plane through the sensor", gsh_pb2.Cloud(xyz=good, support_plane=[0.0, 0.0, 1.0, 0.0, 0.01]),
+             ["sensor lies within the distance"]),
         ]
         for name, cloud, parts in cases:
             with self.subTest(case=name):

@@ -72,6 +72,12 @@ void WriteRequestSeeds(const fs::path& dir) {
   Write(dir / "classify_line.bin", '\0', Serialised<ClassifyCloudRequest>(t::MakeLine(20), false, [](auto&) {}));
   Write(dir / "classify_three_points.bin", '\0',
         Serialised<ClassifyCloudRequest>(t::MakeSphere(3), false, [](auto&) {}));
+  // The sphere with a support plane under it (z = -0.8, 0.05): Cloud.support_plane's path.
+  Write(dir / "classify_sphere_support_plane.bin", '\0',
+        Serialised<ClassifyCloudRequest>(t::MakeSphere(200), false, [](auto& r) {
+          r.set_top_k(0);
+          for (float v : {0.0f, 0.0f, 1.0f, 0.8f, 0.05f}) r.mutable_cloud()->add_support_plane(v);
+        }));
   // Describe (first byte odd), one per kind and the model's own.
   for (int kind = 0; kind <= 5; ++kind) {
     Write(dir / ("describe_kind" + std::to_string(kind) + ".bin"), '\1',
