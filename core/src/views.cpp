@@ -319,6 +319,33 @@ SupportPlane TablePlane(const Cloud& complete, const Eigen::Vector3f& up, float 
   return {.normal = up, .offset = -floor, .distance = distance};
 }
 
+// ViewParams::occlusion: the points on the far side of a straight edge across the image, at an
+// angle drawn from `seed`, the fraction of the view's points with the lowest image coordinate
+// across the edge.
+Cloud Occlude(const Cloud& view, const Eigen::Vector3f& camera, float fraction, std::uint64_t seed) {
+  if (fraction == 0.0f || view.empty()) return view;
+  Eigen::Vector3f centre = Eigen::Vector3f::Zero();
+  for (const Eigen::Vector3f& p : view.points) centre += p / static_cast<float>(view.size());
+  const Eigen::Vector3f axis = (centre - camera).normalized(), u = axis.unitOrthogonal(), v = axis.cross(u);
+  std::mt19937_64 rng(seed);
+  const float angle = std::uniform_real_distribution<float>(0.0f, 2.0f * std::numbers::pi_v<float>)(rng);
+  const Eigen::Vector3f across = std::cos(angle) * u + std::sin(angle) * v;
+  std::vector<float> image(view.size());
+  for (std::size_t i = 0; i < view.size(); ++i) {
+    const Eigen::Vector3f ray = view.points[i] - camera;
+    image[i] = across.dot(ray) / std::max(axis.dot(ray), 1e-6f);
+  }
+  std::vector<float> sorted = image;
+  const auto cut = static_cast<std::size_t>(std::floor(fraction * static_cast<float>(view.size())));
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(cut), sorted.end());
+  const float edge = sorted[cut];
+  std::vector<std::size_t> kept;
+  for (std::size_t i = 0; i < view.size(); ++i) {
+    if (image[i] >= edge) kept.push_back(i);
+  }
+  return SelectPoints<std::size_t>(view, kept);
+}
+
 // ViewParams::support_plane_removal: the table's plane removed as a client that knows it would.
 Result<Cloud> RemoveTable(const Cloud& complete, const Cloud& view, const Eigen::Vector3f& camera,
                           const ViewParams& params) {
@@ -426,6 +453,10 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: support_plane " + G(params.support_plane) +
                                                       " is not in [0, 0.5] (a fraction of the visible points)");
   }
+  if (!(params.occlusion >= 0.0f && params.occlusion <= 0.7f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: occlusion " + G(params.occlusion) +
+                                                      " is not in [0, 0.7] (a fraction of the visible points)");
+  }
   if (!(params.support_plane_removal >= 0.0f && params.support_plane_removal <= 0.2f)) {
     return MakeError(ErrorCode::kInvalidArgument, "RenderPartialView: support_plane_removal " +
                                                       G(params.support_plane_removal) +
@@ -436,7 +467,8 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
   Result<std::vector<int>> visible = visible_from(*camera);
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
-  if (params.holes > 0.0f || params.depth_noise > 0.0f || params.flying_pixels > 0.0f || params.support_plane > 0.0f) {
+  if (params.holes > 0.0f || params.depth_noise > 0.0f || params.flying_pixels > 0.0f || params.support_plane > 0.0f ||
+      params.occlusion > 0.0f) {
     auto extent = EstimateObjectExtent(complete);
     if (!extent) return std::unexpected(extent.error());
     if (params.support_plane > 0.0f) {  // a generator of its own, so that views without keep their noise and holes
@@ -445,6 +477,8 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
       view.points.insert(view.points.end(), plane.begin(), plane.end());
       if (!view.normals.empty()) view.normals.resize(view.points.size(), params.up.normalized());
     }
+    // A generator of its own, so that views without keep their noise and holes.
+    view = Occlude(view, *camera, params.occlusion, params.noise_seed ^ 0xbb67ae8584caa73bULL);
     if (params.holes > 0.0f) {  // a generator of its own, so that views without holes keep their noise
       view = CutHoles(view, params.holes, kViewHoleRadius * *extent, params.noise_seed ^ 0x6a09e667f3bcc909ULL);
     }

@@ -50,6 +50,7 @@ struct Args {
   float test_view_holes = 0.0f;  // the views tested: EvalOptions::view_params.holes
   float test_support_plane = 0.0f;  // the views tested: EvalOptions::view_params.support_plane
   float test_support_plane_removal = 0.0f;  // EvalOptions::view_params.support_plane_removal
+  float test_occlusion = 0.0f;  // EvalOptions::view_params.occlusion
   std::vector<float> test_view_elevations = gsh::EvalOptions{}.view_elevations;  // EvalOptions::view_elevations
   std::string test_visibility;   // EvalOptions::mesh_visibility: hpr | mesh, "" = as --visibility
 };
@@ -162,6 +163,7 @@ int EvaluateModel(const Args& args) {
   options.view_params.holes = args.test_view_holes;
   options.view_params.support_plane = args.test_support_plane;
   options.view_params.support_plane_removal = args.test_support_plane_removal;
+  options.view_params.occlusion = args.test_occlusion;
   options.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, flag_options.mesh_visibility, options.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -332,6 +334,7 @@ int RunProtocols(const Args& args) {
   options.eval.view_params.holes = args.test_view_holes;
   options.eval.view_params.support_plane = args.test_support_plane;
   options.eval.view_params.support_plane_removal = args.test_support_plane_removal;
+  options.eval.view_params.occlusion = args.test_occlusion;
   options.eval.view_elevations = args.test_view_elevations;
   if (auto ok = TestVisibility(args, options.train.mesh_visibility, options.eval.mesh_visibility); !ok) {
     return Fail(ok.error().message);
@@ -379,6 +382,11 @@ void AddTestViewOptions(CLI::App& app, Args& args) {
                  "support_plane): the points within this many object extents of it and beyond it, last "
                  "(test views only; 0 = not)")
       ->check(CLI::Range(0.0f, 0.2f))
+      ->capture_default_str();
+  app.add_option("--test-occlusion", args.test_occlusion,
+                 "the views tested with another object in front: the points behind a straight edge across the "
+                 "image, at a random angle, this fraction of each view, dropped (test views only)")
+      ->check(CLI::Range(0.0f, 0.7f))
       ->capture_default_str();
   app.add_option("--test-view-distance", args.test_view_distance,
                  "the views tested from cameras this many bounding radii from the object's centre (a nearer "

@@ -749,9 +749,11 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
   TrainOptions test_sampling = sampling;
   test_sampling.view_noise = 0.0f;  // the test views' noise and holes are fixed, not drawn
   test_sampling.view_holes = 0.0f;
+  test_sampling.view_occlusion = 0.0f;
   test_sampling.view_params.holes = options.eval.view_params.holes;
   test_sampling.view_params.support_plane = options.eval.view_params.support_plane;
   test_sampling.view_params.support_plane_removal = options.eval.view_params.support_plane_removal;
+  test_sampling.view_params.occlusion = options.eval.view_params.occlusion;
   test_sampling.view_params.depth_noise = options.eval.view_params.depth_noise;
   test_sampling.view_params.flying_pixels = options.eval.view_params.flying_pixels;
   test_sampling.view_params.distance_factor = options.eval.view_params.distance_factor;
@@ -763,7 +765,9 @@ ProtocolSamples PrepareProtocolSamples(const Dataset& dataset, const ProtocolOpt
                      test_sampling.view_params.holes == 0.0f && sampling.view_params.support_plane == 0.0f &&
                      test_sampling.view_params.support_plane == 0.0f &&
                      sampling.view_params.support_plane_removal == 0.0f &&
-                     test_sampling.view_params.support_plane_removal == 0.0f;
+                     test_sampling.view_params.support_plane_removal == 0.0f &&
+                     sampling.view_params.occlusion == 0.0f && test_sampling.view_params.occlusion == 0.0f &&
+                     sampling.view_occlusion == 0.0f;
   if (same_views && whole && sampling.view_noise == 0.0f &&
       test_sampling.view_params.depth_noise == sampling.view_params.depth_noise &&
       test_sampling.view_params.flying_pixels == sampling.view_params.flying_pixels &&

@@ -36,6 +36,7 @@ struct PipelineFlags {
   std::string point_files = "auto";  // as-is | complete | auto (TrainOptions::point_files)
   float view_noise = TrainOptions{}.view_noise;  // TrainOptions::view_noise
   float view_holes = TrainOptions{}.view_holes;  // TrainOptions::view_holes
+  float view_occlusion = TrainOptions{}.view_occlusion;  // TrainOptions::view_occlusion
   float view_distance = ViewParams{}.distance_factor;  // TrainOptions::view_params.distance_factor
   std::string visibility = "hpr";    // hpr | mesh (TrainOptions::mesh_visibility)
   std::vector<float> view_elevations = TrainOptions{}.view_elevations;  // TrainOptions::view_elevations
@@ -121,6 +122,11 @@ inline void AddTrainingFlags(CLI::App& app, PipelineFlags& flags) {
                  "cut out until a fraction drawn per view in [0, this] of the view's points is gone "
                  "(0 = whole views)")
       ->check(CLI::Range(0.0f, 0.5f))
+      ->capture_default_str();
+  app.add_option("--view-occlusion", flags.view_occlusion,
+                 "training views with another object in front: the points behind a straight edge across the "
+                 "image, at a random angle, a fraction drawn per view in [0, this], dropped (0 = unoccluded views)")
+      ->check(CLI::Range(0.0f, 0.7f))
       ->capture_default_str();
   app.add_option("--view-distance", flags.view_distance,
                  "the training views' cameras this many bounding radii from the object's centre (a nearer camera "
@@ -220,6 +226,7 @@ inline Status ApplyPipelineFlags(const PipelineFlags& flags, TrainOptions& optio
   options.view_noise = flags.view_noise;
   options.view_params.distance_factor = flags.view_distance;
   options.view_holes = flags.view_holes;
+  options.view_occlusion = flags.view_occlusion;
   options.view_elevations = flags.view_elevations;
   if (Status s = ValidateViewElevations(options.view_elevations); !s) {
     return MakeError(ErrorCode::kInvalidArgument, "--view-elevations: " + s.error().message);

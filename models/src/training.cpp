@@ -102,6 +102,9 @@ CacheKey ObjectKey(const DatasetItem& item, std::size_t index, const TrainOption
   if (view.support_plane_removal > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("support plane removed").Add(view.support_plane_removal);  // (keys without it as before)
   }
+  if ((view.occlusion > 0.0f || options.view_occlusion > 0.0f) && models_detail::RendersViews(item, options.views)) {
+    key.Add("occlusion").Add(view.occlusion).Add(options.view_occlusion);  // (keys without it as before)
+  }
   if (view.flying_pixels > 0.0f && models_detail::RendersViews(item, options.views)) {
     key.Add("flying pixels").Add(view.flying_pixels);  // (keys without them as before)
   }
@@ -318,6 +321,9 @@ Status ValidateOptions(const Dataset& dataset, const TrainOptions& options) {
   if (Status s = models_detail::ValidateViewpoints(options.viewpoints, options.view_elevations); !s) return s;
   if (dataset.classes.size() < 2) return MakeError(ErrorCode::kInvalidArgument, "training needs at least two classes");
   if (dataset.train.empty()) return MakeError(ErrorCode::kInvalidArgument, "no training files");
+  if (!(options.view_occlusion >= 0.0f && options.view_occlusion <= 0.7f)) {
+    return MakeError(ErrorCode::kInvalidArgument, "view_occlusion must be in [0, 0.7] (a fraction of a view's points)");
+  }
   if (!(options.view_holes >= 0.0f && options.view_holes <= 0.5f)) {
     return MakeError(ErrorCode::kInvalidArgument, "view_holes must be in [0, 0.5] (a fraction of a view's points)");
   }
@@ -391,7 +397,7 @@ std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options)
 }
 
 ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t slot, float max_noise,
-                       float max_holes) {
+                       float max_holes, float max_occlusion) {
   params.noise_seed = object_seed * 64 + static_cast<std::uint64_t>(slot) + 1;
   if (max_noise > 0.0f) {
     std::mt19937_64 rng(params.noise_seed ^ 0x9e3779b97f4a7c15ULL);
@@ -400,6 +406,10 @@ ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t
   if (max_holes > 0.0f) {  // a generator of its own, so that the noise drawn stays as without holes
     std::mt19937_64 rng(params.noise_seed ^ 0xbb67ae8584caa73bULL);
     params.holes = std::uniform_real_distribution<float>(0.0f, max_holes)(rng);
+  }
+  if (max_occlusion > 0.0f) {  // and one more, so that noise and holes stay as without occlusion
+    std::mt19937_64 rng(params.noise_seed ^ 0xa54ff53a5f1d36f1ULL);
+    params.occlusion = std::uniform_real_distribution<float>(0.0f, max_occlusion)(rng);
   }
   return params;
 }
@@ -420,7 +430,7 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
     if (options.views == ViewMode::kComplete) return slots;
     for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
       const ViewParams view_params =
-          NoiseSeeded(object.view_params, seed, next, options.view_noise, options.view_holes);
+          NoiseSeeded(object.view_params, seed, next, options.view_noise, options.view_holes, options.view_occlusion);
       slots[next++].cloud = RenderObjectView(object, viewpoint, view_params, options.mesh_visibility);
     }
     return slots;
@@ -438,7 +448,7 @@ std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const 
                           options.view_params, std::move(*mesh)};
   for (const Viewpoint& viewpoint : SelectedViewpoints(options)) {
     const ViewParams view_params =
-        NoiseSeeded(options.view_params, seed, next, options.view_noise, options.view_holes);
+        NoiseSeeded(options.view_params, seed, next, options.view_noise, options.view_holes, options.view_occlusion);
     slots[next++].cloud = RenderObjectView(dense, viewpoint, view_params, options.mesh_visibility);
   }
   return slots;
@@ -908,6 +918,7 @@ void AddNotes(const TrainOptions& options, const std::vector<DatasetItem>& items
   notes["view_elevations"] = ViewElevationsText(options.view_elevations);
   notes["view_distance"] = FormatNumber("%g", options.view_params.distance_factor) + " bounding radii";
   if (options.view_holes > 0.0f) notes["view_holes"] = "up to " + FormatNumber("%g", options.view_holes);
+  if (options.view_occlusion > 0.0f) notes["view_occlusion"] = "up to " + FormatNumber("%g", options.view_occlusion);
   notes["view_visibility"] = options.mesh_visibility ? "mesh (depth buffer of a mesh's triangles; HPR for point files)"
                                                      : "hpr";
 }

@@ -47,9 +47,10 @@ std::size_t SlotsPerObject(const DatasetItem& item, const TrainOptions& options)
 std::vector<Slot> MakeSamples(const DatasetItem& item, std::size_t index, const TrainOptions& options);
 // A view's own ViewParams::noise_seed, from its object's seed and its slot among the object's
 // samples, and with max_noise > 0 its depth noise drawn from that seed, uniformly in [0, max_noise]
-// (TrainOptions::view_noise); with max_holes > 0 its holes likewise (TrainOptions::view_holes).
+// (TrainOptions::view_noise); with max_holes > 0 its holes likewise (TrainOptions::view_holes),
+// and with max_occlusion > 0 its occlusion (TrainOptions::view_occlusion).
 ViewParams NoiseSeeded(ViewParams params, std::uint64_t object_seed, std::size_t slot, float max_noise = 0.0f,
-                       float max_holes = 0.0f);
+                       float max_holes = 0.0f, float max_occlusion = 0.0f);
 
 // Rows per sample to keep for the codebook: twice the even share of codebook.max_samples, so that
 // TrainCodebook's own draw still has a choice (0 = all).

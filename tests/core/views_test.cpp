@@ -10,6 +10,7 @@
 #include <set>
 #include <string>
 #include <string_view>
+#include <tuple>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -568,6 +569,27 @@ TEST(RenderPartialView, SupportPlaneRemovalTakesTheTableBack) {
   params.support_plane = 0.25f;
   ExpectRefused(torus, viewpoint, params, &ViewParams::support_plane_removal,
                 {-0.01f, 0.3f, std::numeric_limits<float>::quiet_NaN()}, "support_plane_removal");
+}
+
+// Another object in front: the view loses the given fraction of its points and keeps the others
+// as they were, behind an edge whose angle the seed draws.
+TEST(RenderPartialView, OcclusionHidesOneSideOfTheImage) {
+  const Cloud torus = test::MakeTorus(4000);
+  const Viewpoint viewpoint{30.0f, 45.0f};
+  auto whole = RenderPartialView(torus, viewpoint);
+  ViewParams params;
+  params.occlusion = 0.3f;
+  params.noise_seed = 5;
+  auto seen = RenderPartialView(torus, viewpoint, params);
+  ASSERT_TRUE(whole && seen) << (seen ? "" : seen.error().message);
+  const std::size_t n = whole->size();
+  EXPECT_EQ(seen->size(), n - static_cast<std::size_t>(std::floor(0.3f * static_cast<float>(n))));
+  std::set<std::tuple<float, float, float>> all;
+  for (const Eigen::Vector3f& p : whole->points) all.insert({p.x(), p.y(), p.z()});
+  for (const Eigen::Vector3f& p : seen->points) ASSERT_TRUE(all.contains({p.x(), p.y(), p.z()})) << "a subset";
+  ExpectSeeded(torus, viewpoint, params, *seen);
+  ExpectRefused(torus, viewpoint, params, &ViewParams::occlusion,
+                {-0.1f, 0.8f, std::numeric_limits<float>::quiet_NaN()}, "occlusion");
 }
 
 // A view smaller than one hole (a thin part seen end-on) is not emptied: a ball that would leave

@@ -138,7 +138,8 @@ TEST_F(CliTest, TrainThenEvaluateHeldOutObjects) {
   using Flag = std::pair<std::string, std::string>;
   for (const auto& [flag, refused] : {Flag{"--test-view-distance 2", "1"}, Flag{"--test-view-holes 0.3", "0.6"},
                                       Flag{"--test-support-plane 0.3", "0.6"},
-                                      Flag{"--test-support-plane-removal 0.05", "0.3"}}) {
+                                      Flag{"--test-support-plane-removal 0.05", "0.3"},
+                                      Flag{"--test-occlusion 0.3", "0.8"}}) {
     const std::string name = flag.substr(0, flag.find(' '));
     const CommandRun run = partial(flag, "report" + name);
     ASSERT_EQ(run.exit_code, 0) << run.output;

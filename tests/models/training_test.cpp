@@ -264,6 +264,46 @@ TEST(MakeSamplesTest, MeshVisibilityViewsAreWhatTheMeshShows) {
   EXPECT_EQ(by_hpr->points, expected->points);
 }
 
+// --view-occlusion: each training view's occluded fraction drawn in [0, M] from its own seed, on a
+// generator of its own (noise and holes as without it), so views lose points, and differently.
+TEST(MakeSamplesTest, OccludedViewsDrawTheirFractionPerView) {
+  std::vector<float> drawn;
+  for (std::size_t slot = 1; slot <= 16; ++slot) {
+    const ViewParams plain = models_detail::NoiseSeeded(SensorFrameViews(), 7, slot, 0.02f, 0.3f);
+    const ViewParams occluded = models_detail::NoiseSeeded(SensorFrameViews(), 7, slot, 0.02f, 0.3f, 0.5f);
+    EXPECT_EQ(plain.occlusion, 0.0f);
+    EXPECT_EQ(occluded.depth_noise, plain.depth_noise) << "the noise drawn stays";
+    EXPECT_EQ(occluded.holes, plain.holes) << "the holes drawn stay";
+    EXPECT_GE(occluded.occlusion, 0.0f);
+    EXPECT_LE(occluded.occlusion, 0.5f);
+    drawn.push_back(occluded.occlusion);
+  }
+  std::ranges::sort(drawn);
+  EXPECT_LT(drawn.front(), 0.15f);
+  EXPECT_GT(drawn.back(), 0.35f) << "spread over the range";
+  TempDir dir;
+  WriteDataset(dir.path(), 1, 5);
+  Result<Dataset> dataset = ScanDataset(dir.path());
+  ASSERT_TRUE(dataset) << dataset.error().message;
+  TrainOptions options = SmallOptions();
+  options.views = ViewMode::kPartial;
+  const std::vector<models_detail::Slot> whole = models_detail::MakeSamples(dataset->train.front(), 0, options);
+  options.view_occlusion = 0.5f;
+  const std::vector<models_detail::Slot> occluded = models_detail::MakeSamples(dataset->train.front(), 0, options);
+  ASSERT_EQ(occluded.size(), whole.size());
+  std::size_t smaller = 0;
+  for (std::size_t v = 0; v < whole.size(); ++v) {
+    ASSERT_TRUE(whole[v].cloud && occluded[v].cloud);
+    EXPECT_LE(occluded[v].cloud->size(), whole[v].cloud->size());
+    smaller += occluded[v].cloud->size() < whole[v].cloud->size() ? 1 : 0;
+  }
+  EXPECT_GT(smaller, whole.size() / 2);
+  options.view_occlusion = 0.8f;
+  Result<ModelBundle> refused = TrainModel(*dataset, options);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("view_occlusion"), std::string::npos) << refused.error().message;
+}
+
 TEST(SelectWeightsOnViewsTest, PicksTheBlockThatCarriesOverToViews) {
   // Two kernel blocks of 4 bins. Block 0 shows the class in complete clouds and views alike;
   // block 1 shows it in complete clouds only and is noise in views. Cross-validation on the
@@ -923,7 +963,12 @@ TEST(PipelineFlags, TypesBinsAndTheLocalFeatureReachTheOptions) {
   TrainOptions mesh;
   ASSERT_TRUE(parse({"--visibility", "mesh"}, mesh));
   EXPECT_TRUE(mesh.mesh_visibility);
+  EXPECT_EQ(defaults.view_occlusion, 0.0f);
+  TrainOptions occluded;
+  ASSERT_TRUE(parse({"--view-occlusion", "0.4"}, occluded));
+  EXPECT_EQ(occluded.view_occlusion, 0.4f);
   TrainOptions bad;
+  EXPECT_FALSE(parse({"--view-occlusion", "0.8"}, bad));
   EXPECT_FALSE(parse({"--visibility", "raycast"}, bad));
   EXPECT_EQ(defaults.pipeline.gsh.distance, GshDistance::kSurface);
   TrainOptions euclidean;

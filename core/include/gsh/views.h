@@ -128,6 +128,10 @@ struct ViewParams {
   // (RemoveSupportPlane with that plane: the points within this many object extents of it, and
   // those beyond it), last, after noise; in [0, 0.2], 0 = not.
   float support_plane_removal = 0.0f;
+  // Another object in front: the view's points behind a straight occluding edge across the image,
+  // at an angle drawn at random, this fraction of them, in [0, 0.7], dropped (a segmentation
+  // keeps what it sees of the object). Seeded by noise_seed; 0 = none.
+  float occlusion = 0.0f;
 };
 
 // How far from the object's base ViewParams::support_plane's points reach, in object extents.

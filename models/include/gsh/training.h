@@ -75,6 +75,9 @@ struct TrainOptions {
   // Training views with holes where a depth camera returns nothing (ViewParams::holes): each
   // view's hole fraction drawn uniformly in [0, this], seeded per view; 0 = whole views only.
   float view_holes = 0.0f;
+  // Training views with another object in front (ViewParams::occlusion): each view's occluded
+  // fraction drawn uniformly in [0, this], seeded per view; 0 = unoccluded views only.
+  float view_occlusion = 0.0f;
   // A mesh's views as a depth camera sees the mesh (MeshVisibility: a depth buffer of its
   // triangles) instead of by HPR on its sampled points, which misses about a fifth of the visible
   // points and keeps some hidden ones (README, "Viewpoints"). Point files always use HPR.
