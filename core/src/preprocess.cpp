@@ -276,7 +276,7 @@ Result<Cloud> RemoveSupportPlane(const Cloud& cloud, const SupportPlane& plane, 
     return MakeError(ErrorCode::kInvalidArgument, "support_plane: " + what);
   };
   const double length = plane.normal.cast<double>().norm();
-  if (!plane.normal.allFinite() || !(length > 0.0) || !std::isfinite(length)) {
+  if (!plane.normal.allFinite() || !(length > 0.0)) {
     return refuse("the normal (a, b, c) must be finite and non-zero");
   }
   if (!std::isfinite(plane.offset)) return refuse("the offset d is not finite");

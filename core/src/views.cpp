@@ -346,15 +346,6 @@ Cloud Occlude(const Cloud& view, const Eigen::Vector3f& camera, float fraction, 
   return SelectPoints<std::size_t>(view, kept);
 }
 
-// ViewParams::support_plane_removal: the table's plane removed as a client that knows it would.
-Result<Cloud> RemoveTable(const Cloud& complete, const Cloud& view, const Eigen::Vector3f& camera,
-                          const ViewParams& params) {
-  auto extent = EstimateObjectExtent(complete);
-  if (!extent) return std::unexpected(extent.error());
-  return RemoveSupportPlane(view, TablePlane(complete, params.up.normalized(), params.support_plane_removal * *extent),
-                            camera);
-}
-
 // ViewParams::support_plane's points for a view: candidates drawn around random base points,
 // kept when they lie outside the footprint and in sight of the camera; at most 50 draws a point.
 std::vector<Eigen::Vector3f> SupportPlane(const Cloud& complete, const Cloud& view, const Eigen::Vector3f& camera,
@@ -432,6 +423,37 @@ Cloud CutHoles(const Cloud& view, float fraction, float radius, std::uint64_t se
 
 namespace {
 
+// The visible subset as a depth camera and a segmentation deliver it: the table under it, another
+// object in front, holes, flying pixels, depth noise, and the table removed again.
+Result<Cloud> AsDelivered(const Cloud& complete, Cloud view, const Eigen::Vector3f& camera,
+                          const ViewParams& params) {
+  auto extent = EstimateObjectExtent(complete);
+  if (!extent) return std::unexpected(extent.error());
+  if (params.support_plane > 0.0f) {  // a generator of its own, so that views without keep their noise and holes
+    std::mt19937_64 plane_rng(params.noise_seed ^ 0x3c6ef372fe94f82bULL);
+    const std::vector<Eigen::Vector3f> plane = SupportPlane(complete, view, camera, params, *extent, plane_rng);
+    view.points.insert(view.points.end(), plane.begin(), plane.end());
+    if (!view.normals.empty()) view.normals.resize(view.points.size(), params.up.normalized());
+  }
+  // A generator of its own, so that views without keep their noise and holes.
+  view = Occlude(view, camera, params.occlusion, params.noise_seed ^ 0xbb67ae8584caa73bULL);
+  if (params.holes > 0.0f) {  // a generator of its own, so that views without holes keep their noise
+    view = CutHoles(view, params.holes, kViewHoleRadius * *extent, params.noise_seed ^ 0x6a09e667f3bcc909ULL);
+  }
+  std::mt19937_64 rng(params.noise_seed);
+  const std::vector<Eigen::Vector3f> flying = FlyingPixels(view, camera, params.flying_pixels, *extent, rng);
+  if (params.depth_noise > 0.0f) AddDepthNoise(view.points, camera, params.depth_noise * *extent, rng);
+  view.points.insert(view.points.end(), flying.begin(), flying.end());
+  if (params.depth_noise > 0.0f || params.flying_pixels > 0.0f) view.normals.clear();  // holes keep them
+  if (params.support_plane_removal > 0.0f) {  // last: the client sees the noisy cloud
+    const auto table = TablePlane(complete, params.up.normalized(), params.support_plane_removal * *extent);
+    auto removed = RemoveSupportPlane(view, table, camera);
+    if (!removed) return std::unexpected(removed.error());
+    view = std::move(*removed);
+  }
+  return view;
+}
+
 // The view both visibility tests share: the camera, the visible subset, the table under it,
 // holes, flying pixels, depth noise and frame.
 template <typename Visible>
@@ -468,30 +490,10 @@ Result<Cloud> RenderView(const Cloud& complete, const Viewpoint& viewpoint, cons
   if (!visible) return std::unexpected(visible.error());
   Cloud view = SelectPoints<int>(complete, *visible);
   if (params.holes > 0.0f || params.depth_noise > 0.0f || params.flying_pixels > 0.0f || params.support_plane > 0.0f ||
-      params.occlusion > 0.0f) {
-    auto extent = EstimateObjectExtent(complete);
-    if (!extent) return std::unexpected(extent.error());
-    if (params.support_plane > 0.0f) {  // a generator of its own, so that views without keep their noise and holes
-      std::mt19937_64 plane_rng(params.noise_seed ^ 0x3c6ef372fe94f82bULL);
-      const std::vector<Eigen::Vector3f> plane = SupportPlane(complete, view, *camera, params, *extent, plane_rng);
-      view.points.insert(view.points.end(), plane.begin(), plane.end());
-      if (!view.normals.empty()) view.normals.resize(view.points.size(), params.up.normalized());
-    }
-    // A generator of its own, so that views without keep their noise and holes.
-    view = Occlude(view, *camera, params.occlusion, params.noise_seed ^ 0xbb67ae8584caa73bULL);
-    if (params.holes > 0.0f) {  // a generator of its own, so that views without holes keep their noise
-      view = CutHoles(view, params.holes, kViewHoleRadius * *extent, params.noise_seed ^ 0x6a09e667f3bcc909ULL);
-    }
-    std::mt19937_64 rng(params.noise_seed);
-    const std::vector<Eigen::Vector3f> flying = FlyingPixels(view, *camera, params.flying_pixels, *extent, rng);
-    if (params.depth_noise > 0.0f) AddDepthNoise(view.points, *camera, params.depth_noise * *extent, rng);
-    view.points.insert(view.points.end(), flying.begin(), flying.end());
-    if (params.depth_noise > 0.0f || params.flying_pixels > 0.0f) view.normals.clear();  // holes keep them
-  }
-  if (params.support_plane_removal > 0.0f) {
-    auto removed = RemoveTable(complete, view, *camera, params);
-    if (!removed) return std::unexpected(removed.error());
-    view = std::move(*removed);
+      params.occlusion > 0.0f || params.support_plane_removal > 0.0f) {
+    auto changed = AsDelivered(complete, std::move(view), *camera, params);
+    if (!changed) return changed;
+    view = std::move(*changed);
   }
   if (params.sensor_frame) {
     for (Eigen::Vector3f& p : view.points) p -= *camera;

@@ -572,7 +572,9 @@ TEST(RenderPartialView, SupportPlaneRemovalTakesTheTableBack) {
 }
 
 // Another object in front: the view loses the given fraction of its points and keeps the others
-// as they were, behind an edge whose angle the seed draws.
+// as they were, and what it loses lies on one side of a straight edge across the image, i.e. of a
+// plane through the camera (searched over a grid of normals: at most 1% of the points on its wrong
+// side, where dropping points at random leaves about half there); the seed draws the edge's angle.
 TEST(RenderPartialView, OcclusionHidesOneSideOfTheImage) {
   const Cloud torus = test::MakeTorus(4000);
   const Viewpoint viewpoint{30.0f, 45.0f};
@@ -587,6 +589,24 @@ TEST(RenderPartialView, OcclusionHidesOneSideOfTheImage) {
   std::set<std::tuple<float, float, float>> all;
   for (const Eigen::Vector3f& p : whole->points) all.insert({p.x(), p.y(), p.z()});
   for (const Eigen::Vector3f& p : seen->points) ASSERT_TRUE(all.contains({p.x(), p.y(), p.z()})) << "a subset";
+  std::set<std::tuple<float, float, float>> kept;
+  for (const Eigen::Vector3f& p : seen->points) kept.insert({p.x(), p.y(), p.z()});
+  const Eigen::Vector3f camera = Camera(torus, viewpoint);
+  std::size_t fewest_wrong = n;
+  for (int a = 0; a < 180; ++a) {
+    for (int b = 0; b < 360; ++b) {
+      const float theta = std::numbers::pi_v<float> * static_cast<float>(a) / 180.0f;
+      const float phi = std::numbers::pi_v<float> * static_cast<float>(b) / 180.0f;
+      const Eigen::Vector3f normal(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+      std::size_t wrong = 0;
+      for (const Eigen::Vector3f& p : whole->points) {
+        const bool in_front = normal.dot(p - camera) >= 0.0f;
+        wrong += in_front != kept.contains({p.x(), p.y(), p.z()}) ? 1 : 0;
+      }
+      fewest_wrong = std::min(fewest_wrong, wrong);
+    }
+  }
+  EXPECT_LE(fewest_wrong, n / 100) << "the dropped points lie beyond one plane through the camera";
   ExpectSeeded(torus, viewpoint, params, *seen);
   ExpectRefused(torus, viewpoint, params, &ViewParams::occlusion,
                 {-0.1f, 0.8f, std::numeric_limits<float>::quiet_NaN()}, "occlusion");
